@@ -1,0 +1,32 @@
+# Controller node parameters (rov_control.nodes.controller_node). Arrays are per DOF in the order
+# of dof_names. Units: kp [N/m | N m/rad], kd [N s/m | N m s/rad], epsilon [1/s], model/psi_hat0
+# as in config/jhu_rov.yaml (Table 3), gamma in (parameter unit)^2 per (N m/s) consistent units.
+# Write floats as floats (300.0, not 300): the parameters are typed.
+/**/controller:
+  ros__parameters:
+    dof_names: [surge, sway, heave, yaw]
+    law: el                      # pd | el | nl | ael | anl | eanl (switchable live)
+    law_per_dof: ['', '', '', '']   # optional per-DOF override; '' keeps law
+    # Gains: k_p = m, k_d = 2 m (approximately), i.e. error dynamics (12) with natural frequency
+    # about 1 rad/s and damping about 1 for EL.
+    kp: [300.0, 400.0, 1600.0, 100.0]
+    kd: [600.0, 800.0, 3200.0, 200.0]
+    epsilon: [0.1, 0.1, 0.1, 0.1]
+    control_period: 0.01         # [s], equal to the plant step (1 / plant rate)
+    wait_for_reference: false    # true in lockstep (rov run sets it)
+    body_frame: base_link_fsd
+    model:                       # what EL/NL believe: Table 3 (exact model knowledge)
+      mass: [266.3, 424.6, 1603.3, 98.04]
+      quadratic_drag: [1173.4, 2120.9, 1766.84, 187.1]
+      linear_drag: [0.0, 0.0, 0.0, 0.0]
+      buoyancy: [-1.96, 1.73, -31.01, 0.1197]
+    gamma:                       # diag(Gamma), >= 0; 0 freezes that estimate
+      mass: [1000.0, 1000.0, 1000.0, 100.0]
+      quadratic_drag: [1000.0, 1000.0, 1000.0, 100.0]
+      linear_drag: [100.0, 100.0, 100.0, 10.0]
+      buoyancy: [100.0, 100.0, 100.0, 10.0]
+    psi_hat0:                    # Psi^(0): no prior knowledge
+      mass: [0.0, 0.0, 0.0, 0.0]
+      quadratic_drag: [0.0, 0.0, 0.0, 0.0]
+      linear_drag: [0.0, 0.0, 0.0, 0.0]
+      buoyancy: [0.0, 0.0, 0.0, 0.0]

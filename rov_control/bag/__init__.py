@@ -1,0 +1,75 @@
+"""rosbag2 bags (metadata.yaml + one MCAP file, ros2msg schemas, CDR) without ROS.
+
+Pure Python, numpy and the ``mcap`` library (no ``rclpy``): the offline simulator encodes
+whole topics with the vectorised :mod:`.cdr` encoders and writes them with
+:meth:`BagWriter.write_block`; the recorder node writes already-serialized messages with
+:meth:`BagWriter.write`; :class:`BagReader` reads any ros2 MCAP bag back, whole topics as
+numpy arrays; :func:`recover_bag` repairs a bag whose writer was killed.
+"""
+
+from __future__ import annotations
+
+from .cdr import (
+    ClockArrays,
+    decode_clock,
+    decode_float64_multiarray,
+    decode_joint_state,
+    decode_multidof_trajectory,
+    decode_odometry,
+    decode_wrench,
+    DECODERS,
+    encode_clock,
+    encode_float64_multiarray,
+    encode_joint_state,
+    encode_multidof_trajectory,
+    encode_odometry,
+    encode_wrench,
+    JointStateArrays,
+    MultiArrayArrays,
+    OdometryArrays,
+    TrajectoryPoints,
+    WrenchArrays,
+)
+from .errors import BagError, BagExistsError, BagFormatError, BagNotFoundError, BagWriteError
+from .msgdefs import msgdef, register_msg, type_hash
+from .reader import BagReader, read_bag, TopicArrays, TopicInfo
+from .recover import recover_bag, RecoveryReport
+from .writer import BagWriter, qos_profile_yaml
+
+__all__ = [
+    'BagError',
+    'BagExistsError',
+    'BagFormatError',
+    'BagNotFoundError',
+    'BagReader',
+    'BagWriteError',
+    'BagWriter',
+    'ClockArrays',
+    'DECODERS',
+    'JointStateArrays',
+    'MultiArrayArrays',
+    'OdometryArrays',
+    'RecoveryReport',
+    'TopicArrays',
+    'TopicInfo',
+    'TrajectoryPoints',
+    'WrenchArrays',
+    'decode_clock',
+    'decode_float64_multiarray',
+    'decode_joint_state',
+    'decode_multidof_trajectory',
+    'decode_odometry',
+    'decode_wrench',
+    'encode_clock',
+    'encode_float64_multiarray',
+    'encode_joint_state',
+    'encode_multidof_trajectory',
+    'encode_odometry',
+    'encode_wrench',
+    'msgdef',
+    'qos_profile_yaml',
+    'read_bag',
+    'recover_bag',
+    'register_msg',
+    'type_hash',
+]

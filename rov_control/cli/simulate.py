@@ -1,0 +1,57 @@
+"""``rov simulate SCENARIO.yaml --out BAG_DIR``: run scenarios offline and write bags."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import time
+
+import numpy as np
+
+from rov_control.laws import LAW_KEYS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser('simulate', help='run a scenario offline (no ROS) and write MCAP bags',
+                       description='Run SCENARIO (and its sweep) as one vectorised batch and '
+                       'write one rosbag2 MCAP bag per run: OUT itself for a single run, '
+                       'OUT/<what differs>/ for several.')
+    p.add_argument('scenario', type=Path, help='scenario YAML file')
+    p.add_argument('--out', type=Path, required=True, help='output bag directory')
+    p.add_argument('--law', action='append', choices=LAW_KEYS + ('all',),
+                   help='run with this law on every DOF (repeat, or "all" for the six)')
+    p.add_argument('--overwrite', action='store_true', help='replace existing bags')
+    p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
+    p.add_argument('--no-bag', action='store_true', help='only print the summary')
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rov_control.scenario import load_scenarios
+    from rov_control.simulator import simulate
+
+    laws = None
+    if args.law:
+        laws = ['all'] if 'all' in args.law else args.law
+    scenarios = load_scenarios(args.scenario, laws=laws)
+    started = time.perf_counter()
+    result = simulate(scenarios)
+    elapsed = time.perf_counter() - started
+    steps = result.metrics['steps'].sum()
+    print(f'simulated {len(scenarios)} run(s) x {len(scenarios[0].dof_names)} DOF(s) x '
+          f'{scenarios[0].duration:g} s in {elapsed:.3f} s ({steps / elapsed:.3g} DOF-steps/s)')
+    names = scenarios[0].dof_names
+    header = f'{"run":<16}' + ''.join(f'{n + " rms dx":>16}' for n in names)
+    print(header)
+    rms = result.rms('dx')
+    for b, s in enumerate(scenarios):
+        print(f'{s.label:<16}' + ''.join(f'{value:>16.3e}' for value in rms[b]))
+    if np.any(result.diverged):
+        print(f'warning: {int(result.diverged.sum())} run/DOF loop(s) diverged')
+    if not args.no_bag:
+        from rov_control.bag_export import write_simulation_bags
+        paths = write_simulation_bags(result, args.out, overwrite=args.overwrite,
+                                      compression=args.compression)
+        for path in paths:
+            print(f'wrote {path}')
+    return 0

@@ -1,0 +1,175 @@
+"""The six tracking laws of Section 3, their regressors, adaptation laws and Lyapunov functions.
+
+Per DOF, with the state error coordinates (9)
+
+    dx = x_d - x,   dv = v_d - v                                       (9)
+
+and the parameter vector Psi = [m, d_Q, d_L, b] of (21), the laws are
+
+    PD   (8)   tau = kp dx + kd dv
+    EL   (11)  tau = m vd' + d_Q v|v|     + d_L v_d + b + kp dx + kd dv
+    NL   (15)  tau = m vd' + d_Q v_d|v_d| + d_L v_d + b + kp dx + kd dv
+    AEL  (20)  as EL  with Psi replaced by its estimate Psi^, update (25)
+    ANL  (27)  as NL  with Psi replaced by its estimate Psi^, update (31)
+    eANL (27)  as ANL, update (34)
+
+    (25), (31):  Psi^' = Gamma X dv          (34):  Psi^' = Gamma X (dv + eps dx)
+
+with X = [vd', v|v|, v_d, 1] for AEL (23) and X = [vd', v_d|v_d|, v_d, 1] for ANL/eANL (29).
+
+Every function is elementwise: it takes scalars or numpy arrays of any broadcastable shape
+(batch, DOF) and returns new values; nothing is mutated. Units: dx [m | rad], dv [m/s | rad/s],
+vd' [m/s^2 | rad/s^2], tau [N | N m], gains kp [N/m | N m/rad], kd [N s/m | N m s/rad],
+Gamma in [parameter unit^2 / (N m/s)]-consistent units (gamma_i >= 0), eps [1/s].
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+
+import numpy as np
+
+from rov_sim.jit import jit
+
+
+class Law(enum.IntEnum):
+    """The control laws of Section 3; the value is the code used by the compiled kernels."""
+
+    PD = 0
+    EL = 1
+    NL = 2
+    AEL = 3
+    ANL = 4
+    EANL = 5
+
+    @property
+    def key(self) -> str:
+        """The name used in YAML and on the command line: pd, el, nl, ael, anl, eanl."""
+        return self.name.lower()
+
+    @property
+    def is_adaptive(self) -> bool:
+        return self in (Law.AEL, Law.ANL, Law.EANL)
+
+    @property
+    def uses_model(self) -> bool:
+        """True for the fixed model-based laws, which need m, d_Q, d_L, b."""
+        return self in (Law.EL, Law.NL)
+
+    @classmethod
+    def parse(cls, text: str) -> Law:
+        try:
+            return cls[str(text).strip().replace('ε', 'e').upper().replace('EPSILON', 'E')]
+        except KeyError:
+            raise ValueError(f'unknown law {text!r} (expected one of {LAW_KEYS})') from None
+
+
+LAW_KEYS: tuple[str, ...] = tuple(law.key for law in Law)
+
+
+@jit
+def wrap_angle(angle):
+    """Wrap an angle [rad] to (-pi, pi]."""
+    return angle + 2.0 * math.pi * np.floor((math.pi - angle) / (2.0 * math.pi))
+
+
+@jit
+def position_error(x_d, x, is_angle):
+    """dx = x_d - x of (9); for an angular DOF (``is_angle``) wrapped to (-pi, pi]."""
+    dx = x_d - x
+    if is_angle:
+        return wrap_angle(dx)
+    return dx
+
+
+@jit
+def pd(dx, dv, kp, kd):
+    """PD law (8): tau = kp dx + kd dv."""
+    return kp * dx + kd * dv
+
+
+@jit
+def el(dx, dv, v, v_d, vd_dot, m, d_q, d_l, b, kp, kd):
+    """Exact linearising law (11): tau = m vd' + d_Q v|v| + d_L v_d + b + kp dx + kd dv."""
+    return m * vd_dot + d_q * v * np.abs(v) + d_l * v_d + b + kp * dx + kd * dv
+
+
+@jit
+def nl(dx, dv, v_d, vd_dot, m, d_q, d_l, b, kp, kd):
+    """Nonlinear law (15): tau = m vd' + d_Q v_d|v_d| + d_L v_d + b + kp dx + kd dv."""
+    return m * vd_dot + d_q * v_d * np.abs(v_d) + d_l * v_d + b + kp * dx + kd * dv
+
+
+@jit
+def ael(dx, dv, v, v_d, vd_dot, m_hat, dq_hat, dl_hat, b_hat, kp, kd):
+    """Adaptive exact linearising law (20): (11) with the estimates Psi^(t)."""
+    return (m_hat * vd_dot + dq_hat * v * np.abs(v) + dl_hat * v_d + b_hat
+            + kp * dx + kd * dv)
+
+
+@jit
+def anl(dx, dv, v_d, vd_dot, m_hat, dq_hat, dl_hat, b_hat, kp, kd):
+    """Adaptive nonlinear law (27), used by ANL and eANL: (15) with the estimates Psi^(t)."""
+    return (m_hat * vd_dot + dq_hat * v_d * np.abs(v_d) + dl_hat * v_d + b_hat
+            + kp * dx + kd * dv)
+
+
+def regressor_ael(v, v_d, vd_dot) -> np.ndarray:
+    """X(t) = [vd'; v|v|; v_d; 1] of (23), stacked on a new last axis of length 4."""
+    v, v_d, vd_dot = np.broadcast_arrays(v, v_d, vd_dot)
+    return np.stack([vd_dot, v * np.abs(v), v_d, np.ones_like(v_d)], axis=-1)
+
+
+def regressor_anl(v_d, vd_dot) -> np.ndarray:
+    """X(t) = [vd'; v_d|v_d|; v_d; 1] of (29), used by ANL (31) and eANL (34)."""
+    v_d, vd_dot = np.broadcast_arrays(v_d, vd_dot)
+    return np.stack([vd_dot, v_d * np.abs(v_d), v_d, np.ones_like(v_d)], axis=-1)
+
+
+@jit
+def adaptation_rate(gamma, regressor, dv, dx, eps):
+    """One component of Psi^' = Gamma X (dv + eps dx): (34); with eps = 0 it is (25) and (31)."""
+    return gamma * regressor * (dv + eps * dx)
+
+
+def lyapunov_el(dx, dv, m, d_l, kp, kd):
+    """A Lyapunov function of the EL closed loop (12) with W' = -(dx^2 + dv^2), eq. (13)-(14).
+
+    (13) as printed gives the dx^2 coefficient as (kp/m + 1) / (2 (d_L + kd)/m) only; with it
+    W' = -(dx^2 + dv^2) - ((d_L + kd)/kp) dx dv, which is not negative definite for every gain.
+    Solving A^T P + P A = -I for (12) (a = kp/m, c = (d_L + kd)/m) gives the missing term
+    c / (2a) = (d_L + kd) / (2 kp); the dx dv and dv^2 coefficients are as printed. This function
+    is the corrected (13); :func:`lyapunov_el_as_printed` keeps the printed one.
+    """
+    a = kp / m
+    c = (d_l + kd) / m
+    p11 = c / (2.0 * a) + (a + 1.0) / (2.0 * c)
+    return p11 * dx ** 2 + (1.0 / a) * dx * dv + (1.0 / a + 1.0) / (2.0 * c) * dv ** 2
+
+
+def lyapunov_el_as_printed(dx, dv, m, d_l, kp, kd):
+    """(13) exactly as printed (see :func:`lyapunov_el` for why it is not a Lyapunov function)."""
+    c = (d_l + kd) / m
+    return ((kp / m + 1.0) / (2.0 * c) * dx ** 2 + (m / kp) * dx * dv
+            + (m / kp + 1.0) / (2.0 * c) * dv ** 2)
+
+
+def lyapunov_nl(dx, dv, m, kp):
+    """(18): W = 0.5 kp dx^2 + 0.5 m dv^2 [J]."""
+    return 0.5 * kp * dx ** 2 + 0.5 * m * dv ** 2
+
+
+def lyapunov_adaptive(dx, dv, d_psi, m, kp, gamma, eps=0.0):
+    """(24) = (30) for eps = 0, and (33) for eps > 0.
+
+    W = 0.5 kp dx^2 + 0.5 m dv^2 + eps m dx dv + 0.5 dPsi^T Gamma^-1 dPsi, with dPsi = Psi^ - Psi
+    on the last axis (4). Components with gamma_i = 0 are not adapted; their (constant) term is
+    left out, which does not change W'.
+    """
+    gamma = np.asarray(gamma, dtype=float)
+    d_psi = np.asarray(d_psi, dtype=float)
+    adapted = gamma > 0
+    inv_gamma = np.where(adapted, 1.0 / np.where(adapted, gamma, 1.0), 0.0)
+    return (0.5 * kp * dx ** 2 + 0.5 * m * dv ** 2 + eps * m * dx * dv
+            + 0.5 * np.sum(inv_gamma * d_psi ** 2, axis=-1))

@@ -1,0 +1,279 @@
+"""Every message <-> array conversion of the nodes, in one place (no ``rclpy.init`` needed).
+
+Field layout (DESIGN.md), for the DOFs [surge, sway, heave, yaw] = slots 0..3:
+
+- ``nav_msgs/Odometry``: ``pose.pose.position.{x,y,z}`` = x1..x3 [m], orientation = quaternion
+  of yaw x4 [rad] about z; ``twist.twist.linear.{x,y,z}`` = v1..v3 [m/s],
+  ``twist.twist.angular.z`` = v4 [rad/s].
+- ``geometry_msgs/WrenchStamped``: ``force.{x,y,z}`` = tau1..tau3 [N], ``torque.z`` = tau4 [N m].
+- ``trajectory_msgs/MultiDOFJointTrajectory``: one joint; per point ``transforms[0]``
+  (translation, yaw quaternion), ``velocities[0]``, ``accelerations[0]``, ``time_from_start``.
+- ``sensor_msgs/JointState``: name = DOF names, position = dx, velocity = dv, effort = tau.
+- ``std_msgs/Float64MultiArray``: Psi^ (D, 4) row-major, dims ``dof`` and ``param``.
+
+A node handles a subset of the DOFs, given as ``slots`` (indices into DOF_NAMES); the other
+fields are left at zero. Writers fill preallocated messages in place (the hot loops reuse one
+message object per topic); readers write into preallocated arrays.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from typing import Sequence
+
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Transform, Twist, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from rov_control.reference import Knots
+from rov_sim.params import DOF_NAMES, PARAM_NAMES
+from rov_sim.validation import ConfigError
+
+YAW = DOF_NAMES.index('yaw')
+NS_PER_S = 1_000_000_000
+
+
+def dof_slots(names: Sequence[str]) -> np.ndarray:
+    """Slots (indices into DOF_NAMES) of the DOF names; ConfigError for unknown or repeated."""
+    names = list(names)
+    if not names or len(set(names)) != len(names) or any(n not in DOF_NAMES for n in names):
+        raise ConfigError('dof_names', f'must be distinct names drawn from {list(DOF_NAMES)} '
+                          f'(got {names})')
+    return np.array([DOF_NAMES.index(n) for n in names], dtype=np.int64)
+
+
+# --- time -------------------------------------------------------------------------------------
+
+def stamp_to_ns(stamp: Time) -> int:
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def set_stamp(stamp: Time, ns: int) -> None:
+    """Write ``ns`` [ns] into a builtin_interfaces Time (or Duration) in place."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
+
+
+def ns_to_seconds(ns: int) -> float:
+    """[ns] -> [s], correctly rounded (k * 10 ms gives exactly the float k * 0.01 s would)."""
+    return ns / NS_PER_S
+
+
+def seconds_to_ns(seconds: float) -> int:
+    return int(round(seconds * NS_PER_S))
+
+
+# --- yaw <-> quaternion -----------------------------------------------------------------------
+
+def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by ``yaw`` [rad] about z."""
+    half = 0.5 * yaw
+    return 0.0, 0.0, math.sin(half), math.cos(half)
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw [rad] in (-pi, pi] of a quaternion (the z rotation of its ZYX Euler angles)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+# --- odometry ---------------------------------------------------------------------------------
+
+def odometry_message(world_frame: str, body_frame: str) -> Odometry:
+    """An Odometry with frames set and identity orientation, to be filled by write_odometry."""
+    msg = Odometry()
+    msg.header.frame_id = world_frame
+    msg.child_frame_id = body_frame
+    msg.pose.pose.orientation.w = 1.0
+    return msg
+
+
+def write_odometry(msg: Odometry, ns: int, slots: np.ndarray, x: np.ndarray,
+                   v: np.ndarray) -> None:
+    """Fill ``msg`` for time ``ns`` with positions x (D,) and body velocities v (D,) in slots."""
+    set_stamp(msg.header.stamp, ns)
+    p = msg.pose.pose.position
+    q = msg.pose.pose.orientation
+    lin = msg.twist.twist.linear
+    ang = msg.twist.twist.angular
+    for j, slot in enumerate(slots):
+        if slot == 0:
+            p.x, lin.x = float(x[j]), float(v[j])
+        elif slot == 1:
+            p.y, lin.y = float(x[j]), float(v[j])
+        elif slot == 2:
+            p.z, lin.z = float(x[j]), float(v[j])
+        else:
+            q.x, q.y, q.z, q.w = yaw_to_quaternion(float(x[j]))
+            ang.z = float(v[j])
+
+
+def read_odometry(msg: Odometry, slots: np.ndarray, x: np.ndarray, v: np.ndarray) -> None:
+    """Write the positions and velocities of ``slots`` from ``msg`` into x (D,) and v (D,).
+
+    Yaw is read from the quaternion, so it comes back in (-pi, pi]; the controller wraps the
+    yaw error dx anyway (9).
+    """
+    p = msg.pose.pose.position
+    lin = msg.twist.twist.linear
+    for j, slot in enumerate(slots):
+        if slot == 0:
+            x[j], v[j] = p.x, lin.x
+        elif slot == 1:
+            x[j], v[j] = p.y, lin.y
+        elif slot == 2:
+            x[j], v[j] = p.z, lin.z
+        else:
+            q = msg.pose.pose.orientation
+            x[j] = quaternion_to_yaw(q.x, q.y, q.z, q.w)
+            v[j] = msg.twist.twist.angular.z
+
+
+# --- wrench -----------------------------------------------------------------------------------
+
+def wrench_message(body_frame: str) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.frame_id = body_frame
+    return msg
+
+
+def write_wrench(msg: WrenchStamped, ns: int, slots: np.ndarray, tau: np.ndarray) -> None:
+    """Fill ``msg`` stamped ``ns`` with tau (D,) [N | N m] in ``slots``; other axes stay 0."""
+    set_stamp(msg.header.stamp, ns)
+    f = msg.wrench.force
+    for j, slot in enumerate(slots):
+        if slot == 0:
+            f.x = float(tau[j])
+        elif slot == 1:
+            f.y = float(tau[j])
+        elif slot == 2:
+            f.z = float(tau[j])
+        else:
+            msg.wrench.torque.z = float(tau[j])
+
+
+def read_wrench(msg: WrenchStamped, slots: np.ndarray, tau: np.ndarray) -> None:
+    """Write the thrust of ``slots`` from ``msg`` into tau (D,)."""
+    f = msg.wrench.force
+    for j, slot in enumerate(slots):
+        tau[j] = (f.x, f.y, f.z, msg.wrench.torque.z)[slot]
+
+
+# --- controller outputs -----------------------------------------------------------------------
+
+def error_message(dof_names: Sequence[str]) -> JointState:
+    msg = JointState()
+    msg.name = list(dof_names)
+    return msg
+
+
+def write_error(msg: JointState, ns: int, dx: np.ndarray, dv: np.ndarray,
+                tau: np.ndarray) -> None:
+    """controller/error: position = dx [m | rad], velocity = dv [m/s | rad/s], effort = tau."""
+    set_stamp(msg.header.stamp, ns)
+    msg.position = array.array('d', dx.tobytes())
+    msg.velocity = array.array('d', dv.tobytes())
+    msg.effort = array.array('d', tau.tobytes())
+
+
+def estimates_message(n_dofs: int) -> Float64MultiArray:
+    """Float64MultiArray laid out (dof, param) = (D, 4), params in PARAM_NAMES order."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label='dof', size=n_dofs, stride=4 * n_dofs),
+        MultiArrayDimension(label='param', size=len(PARAM_NAMES), stride=len(PARAM_NAMES)),
+    ]
+    msg.layout.data_offset = 0
+    return msg
+
+
+def write_estimates(msg: Float64MultiArray, psi_hat: np.ndarray) -> None:
+    """psi_hat (D, 4) [m, d_Q, d_L, b] row-major into ``msg.data``."""
+    msg.data = array.array('d', np.ascontiguousarray(psi_hat, dtype=float).tobytes())
+
+
+def read_estimates(msg: Float64MultiArray) -> np.ndarray:
+    """The (D, 4) estimates of a controller/estimates message."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].label != 'dof' or dims[1].label != 'param':
+        raise ValueError('estimates layout must have dims (dof, param)')
+    return np.asarray(msg.data, dtype=float).reshape(dims[0].size, dims[1].size)
+
+
+# --- trajectories -----------------------------------------------------------------------------
+
+def trajectory_from_knots(knots: Knots, slots: np.ndarray, *, start_ns: int = 0,
+                          frame_id: str = '', joint_name: str = 'base_link_fsd'
+                          ) -> MultiDOFJointTrajectory:
+    """A MultiDOFJointTrajectory of the knots (times [s] from start, per-DOF columns in slots).
+
+    ``start_ns`` 0 means: start at the next odometry the controller receives.
+    """
+    msg = MultiDOFJointTrajectory()
+    set_stamp(msg.header.stamp, start_ns)
+    msg.header.frame_id = frame_id
+    msg.joint_names = [joint_name]
+    points = []
+    for k, t in enumerate(knots.times):
+        point = MultiDOFJointTrajectoryPoint()
+        transform, velocity, acceleration = Transform(), Twist(), Twist()
+        transform.rotation.w = 1.0
+        for j, slot in enumerate(slots):
+            p, vel, acc = (float(knots.positions[k, j]), float(knots.velocities[k, j]),
+                           float(knots.accelerations[k, j]))
+            if slot == YAW:
+                r = transform.rotation
+                r.x, r.y, r.z, r.w = yaw_to_quaternion(p)
+                velocity.angular.z, acceleration.angular.z = vel, acc
+            else:
+                axis = 'xyz'[slot]
+                setattr(transform.translation, axis, p)
+                setattr(velocity.linear, axis, vel)
+                setattr(acceleration.linear, axis, acc)
+        point.transforms = [transform]
+        point.velocities = [velocity]
+        point.accelerations = [acceleration]
+        set_stamp(point.time_from_start, seconds_to_ns(float(t)))
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def knots_from_trajectory(msg: MultiDOFJointTrajectory, slots: np.ndarray) -> Knots:
+    """The Knots (times [s] from the start stamp) of a trajectory message, for ``slots``.
+
+    Yaw comes from the quaternions and is unwrapped across points (a turn through pi stays
+    continuous). Missing velocities/accelerations count as zero. Raises ConfigError when the
+    message cannot be a trajectory (no points, non-increasing times, non-finite values).
+    """
+    points = msg.points
+    if not points:
+        raise ConfigError('points', 'a trajectory needs at least one point')
+    n, d = len(points), len(slots)
+    times = np.empty(n)
+    pos, vel, acc = np.zeros((n, d)), np.zeros((n, d)), np.zeros((n, d))
+    for k, point in enumerate(points):
+        if not point.transforms:
+            raise ConfigError(f'points[{k}].transforms', 'needs one transform')
+        times[k] = ns_to_seconds(stamp_to_ns(point.time_from_start))
+        tr = point.transforms[0]
+        twist_v = point.velocities[0] if point.velocities else None
+        twist_a = point.accelerations[0] if point.accelerations else None
+        for j, slot in enumerate(slots):
+            if slot == YAW:
+                r = tr.rotation
+                pos[k, j] = quaternion_to_yaw(r.x, r.y, r.z, r.w)
+                vel[k, j] = twist_v.angular.z if twist_v is not None else 0.0
+                acc[k, j] = twist_a.angular.z if twist_a is not None else 0.0
+            else:
+                axis = 'xyz'[slot]
+                pos[k, j] = getattr(tr.translation, axis)
+                vel[k, j] = getattr(twist_v.linear, axis) if twist_v is not None else 0.0
+                acc[k, j] = getattr(twist_a.linear, axis) if twist_a is not None else 0.0
+    for j, slot in enumerate(slots):
+        if slot == YAW:
+            pos[:, j] = np.unwrap(pos[:, j])
+    return Knots(times, pos, vel, acc)

@@ -1,0 +1,215 @@
+"""Reference trajectories x_d(t), v_d(t), vd'(t) per DOF, continuous with continuous derivatives.
+
+Every reference has ``sample(t) -> array (len(t), D, 3)`` holding [x_d, v_d, vd'] per DOF
+[m, m/s, m/s^2 | rad, rad/s, rad/s^2], vectorised over the time array. Types:
+
+- :class:`Sinusoid`: x_d = offset + amplitude sin(2 pi t / period + phase), per DOF.
+- :class:`Setpoint`: constant x_d, v_d = vd' = 0.
+- :class:`Knots`: quintic Hermite through knots with position, velocity and acceleration (what a
+  ``trajectory_msgs/MultiDOFJointTrajectory`` carries). Before the first knot the first knot is
+  held, after the last one its position is held at rest.
+- :func:`waypoints`: timed waypoints joined by minimum-jerk (quintic, rest-to-rest) segments,
+  a :class:`Knots` with zero velocity and acceleration at every waypoint.
+
+Angles (yaw) are continuous here; the controller wraps the error dx to (-pi, pi].
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Protocol, Sequence
+
+import numpy as np
+
+from rov_sim.validation import as_float, check_keys, ConfigError, float_list, require
+
+
+class Reference(Protocol):
+    n_dofs: int
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """[x_d, v_d, vd'] at times t [s], shape (len(t), D, 3)."""
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """x_d = offset + amplitude sin(2 pi t / period + phase); amplitude 0 gives a constant."""
+
+    amplitude: np.ndarray
+    period: np.ndarray
+    phase: np.ndarray
+    offset: np.ndarray
+
+    @property
+    def n_dofs(self) -> int:
+        return len(self.amplitude)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)[:, None]
+        omega = 2.0 * np.pi / self.period
+        angle = omega * t + self.phase
+        s, c = np.sin(angle), np.cos(angle)
+        a = self.amplitude
+        return np.stack([self.offset + a * s, a * omega * c, -a * omega ** 2 * s], axis=-1)
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    position: np.ndarray
+
+    @property
+    def n_dofs(self) -> int:
+        return len(self.position)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(np.asarray(t)), self.n_dofs, 3))
+        out[:, :, 0] = self.position
+        return out
+
+
+def quintic_coefficients(h, p0, v0, a0, p1, v1, a1) -> np.ndarray:
+    """Coefficients c0..c5 (last axis) of p(s) = sum c_k s^k on [0, h] matching both ends."""
+    h2, h3 = h * h, h * h * h
+    c3 = (20 * (p1 - p0) - (8 * v1 + 12 * v0) * h - (3 * a0 - a1) * h2) / (2 * h3)
+    c4 = (30 * (p0 - p1) + (14 * v1 + 16 * v0) * h + (3 * a0 - 2 * a1) * h2) / (2 * h3 * h)
+    c5 = (12 * (p1 - p0) - 6 * (v1 + v0) * h - (a0 - a1) * h2) / (2 * h3 * h2)
+    return np.stack(np.broadcast_arrays(p0, v0, 0.5 * a0, c3, c4, c5), axis=-1)
+
+
+@dataclass(frozen=True)
+class Knots:
+    """Quintic Hermite interpolation through knots (times (K,), positions/velocities/accels (K, D))."""
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+
+    def __post_init__(self) -> None:
+        k = len(self.times)
+        if k == 0:
+            raise ConfigError('points', 'a trajectory needs at least one point')
+        for name in ('positions', 'velocities', 'accelerations'):
+            if getattr(self, name).shape != self.positions.shape or len(getattr(self, name)) != k:
+                raise ConfigError(name, 'must have one row per knot and one column per DOF')
+        if k > 1 and not np.all(np.diff(self.times) > 0):
+            raise ConfigError('times', 'knot times must be strictly increasing')
+        for name in ('times', 'positions', 'velocities', 'accelerations'):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ConfigError(name, 'must be finite')
+
+    @property
+    def n_dofs(self) -> int:
+        return self.positions.shape[1]
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        out = np.zeros((len(t), self.n_dofs, 3))
+        times = self.times
+        if len(times) == 1:
+            out[:, :, 0] = self.positions[0]
+            return out
+        seg = np.clip(np.searchsorted(times, t, side='right') - 1, 0, len(times) - 2)
+        h = (times[seg + 1] - times[seg])[:, None]
+        coeff = quintic_coefficients(h, self.positions[seg], self.velocities[seg],
+                                     self.accelerations[seg], self.positions[seg + 1],
+                                     self.velocities[seg + 1], self.accelerations[seg + 1])
+        s = np.clip(t - times[seg], 0.0, None)[:, None]
+        s = np.minimum(s, h)
+        c0, c1, c2, c3, c4, c5 = np.moveaxis(coeff, -1, 0)
+        out[:, :, 0] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+        out[:, :, 1] = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
+        out[:, :, 2] = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
+        before = t < times[0]
+        out[before, :, 0] = self.positions[0]
+        out[before, :, 1] = self.velocities[0]
+        out[before, :, 2] = self.accelerations[0]
+        after = t > times[-1]
+        out[after, :, 0] = self.positions[-1]
+        out[after, :, 1:] = 0.0
+        return out
+
+
+def waypoints(times: Sequence[float], positions: np.ndarray) -> Knots:
+    """Timed waypoints joined by rest-to-rest minimum-jerk quintics."""
+    positions = np.asarray(positions, dtype=float)
+    zeros = np.zeros_like(positions)
+    return Knots(np.asarray(times, dtype=float), positions, zeros, zeros.copy())
+
+
+REFERENCE_TYPES = ('sinusoid', 'setpoint', 'waypoints', 'csv')
+
+
+def reference_from_mapping(values: Mapping[str, Any], n_dofs: int, *, path: str = 'reference',
+                           base_dir: Path | None = None) -> Reference:
+    """Parse a reference description; every error names the key (``path``-prefixed)."""
+    kind = require(values, 'type', f'{path}.type')
+    if kind == 'sinusoid':
+        check_keys(values, {'type', 'amplitude', 'period', 'phase', 'offset'}, path)
+        amplitude = float_list(require(values, 'amplitude', f'{path}.amplitude'),
+                               f'{path}.amplitude', n_dofs)
+        period = float_list(require(values, 'period', f'{path}.period'), f'{path}.period',
+                            n_dofs, strictly_positive=True)
+        phase = float_list(values.get('phase', [0.0] * n_dofs), f'{path}.phase', n_dofs)
+        offset = float_list(values.get('offset', [0.0] * n_dofs), f'{path}.offset', n_dofs)
+        return Sinusoid(amplitude, period, phase, offset)
+    if kind == 'setpoint':
+        check_keys(values, {'type', 'position'}, path)
+        return Setpoint(float_list(require(values, 'position', f'{path}.position'),
+                                   f'{path}.position', n_dofs))
+    if kind == 'waypoints':
+        check_keys(values, {'type', 'times', 'positions'}, path)
+        times = require(values, 'times', f'{path}.times')
+        rows = require(values, 'positions', f'{path}.positions')
+        if not isinstance(times, list) or not isinstance(rows, list) or len(times) != len(rows):
+            raise ConfigError(f'{path}.positions', 'needs one row per entry of times')
+        t = np.array([as_float(v, f'{path}.times[{i}]') for i, v in enumerate(times)])
+        p = np.array([float_list(r, f'{path}.positions[{i}]', n_dofs) for i, r in enumerate(rows)])
+        return _knots(waypoints, t, p, path)
+    if kind == 'csv':
+        check_keys(values, {'type', 'file'}, path)
+        name = require(values, 'file', f'{path}.file')
+        file = Path(str(name))
+        if base_dir is not None and not file.is_absolute():
+            file = base_dir / file
+        t, p = read_waypoint_csv(file, n_dofs)
+        return _knots(waypoints, t, p, path)
+    raise ConfigError(f'{path}.type', f'unknown reference type {kind!r} (expected one of '
+                      f'{list(REFERENCE_TYPES)})')
+
+
+def _knots(build: Any, t: np.ndarray, p: np.ndarray, path: str) -> Knots:
+    try:
+        return build(t, p)
+    except ConfigError as error:
+        raise ConfigError(f'{path}.{error.key}', error.reason) from None
+
+
+def read_waypoint_csv(file: Path, n_dofs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Waypoints from a CSV with columns ``t, x1..xD`` (a header row is allowed) [s, m | rad]."""
+    try:
+        with open(file, newline='') as handle:
+            rows = [r for r in csv.reader(handle) if r and not r[0].lstrip().startswith('#')]
+    except OSError as error:
+        raise ConfigError('reference.file', f'cannot read {file}: {error.strerror}') from None
+    if rows and not _is_number(rows[0][0]):
+        rows = rows[1:]
+    if not rows:
+        raise ConfigError('reference.file', f'{file}: no waypoints')
+    try:
+        data = np.array([[float(c) for c in r] for r in rows])
+    except ValueError:
+        raise ConfigError('reference.file', f'{file}: non-numeric value') from None
+    if data.ndim != 2 or data.shape[1] != n_dofs + 1:
+        raise ConfigError('reference.file', f'{file}: expected {n_dofs + 1} columns (t, x...)')
+    return data[:, 0], data[:, 1:]
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

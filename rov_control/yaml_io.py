@@ -1,0 +1,63 @@
+"""Safe, bounded YAML loading: no arbitrary objects, no alias bombs, no huge documents."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import re
+
+import yaml
+
+from rov_sim.validation import ConfigError
+
+MAX_YAML_BYTES = 4 * 1024 * 1024
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """SafeLoader that refuses anchors/aliases (billion-laughs) instead of expanding them."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # type: ignore[override]
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise ConfigError('<yaml>', f'aliases are not allowed (line {event.start_mark.line + 1})')
+        return super().compose_node(parent, index)
+
+
+# YAML 1.1 (PyYAML) reads 5e5 or 1e-3 as strings; resolve them as floats, as YAML 1.2 does.
+_NoAliasLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
+    list('-+0123456789'))
+
+
+def load_yaml_text(text: str, source: str = '<string>') -> Any:
+    if len(text) > MAX_YAML_BYTES:
+        raise ConfigError(source, f'file larger than {MAX_YAML_BYTES} bytes')
+    try:
+        return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 - a SafeLoader subclass
+    except ConfigError as error:
+        raise ConfigError(source, error.reason) from None
+    except yaml.YAMLError as error:
+        mark = getattr(error, 'problem_mark', None)
+        where = f' at line {mark.line + 1}' if mark is not None else ''
+        problem = getattr(error, 'problem', None) or str(error).splitlines()[0]
+        raise ConfigError(source, f'invalid YAML{where}: {problem}') from None
+    except RecursionError:
+        raise ConfigError(source, 'YAML nested too deeply') from None
+
+
+def load_yaml_file(path: str | Path) -> Any:
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise ConfigError(str(path), f'file larger than {MAX_YAML_BYTES} bytes')
+        raw = path.read_bytes()
+    except OSError as error:
+        raise ConfigError(str(path), f'cannot read: {error.strerror or error}') from None
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), 'not UTF-8 text') from None
+    return load_yaml_text(text, str(path))

@@ -1,0 +1,313 @@
+"""``plant``: the simulated JHU ROV (3)-(4) as a ROS 2 node, in real time or in lockstep.
+
+Subscribes ``cmd_wrench`` (geometry_msgs/WrenchStamped, body frame), publishes ``odom``
+(nav_msgs/Odometry) and ``plant/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz and at the end).
+The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``substeps`` RK4).
+
+- ``realtime``: a wall-clock timer at ``rate`` [Hz] advances one period with the latest command
+  and publishes odometry stamped with the node clock. After ``command_timeout`` [s] without a
+  command the thrust is zero (logged once, and again once when commands resume). A cycle whose
+  command has not arrived by the next tick is counted as dropped; the latency from odometry
+  stamp to command receipt is measured for every command.
+- ``lockstep``: the plant owns simulated time (starting at 0). It publishes ``/clock`` and
+  ``odom`` for t_k, waits for the ``cmd_wrench`` stamped t_k, then advances. While waiting it
+  retransmits odom every ``lockstep_retry`` s (the controller answers a repeated stamp with the
+  same command). A wait longer than ``lockstep_timeout`` is a miss: counted, warned, and then
+  either waited on (``lockstep_on_timeout: wait``, deterministic) or the step advances with the
+  held command (``hold``). Waiting for the very first command is not a miss.
+- ``duration`` [s] > 0 ends the run after that much simulated time (the process exits 0).
+- ``~/reset`` (std_srvs/Trigger) puts the vehicle back to its initial state (time goes on).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+from typing import Any, Mapping, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.context import Context
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from rov_control.nodes import conversions as conv
+from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
+from rov_sim.dynamics import advance_batch
+from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
+from rov_sim.validation import as_float, as_int, ConfigError, float_list
+
+MODES = ('realtime', 'lockstep')
+LATENCY_CAPACITY = 1 << 20
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Parsed plant parameters (units as in config/jhu_rov.yaml)."""
+
+    plant: PlantParameters
+    initial_position: np.ndarray
+    initial_velocity: np.ndarray
+    world_frame: str
+    body_frame: str
+    mode: str
+    rate: float
+    substeps: int
+    command_timeout: float
+    lockstep_timeout: float
+    lockstep_retry: float
+    lockstep_on_timeout: str
+    duration: float
+
+    @property
+    def period_ns(self) -> int:
+        return conv.seconds_to_ns(1.0 / self.rate)
+
+
+def parameter_specs(n: int) -> list[Spec]:
+    zeros = [0.0] * n
+    return [Spec(name, zeros if name != 'mass' else [1.0] * n,
+                 f'{name} per DOF (Table 3 units, see config/jhu_rov.yaml)')
+            for name in PARAM_NAMES] + [
+        Spec('initial_position', zeros, 'initial position per DOF [m | rad] in world frame'),
+        Spec('initial_velocity', zeros, 'initial body velocity per DOF [m/s | rad/s]'),
+        Spec('world_frame', 'odom_ned', 'frame_id of odom', read_only=True),
+        Spec('body_frame', 'base_link_fsd', 'child_frame_id of odom', read_only=True),
+        Spec('mode', 'realtime', f'one of {list(MODES)}', read_only=True),
+        Spec('rate', 100.0, 'integration rate = lockstep step rate [Hz]', minimum=0.01,
+             maximum=100000.0, read_only=True),
+        Spec('substeps', 10, 'RK4 sub-steps per period', minimum=1, maximum=10000),
+        Spec('command_timeout', 0.5, 'realtime: zero thrust after this long without a command '
+             '[s]', minimum=0.0, maximum=3600.0),
+        Spec('lockstep_timeout', 2.0, 'lockstep: longest wait for one step command [s]',
+             minimum=0.001, maximum=3600.0),
+        Spec('lockstep_retry', 0.05, 'lockstep: odom retransmission interval while waiting [s]',
+             minimum=0.001, maximum=60.0),
+        Spec('lockstep_on_timeout', 'wait', "lockstep miss: 'wait' (deterministic) or 'hold' "
+             '(advance with the held command)'),
+        Spec('duration', 0.0, 'simulated time after which the node exits [s]; 0: run forever',
+             minimum=0.0, maximum=1e9),
+    ]
+
+
+def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig:
+    tree = nested(values)
+    n = len(names)
+    plant = PlantParameters.from_mapping(tree, dof_names=names)
+    mode = str(tree['mode'])
+    if mode not in MODES:
+        raise ConfigError('mode', f'must be one of {list(MODES)} (got {mode!r})')
+    on_timeout = str(tree['lockstep_on_timeout'])
+    if on_timeout not in ('wait', 'hold'):
+        raise ConfigError('lockstep_on_timeout', f"must be 'wait' or 'hold' (got {on_timeout!r})")
+    return PlantConfig(
+        plant, float_list(tree['initial_position'], 'initial_position', n),
+        float_list(tree['initial_velocity'], 'initial_velocity', n), str(tree['world_frame']),
+        str(tree['body_frame']), mode, as_float(tree['rate'], 'rate', strictly_positive=True),
+        as_int(tree['substeps'], 'substeps', minimum=1),
+        as_float(tree['command_timeout'], 'command_timeout', minimum=0.0),
+        as_float(tree['lockstep_timeout'], 'lockstep_timeout', strictly_positive=True),
+        as_float(tree['lockstep_retry'], 'lockstep_retry', strictly_positive=True), on_timeout,
+        as_float(tree['duration'], 'duration', minimum=0.0))
+
+
+class PlantNode(Node):
+    """The plant adapter; topic names are constructor arguments (relative by default)."""
+
+    def __init__(self, *, context: Context | None = None, node_name: str = 'plant',
+                 odom_topic: str = 'odom', cmd_topic: str = 'cmd_wrench',
+                 status_topic: str = 'plant/status', **kwargs: Any) -> None:
+        super().__init__(node_name, context=context, **kwargs)
+        names = self.declare_parameter('dof_names', list(DOF_NAMES), Spec(
+            'dof_names', list(DOF_NAMES), 'simulated DOFs', read_only=True).descriptor()).value
+        self._slots = conv.dof_slots(names)
+        values = declare(self, parameter_specs(len(names)))
+        self._params = Validated(self, values, lambda v: parse_config(v, names), self._apply)
+        cfg = self._params.config
+        self._cfg = cfg
+        self._apply(cfg, ())
+        self._x = cfg.initial_position[None].copy()
+        self._v = cfg.initial_velocity[None].copy()
+        self._tau = np.zeros((1, len(names)))
+        self._lockstep = cfg.mode == 'lockstep'
+        self._period_ns = cfg.period_ns
+        self._end_ns = conv.seconds_to_ns(cfg.duration) if cfg.duration > 0 else None
+        self._t_ns = 0                       # simulated time of the state x, v
+        self._k = 0
+        self.done = False
+        self.exit_status = 0
+        # statistics
+        self._latency = np.zeros(LATENCY_CAPACITY)
+        self._n_latency = 0
+        self._misses = self._dropped = self._overruns = self._commands = 0
+        self._odom = conv.odometry_message(cfg.world_frame, cfg.body_frame)
+        self._clock_msg = Clock()
+        self._odom_pub = self.create_publisher(Odometry, odom_topic, 10)
+        self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
+        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd, 10)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/reset_stats', self._on_reset_stats)
+        self.create_timer(1.0, self._publish_status)
+        if self._lockstep:
+            self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+            self._started = False
+            self._sent_wall = self._step_wall = time.monotonic()
+            self.create_timer(cfg.lockstep_retry, self._on_retry)
+            self._publish_step()
+        else:
+            self._sent_ns = -1
+            self._answered_ns = -1
+            self._last_cmd_wall = time.monotonic()
+            self._timed_out = False
+            self._last_tick: int | None = None
+            self.create_timer(1.0 / cfg.rate, self._on_tick)
+        self.get_logger().info(f'plant: {cfg.mode} at {cfg.rate:g} Hz on {list(names)}')
+
+    def _apply(self, cfg: PlantConfig, changed: Sequence[str]) -> None:
+        psi = cfg.plant.psi[None]
+        self._m, self._dq = psi[..., 0].copy(), psi[..., 1].copy()
+        self._dl, self._b = psi[..., 2].copy(), psi[..., 3].copy()
+        self._substeps = cfg.substeps
+        self._cfg = cfg
+        if changed:
+            self.get_logger().info(f'parameters {list(changed)} applied')
+
+    def _advance(self) -> None:
+        if not np.isfinite(self._tau).all():
+            self.get_logger().warn('non-finite cmd_wrench: zero thrust', throttle_duration_sec=5)
+            self._tau[:] = 0.0
+        self._x, self._v = advance_batch(self._x, self._v, self._tau, self._m, self._dq,
+                                         self._dl, self._b, self._period_ns / conv.NS_PER_S,
+                                         self._substeps)
+        self._t_ns += self._period_ns
+        self._k += 1
+        if self._end_ns is not None and self._t_ns >= self._end_ns:
+            self._finish()
+
+    def _finish(self) -> None:
+        self.done = True
+        self._publish_status()
+        self.get_logger().info(f'plant: done at t = {self._t_ns / conv.NS_PER_S:.3f} s; '
+                               + ', '.join(f'{k.key}={k.value}' for k in self._stats()))
+
+    # --- lockstep -----------------------------------------------------------------------------
+    def _publish_step(self) -> None:
+        conv.set_stamp(self._clock_msg.clock, self._t_ns)
+        self._clock_pub.publish(self._clock_msg)
+        conv.write_odometry(self._odom, self._t_ns, self._slots, self._x[0], self._v[0])
+        self._odom_pub.publish(self._odom)
+        self._sent_wall = self._step_wall = time.monotonic()
+
+    def _on_retry(self) -> None:
+        if self.done:
+            return
+        now = time.monotonic()
+        if now - self._sent_wall >= self._cfg.lockstep_retry:
+            self._odom_pub.publish(self._odom)
+            self._sent_wall = now
+        if self._started and now - self._step_wall > self._cfg.lockstep_timeout:
+            self._misses += 1
+            self.get_logger().warn(f'lockstep: no cmd_wrench for t = {self._t_ns / 1e9:.3f} s '
+                                   f'within {self._cfg.lockstep_timeout} s (misses: '
+                                   f'{self._misses}); {self._cfg.lockstep_on_timeout}')
+            self._step_wall = now
+            if self._cfg.lockstep_on_timeout == 'hold':
+                self._advance()
+                if not self.done:
+                    self._publish_step()
+
+    def _on_cmd(self, msg: WrenchStamped) -> None:
+        ns = conv.stamp_to_ns(msg.header.stamp)
+        if self._lockstep:
+            if ns != self._t_ns or self.done:
+                return                      # a repeated or stale answer
+            self._started = True
+            self._commands += 1
+            conv.read_wrench(msg, self._slots, self._tau[0])
+            self._advance()
+            if not self.done:
+                self._publish_step()
+            return
+        self._record_latency(self.get_clock().now().nanoseconds - ns)
+        if ns == self._sent_ns:
+            self._answered_ns = ns
+        conv.read_wrench(msg, self._slots, self._tau[0])
+        self._commands += 1
+        self._last_cmd_wall = time.monotonic()
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info('cmd_wrench resumed')
+
+    # --- realtime -----------------------------------------------------------------------------
+    def _on_tick(self) -> None:
+        if self.done:
+            return
+        now = time.monotonic_ns()
+        if self._last_tick is not None and now - self._last_tick > 1.5 * self._period_ns:
+            self._overruns += (now - self._last_tick) // self._period_ns - 1
+        self._last_tick = now
+        if self._sent_ns >= 0 and self._answered_ns != self._sent_ns:
+            self._dropped += 1
+        if not self._timed_out and now / 1e9 - self._last_cmd_wall > self._cfg.command_timeout:
+            self._timed_out = True
+            self.get_logger().warn(f'no cmd_wrench for {self._cfg.command_timeout} s: '
+                                   'applying zero thrust')
+        if self._timed_out:
+            self._tau[:] = 0.0
+        self._advance()
+        stamp = self.get_clock().now().nanoseconds
+        conv.write_odometry(self._odom, stamp, self._slots, self._x[0], self._v[0])
+        self._odom_pub.publish(self._odom)
+        self._sent_ns = stamp
+
+    def _record_latency(self, ns: int) -> None:
+        self._latency[self._n_latency % LATENCY_CAPACITY] = ns * 1e-3
+        self._n_latency += 1
+
+    # --- services and status ------------------------------------------------------------------
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self._x = self._cfg.initial_position[None].copy()
+        self._v = self._cfg.initial_velocity[None].copy()
+        self._tau[:] = 0.0
+        response.success, response.message = True, 'state reset to the initial state'
+        return response
+
+    def _on_reset_stats(self, request: Trigger.Request, response: Trigger.Response
+                        ) -> Trigger.Response:
+        self._n_latency = self._misses = self._dropped = self._overruns = self._commands = 0
+        self._stats_k0 = self._k
+        response.success, response.message = True, 'statistics reset'
+        return response
+
+    def _stats(self) -> list[KeyValue]:
+        n = min(self._n_latency, LATENCY_CAPACITY)
+        lat = self._latency[:n]
+        p50, p99, top = (np.percentile(lat, 50), np.percentile(lat, 99), lat.max()) if n else (
+            float('nan'),) * 3
+        values = {'mode': self._cfg.mode, 'steps': self._k,
+                  'steps_since_reset': self._k - getattr(self, '_stats_k0', 0),
+                  'sim_time': self._t_ns / conv.NS_PER_S, 'commands': self._commands,
+                  'misses': self._misses, 'dropped': self._dropped, 'overruns': self._overruns,
+                  'latency_p50_us': p50, 'latency_p99_us': p99, 'latency_max_us': top,
+                  'done': self.done}
+        return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+
+    def _publish_status(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        level = DiagnosticStatus.WARN if self._misses or self._dropped else DiagnosticStatus.OK
+        msg.status = [DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                                       message=self._cfg.mode, values=self._stats())]
+        self._status_pub.publish(msg)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node('plant', lambda context: PlantNode(context=context), args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

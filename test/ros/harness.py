@@ -1,0 +1,175 @@
+"""Reusable harness for node tests over real DDS: processes, a probe node, bounded waits.
+
+- :class:`Session`: one per pytest session; owns a ``ROS_DOMAIN_ID`` of its own, the child
+  environment (LOCALHOST discovery, the shipped Fast DDS profile, logs in a temp dir) and the
+  /dev/shm bookkeeping (files created by the session are removed at the end).
+- :meth:`Session.graph` gives a :class:`rov_control.bringup.NodeGraph` whose children are
+  stopped (SIGINT -> SIGTERM -> SIGKILL, by PID) when the ``with`` block ends.
+- :class:`Probe`: a node in the test process on a private ``rclpy.context.Context``: subscribe
+  and collect, wait for a condition with a timeout (spinning, never sleeping), call services,
+  set parameters. Always use it as a context manager so the context is shut down.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+import os
+from pathlib import Path
+import random
+import sys
+import time
+from typing import Any, Callable, Iterator, Sequence, TypeVar
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+
+from rov_control import bringup
+
+REPO = Path(__file__).resolve().parents[2]
+T = TypeVar('T')
+
+
+def pick_domain_id() -> int:
+    """A domain id for this session: 100 + pid % 100 (away from the default 0)."""
+    return 100 + os.getpid() % 100
+
+
+class Session:
+    """Per-session ROS environment for child nodes and the probe."""
+
+    def __init__(self, tmp: Path, domain_id: int | None = None) -> None:
+        self.tmp = Path(tmp)
+        self.domain_id = pick_domain_id() if domain_id is None else domain_id
+        self.env = bringup.ros_environment(domain_id=self.domain_id, log_dir=self.tmp / 'ros')
+        self.shm_before = bringup.shm_files()
+        self._count = 0
+
+    def apply_to_this_process(self) -> None:
+        """The probe (in this process) must use the same domain and discovery settings."""
+        for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR', 'ROS_HOME',
+                    'FASTRTPS_DEFAULT_PROFILES_FILE', 'RMW_IMPLEMENTATION'):
+            if key in self.env:
+                os.environ[key] = self.env[key]
+
+    @contextmanager
+    def graph(self, label: str = 'graph') -> Iterator[bringup.NodeGraph]:
+        self._count += 1
+        graph = bringup.NodeGraph(env=self.env, log_dir=self.tmp / f'{self._count:02d}-{label}',
+                                  cwd=REPO)
+        try:
+            yield graph
+        finally:
+            graph.shutdown(timeout=5.0, kill_timeout=2.0)
+
+    def cleanup(self) -> list[str]:
+        return bringup.cleanup_shm(self.shm_before)
+
+
+def node(graph: bringup.NodeGraph, module: str, *, name: str, namespace: str | None = None,
+         params_files: Sequence[str | Path] = (), parameters: dict[str, Any] | None = None
+         ) -> bringup.Child:
+    """Start ``python -m module`` as node ``name`` (in ``namespace``) in ``graph``."""
+    argv = bringup.node_argv(module, name=name, namespace=namespace, params_files=params_files,
+                             parameters=parameters or {}, python=sys.executable)
+    label = f'{namespace.strip("/")}-{name}' if namespace else name
+    return graph.start(label, argv)
+
+
+class Probe:
+    """A test-process node on a private context; ``with Probe('probe') as probe: ...``."""
+
+    def __init__(self, name: str = 'probe', namespace: str = '') -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.
+                   SignalHandlerOptions.NO)
+        suffix = f'{os.getpid()}_{random.randrange(1 << 30)}'
+        self.node = Node(f'{name}_{suffix}', namespace=namespace, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self) -> Probe:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def collect(self, msg_type: Any, topic: str, qos: QoSProfile | int = 100,
+                callback: Callable[[Any], None] | None = None) -> list[Any]:
+        """Subscribe to ``topic``; returns the list the messages are appended to."""
+        received: list[Any] = []
+
+        def on_message(msg: Any) -> None:
+            received.append(msg)
+            if callback is not None:
+                callback(msg)
+        self.node.create_subscription(msg_type, topic, on_message, qos)
+        return received
+
+    def wait_for(self, condition: Callable[[], bool], timeout: float,
+                 what: str = 'condition') -> None:
+        """Spin until ``condition()`` holds; AssertionError after ``timeout`` [s]."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=min(0.05, remaining))
+
+    def wait_for_messages(self, received: list[Any], count: int, timeout: float,
+                          what: str = 'messages') -> None:
+        self.wait_for(lambda: len(received) >= count, timeout, f'{count} {what}')
+
+    def call(self, srv_type: Any, service: str, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service (waiting for it to appear) and return the response."""
+        client = self.node.create_client(srv_type, service)
+        try:
+            deadline = time.monotonic() + timeout
+            self.wait_for(client.service_is_ready, timeout, f'service {service}')
+            future = client.call_async(request)
+            self.wait_for(future.done, max(0.1, deadline - time.monotonic()),
+                          f'response of {service}')
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node_name: str, values: dict[str, Any],
+                       timeout: float = 10.0) -> list[Any]:
+        """SetParameters on ``node_name`` (fully qualified); the SetParametersResult list."""
+        from rcl_interfaces.srv import SetParameters
+        request = SetParameters.Request()
+        request.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        return list(self.call(SetParameters, f'{node_name}/set_parameters', request,
+                              timeout).results)
+
+    def get_parameters(self, node_name: str, names: Sequence[str],
+                       timeout: float = 10.0) -> list[Any]:
+        from rcl_interfaces.srv import GetParameters
+        request = GetParameters.Request(names=list(names))
+        response = self.call(GetParameters, f'{node_name}/get_parameters', request, timeout)
+        return [Parameter.from_parameter_msg(_named(n, v)).value
+                for n, v in zip(names, response.values)]
+
+
+def _named(name: str, value: Any) -> Any:
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    return ParameterMsg(name=name, value=value)
+
+
+def wait_exit(child: bringup.Child, timeout: float) -> int:
+    """The exit status of ``child`` once it has exited; AssertionError after ``timeout``."""
+    assert child.process is not None
+    try:
+        return child.process.wait(timeout)
+    except Exception as error:  # subprocess.TimeoutExpired
+        raise AssertionError(f'{child.name} still running after {timeout} s') from error

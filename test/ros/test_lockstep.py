@@ -1,0 +1,59 @@
+"""Lockstep equivalence: a lockstep ROS run of a scenario equals the offline simulator.
+
+Plant, controller and reference run as three processes over DDS; the test records what the
+controller publishes (controller/error: dx, dv, tau; controller/estimates: Psi^_k) and compares
+every step with :func:`rov_control.simulator.simulate` on the same scenario, to 1e-9. The only
+difference between the two computations is the reference: offline the sinusoid is evaluated
+directly, over ROS it is the quintic Hermite through knots 0.05 s apart (~1e-12 m, amplified by
+at most k_p ~ 3e2 in tau), and stamps [ns] / 1e9 vs k * T (1 ulp).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+import harness
+from rov_control.bringup import scenario_node_parameters
+from rov_control.nodes.conversions import read_estimates, stamp_to_ns
+from rov_control.scenario import load_scenarios
+from rov_control.simulator import simulate
+
+TOLERANCE = 1e-9
+
+
+@pytest.mark.parametrize('law', ['el', 'anl'])
+def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, law):
+    scenario = load_scenarios(scenario_path, laws=[law])[0]
+    offline = simulate(scenario)
+    n = scenario.n_steps
+    params = scenario_node_parameters(scenario, mode='lockstep')
+    ns = f'lock_{law}'
+    errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
+    estimates = probe.collect(Float64MultiArray, f'/{ns}/controller/estimates', 5000)
+    with ros_session.graph(f'lockstep-{law}') as graph:
+        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+                             parameters=params['plant'])
+        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+                     namespace=ns, parameters=params['controller'])
+        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+                     namespace=ns, parameters=params['reference'])
+        probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
+                       plant.returncode() not in (None, 0), 60.0, f'{n} control cycles')
+        assert harness.wait_exit(plant, 10.0) == 0, plant.output()
+        assert 'misses=0' in plant.output()
+    assert len(errors) == n and len(estimates) == n     # one message per step, no duplicates
+    stamps = np.array([stamp_to_ns(m.header.stamp) for m in errors])
+    np.testing.assert_array_equal(stamps, np.arange(n) * 10_000_000)
+    dx = np.array([m.position for m in errors])
+    dv = np.array([m.velocity for m in errors])
+    tau = np.array([m.effort for m in errors])
+    psi = np.array([read_estimates(m) for m in estimates])
+    np.testing.assert_allclose(dx, offline.dx[:, 0], rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(dv, offline.dv[:, 0], rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(tau, offline.tau[:, 0], rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(psi, offline.psi_hat[:, 0], rtol=0, atol=TOLERANCE)
+    if law == 'anl':   # the estimates really moved, so the comparison is not vacuous
+        assert np.abs(psi[-1] - psi[0]).max() > 1.0
