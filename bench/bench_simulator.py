@@ -160,7 +160,7 @@ def write_c_input(path: Path, scenarios: Sequence[Scenario]) -> None:
 
 
 def run_c(exe: Path, input_path: Path, threads: int, shape: tuple[int, ...],
-          repeats: int = 3) -> dict[str, Any]:
+          repeats: int = 1) -> dict[str, Any]:
     """Run the C loop ``repeats`` times; best time, its checksum and metrics."""
     out_path = input_path.with_suffix('.metrics')
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
@@ -192,36 +192,53 @@ def time_simulate(scenarios: Sequence[Scenario], repeats: int = 3, **kwargs: Any
     return best, result
 
 
-def measure_batch(n_runs: int, duration: float, c_exes: dict[str, Path],
-                  threads: int) -> dict[str, Any]:
+def measure_batch(n_runs: int, duration: float, c_exes: dict[str, Path], threads: int,
+                  repeats: int = 3) -> dict[str, Any]:
+    """simulate() and every C build on one batch: best of ``repeats`` after a warm-up call.
+
+    The rounds interleave numba and C so that load from other processes on the shared cores
+    hits both alike. The ``-ffp-contract=off`` build is a correctness check and runs once.
+    """
     scenarios = bench_batch(n_runs, duration)
     n_steps = scenarios[0].n_steps
     dof_steps = n_runs * N_DOFS * n_steps
-    best, result = time_simulate(scenarios, record=False)
-    numba_metrics = metrics_array(result)
-    if not np.all(numba_metrics[..., METRICS.index('steps')] == n_steps):
-        raise RuntimeError(f'batch {n_runs}: a loop diverged; the benchmark needs full runs')
+    result = simulate(scenarios, record=False)  # warm-up, excluded
     started = time.perf_counter()
     batch_arrays(scenarios)
     sample_references(scenarios, np.arange(n_steps) * scenarios[0].control_period)
     prepare_s = time.perf_counter() - started
-    row: dict[str, Any] = {'batch': n_runs, 'duration_s': duration, 'dof_steps': dof_steps,
-                           'numba_s': best, 'numba_rate': dof_steps / best,
-                           'prepare_s': prepare_s, 'numba_checksum': sequential_sum(
-                               numba_metrics), 'c': {}}
+    numba_metrics = metrics_array(result)
+    if not np.all(numba_metrics[..., METRICS.index('steps')] == n_steps):
+        raise RuntimeError(f'batch {n_runs}: a loop diverged; the benchmark needs full runs')
     input_path = BUILD_DIR / f'input_{n_runs}.bin'
     write_c_input(input_path, scenarios)
+    best = dict.fromkeys(['numba', *c_exes], float('inf'))
+    runs: dict[str, dict[str, Any]] = {}
     try:
-        for name, exe in c_exes.items():
-            run = run_c(exe, input_path, threads if 'omp' in name else 1, numba_metrics.shape)
-            row['c'][name] = {
-                'threads': run['threads'], 'best_s': run['best_s'],
-                'rate': dof_steps / run['best_s'], 'checksum': run['checksum'],
-                'max_rel_diff': max_relative_difference(run['metrics'], numba_metrics),
-                'bit_identical': bool(np.array_equal(run['metrics'], numba_metrics)),
-            }
+        for round_ in range(repeats):
+            started = time.perf_counter()
+            result = simulate(scenarios, record=False)
+            best['numba'] = min(best['numba'], time.perf_counter() - started)
+            for name, exe in c_exes.items():
+                if name.endswith('-exact') and round_ > 0:
+                    continue
+                runs[name] = run_c(exe, input_path, threads if 'omp' in name else 1,
+                                   numba_metrics.shape, repeats=1)
+                best[name] = min(best[name], runs[name]['best_s'])
     finally:
         input_path.unlink(missing_ok=True)
+    numba_metrics = metrics_array(result)
+    row: dict[str, Any] = {'batch': n_runs, 'duration_s': duration, 'dof_steps': dof_steps,
+                           'numba_s': best['numba'], 'numba_rate': dof_steps / best['numba'],
+                           'prepare_s': prepare_s,
+                           'numba_checksum': sequential_sum(numba_metrics), 'c': {}}
+    for name, run in runs.items():
+        row['c'][name] = {
+            'threads': run['threads'], 'best_s': best[name], 'rate': dof_steps / best[name],
+            'checksum': run['checksum'],
+            'max_rel_diff': max_relative_difference(run['metrics'], numba_metrics),
+            'bit_identical': bool(np.array_equal(run['metrics'], numba_metrics)),
+        }
     return row
 
 
@@ -275,7 +292,8 @@ def format_report(report: dict[str, Any]) -> str:
                  f'{report["numba_version"]}, {threads} thread(s), layer '
                  f'{report["threading_layer"]}; cc: {report["cc"]}')
     lines.append('rates in million DOF-steps/s; ratio = numba / C; fair = C -O2 OpenMP at '
-                 f'{threads} threads; best of 3')
+                 f'{threads} threads; best of 3; load average at start '
+                 f'{report["load_average"]:.2f} (other processes share the cores)')
     names = [n for n in ('O2', 'O2-omp', 'O3', 'O3-omp') if n in report['c_builds']]
     header = (f'{"batch":>6} {"dur[s]":>7} {"DOF-steps":>10} {"numba[s]":>8} {"numba":>7}'
               + ''.join(f' {"C " + n:>9}' for n in names)
@@ -298,11 +316,11 @@ def format_report(report: dict[str, Any]) -> str:
     if exact:
         lines.append(f'C -O2 -ffp-contract=off metrics bit-identical to numba: '
                      f'{"yes" if all(exact) else "NO"} (all batches); default gcc contracts '
-                     'to FMA, hence the ~1e-13 differences above (tolerance 1e-9)')
+                     'to FMA, hence the small differences above (tolerance 1e-9)')
     for row in report['batches']:
         c_sum = row['c'].get('O2', row['c'].get('O2-omp', {})).get('checksum', float('nan'))
         lines.append(f'  batch {row["batch"]}: checksum numba {row["numba_checksum"]:.15e} '
-                     f'C {c_sum:.15e}; simulate() set-up (stacking, reference) '
+                     f'C {c_sum:.15e}; simulate() set-up (stacking, sampling the reference) '
                      f'{row["prepare_s"] * 1e3:.1f} ms of {row["numba_s"] * 1e3:.0f} ms')
     big = [row for row in report['batches'] if row['batch'] >= 1000 and 'O2-omp' in row['c']]
     if big:
@@ -338,6 +356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import numba
 
     threads = int(numba.get_num_threads())
+    load_average = os.getloadavg()[0]
     c_exes, notes = build_c(args.cc)
     if args.quick:
         budget = {1: 2e5, 100: 4e5, 1000: 4e5}
@@ -355,7 +374,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     cc_version = subprocess.run([args.cc, '--version'], capture_output=True,
                                 text=True).stdout.splitlines()[:1]
     report = {
-        'quick': args.quick, 'threads': threads, 'numba_version': numba.__version__,
+        'quick': args.quick, 'threads': threads, 'load_average': load_average,
+        'numba_version': numba.__version__,
         'threading_layer': numba.threading_layer(), 'numpy_version': np.__version__,
         'cc': cc_version[0] if cc_version else args.cc,
         'c_builds': {name: C_BUILDS[name] for name in c_exes}, 'batches': rows,

@@ -253,8 +253,12 @@ class NodeGraph:
 
 
 def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
-                             knot_spacing: float = 0.05) -> dict[str, dict[str, object]]:
+                             knot_spacing: float | None = None) -> dict[str, dict[str, object]]:
     """ROS parameters of plant, controller and reference that reproduce a Scenario.
+
+    A sinusoid is sent as knots ``knot_spacing`` apart (default: the control period, so that
+    every control sample falls on a knot and the controller gets the sinusoid's exact x_d, v_d
+    and vd'; at 0.05 s spacing vd' is off by ~1e-10, i.e. m vd' by ~1e-8 N).
 
     The reference must be a sinusoid, setpoint or knots (waypoints/csv) of the core; the
     controller waits for the reference (the lockstep plant waits for the controller), so the
@@ -291,7 +295,7 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
                          phase=[float(v) for v in ref.phase],
                          offset=[float(v) for v in ref.offset],
                          duration=float(s.duration) + 1.0,  # type: ignore[attr-defined]
-                         knot_spacing=knot_spacing)
+                         knot_spacing=float(knot_spacing or s.control_period))  # type: ignore
     elif isinstance(ref, Setpoint):
         reference.update(type='setpoint', position=[float(v) for v in ref.position])
     elif isinstance(ref, Knots):

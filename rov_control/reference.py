@@ -80,7 +80,8 @@ def quintic_coefficients(h, p0, v0, a0, p1, v1, a1) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Knots:
-    """Quintic Hermite interpolation through knots (times (K,), positions/velocities/accels (K, D))."""
+    """Quintic Hermite interpolation through knots: times (K,), positions/velocities/accelerations
+    (K, D)."""
 
     times: np.ndarray
     positions: np.ndarray

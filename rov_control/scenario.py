@@ -150,9 +150,9 @@ def load_scenarios_text(text: str, *, base_dir: Path | None = None,
 def scenarios_from_document(doc: Any, *, base_dir: Path | None = None, name: str = 'scenario',
                             laws: Sequence[str] | None = None) -> list[Scenario]:
     check_keys(doc, SCENARIO_KEYS, '')
-    sweep = dict(doc.get('sweep') or {})
     if not isinstance(doc.get('sweep', {}) or {}, Mapping):
         raise ConfigError('sweep', 'must be a mapping of dotted keys to lists of values')
+    sweep = dict(doc.get('sweep') or {})
     if laws is not None:
         sweep['controller.law'] = list(LAW_KEYS) if list(laws) == ['all'] else list(laws)
     base = {k: v for k, v in doc.items() if k != 'sweep'}
@@ -170,8 +170,8 @@ def scenarios_from_document(doc: Any, *, base_dir: Path | None = None, name: str
             _set_dotted(run, key, value)
             if len(sweep[key]) > 1 or key == 'controller.law':
                 parts.append(_label(key, value, only=len(sweep) == 1))
-        scenarios.append(scenario_from_mapping(run, base_dir=base_dir, name=name,
-                                               label='_'.join(parts) or str(run.get('name', name))))
+        label = '_'.join(parts) or str(run.get('name', name))
+        scenarios.append(scenario_from_mapping(run, base_dir=base_dir, name=name, label=label))
     return scenarios
 
 
@@ -199,7 +199,13 @@ def scenario_from_mapping(doc: Mapping[str, Any], *, base_dir: Path | None = Non
     check_keys(doc, SCENARIO_KEYS - {'sweep'}, '')
     plant_spec = doc.get('plant', 'jhu_rov.yaml')
     if isinstance(plant_spec, str):
-        plant = plant_from_file(_resolve(plant_spec, base_dir))
+        plant_file = _resolve(plant_spec, base_dir)
+        try:
+            plant = plant_from_file(plant_file)
+        except ConfigError as error:
+            key = error.key if error.key.startswith(str(plant_file)) else (
+                f'{plant_file}: {error.key}')
+            raise ConfigError(f'plant ({key})', error.reason) from None
     else:
         try:
             plant = plant_from_document(plant_spec, 'plant')

@@ -20,7 +20,8 @@ class _NoAliasLoader(yaml.SafeLoader):
     def compose_node(self, parent: Any, index: Any) -> Any:  # type: ignore[override]
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
-            raise ConfigError('<yaml>', f'aliases are not allowed (line {event.start_mark.line + 1})')
+            line = event.start_mark.line + 1
+            raise ConfigError('<yaml>', f'aliases are not allowed (line {line})')
         return super().compose_node(parent, index)
 
 

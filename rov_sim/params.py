@@ -105,4 +105,5 @@ class PlantParameters:
                                dof_names=tuple(self.dof_names[i] for i in idx))
 
     def as_mapping(self) -> dict[str, list[float]]:
-        return {name: [float(v) for v in col] for name, col in zip(PARAM_NAMES, self.psi_columns())}
+        return {name: [float(v) for v in column]
+                for name, column in zip(PARAM_NAMES, self.psi_columns())}

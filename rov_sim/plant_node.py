@@ -7,8 +7,9 @@ The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``subs
 - ``realtime``: a wall-clock timer at ``rate`` [Hz] advances one period with the latest command
   and publishes odometry stamped with the node clock. After ``command_timeout`` [s] without a
   command the thrust is zero (logged once, and again once when commands resume). A cycle whose
-  command has not arrived by the next tick is counted as dropped; the latency from odometry
-  stamp to command receipt is measured for every command.
+  command has not arrived by the next tick is counted as dropped; a tick that comes whole
+  periods late counts them as overruns and advances them too (simulated time keeps up with the
+  wall clock). The latency from odometry stamp to command receipt is measured for every command.
 - ``lockstep``: the plant owns simulated time (starting at 0). It publishes ``/clock`` and
   ``odom`` for t_k, waits for the ``cmd_wrench`` stamped t_k, then advances. While waiting it
   retransmits odom every ``lockstep_retry`` s (the controller answers a repeated stamp with the
@@ -246,8 +247,11 @@ class PlantNode(Node):
         if self.done:
             return
         now = time.monotonic_ns()
+        steps = 1
         if self._last_tick is not None and now - self._last_tick > 1.5 * self._period_ns:
-            self._overruns += (now - self._last_tick) // self._period_ns - 1
+            late = (now - self._last_tick) // self._period_ns - 1   # whole periods skipped
+            self._overruns += late
+            steps += min(late, 100)          # catch up: simulated time keeps up with the wall
         self._last_tick = now
         if self._sent_ns >= 0 and self._answered_ns != self._sent_ns:
             self._dropped += 1
@@ -257,7 +261,11 @@ class PlantNode(Node):
                                    'applying zero thrust')
         if self._timed_out:
             self._tau[:] = 0.0
-        self._advance()
+        for _ in range(steps):
+            if not self.done:
+                self._advance()
+        if self.done:
+            return
         stamp = self.get_clock().now().nanoseconds
         conv.write_odometry(self._odom, stamp, self._slots, self._x[0], self._v[0])
         self._odom_pub.publish(self._odom)

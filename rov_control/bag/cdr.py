@@ -171,6 +171,21 @@ class CdrBatch(NamedTuple):
     lengths: NDArray[np.int64]
 
 
+class CdrSegments(NamedTuple):
+    """Messages spread over several buffers (e.g. one per MCAP chunk), in order part by part.
+
+    Decoding views each buffer in place (evenly spaced messages need no copy).
+    """
+
+    parts: tuple[CdrBatch, ...]
+
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    Payloads: TypeAlias = 'Sequence[bytes] | np.ndarray | CdrBatch | CdrSegments'
+
+
 # --------------------------------------------------------------------------------------------
 # Layouts
 
@@ -575,41 +590,80 @@ def gather_rows(buf: NDArray[np.uint8], offsets: NDArray[np.int64], width: int) 
     return np.lib.stride_tricks.sliding_window_view(buf, width)[offsets]
 
 
-def _group_rows(batch: CdrBatch, idx: NDArray[np.int64], width: int) -> NDArray[np.uint8]:
-    """(n, width) contiguous rows of the messages ``idx`` (all of length ``width``)."""
-    return np.ascontiguousarray(gather_rows(batch.buf, batch.offsets[idx], width))
+def _as_parts(payloads: object) -> tuple[CdrBatch, ...]:
+    if isinstance(payloads, CdrSegments):
+        return payloads.parts
+    return (as_batch(payloads),)  # type: ignore[arg-type]
+
+
+def _count(parts: tuple[CdrBatch, ...]) -> int:
+    return sum(int(p.offsets.shape[0]) for p in parts)
+
+
+def _rows_view(
+    buf: NDArray[np.uint8], offsets: NDArray[np.int64], width: int, dtype: np.dtype
+) -> np.ndarray:
+    """Structured view (or copy, if unevenly spaced) of the messages at ``offsets``."""
+    n = offsets.shape[0]
+    if n > 1:
+        steps = np.diff(offsets)
+        stride = int(steps[0])
+        if stride >= width and np.all(steps == stride):
+            return np.ndarray(shape=(n,), dtype=dtype, buffer=buf, offset=int(offsets[0]),
+                              strides=(stride,))
+    elif n == 1:
+        return np.ndarray(shape=(1,), dtype=dtype, buffer=buf, offset=int(offsets[0]))
+    rows = np.ascontiguousarray(gather_rows(buf, offsets, width))
+    return rows.view(dtype)[:, 0]
 
 
 def _decode_groups(
-    spec: tuple[tuple[object, ...], ...], batch: CdrBatch
+    spec: tuple[tuple[object, ...], ...], parts: tuple[CdrBatch, ...]
 ) -> list[tuple[NDArray[np.int64], _Layout, np.ndarray]]:
-    """Split ``batch`` into groups of one layout; return (indices, layout, structured rows)."""
-    n = batch.offsets.shape[0]
-    if batch.lengths.shape[0] != n:
-        raise BagFormatError('offsets and lengths differ in count')
-    if n and (batch.offsets.min() < 0 or (batch.offsets + batch.lengths).max() > batch.buf.size):
-        raise BagFormatError('message offsets/lengths outside the buffer')
+    """Split messages into groups of one layout; return (indices, layout, structured rows)."""
     groups: list[tuple[NDArray[np.int64], _Layout, np.ndarray]] = []
-    for width in np.unique(batch.lengths):
-        width = int(width)
-        idx = np.nonzero(batch.lengths == width)[0]
-        rows = _group_rows(batch, idx, width)
-        if width < _HEADER:
-            raise BagFormatError(f'CDR payload of {width} bytes is shorter than its header')
-        if not (np.all(rows[:, 1] == 1) and np.all(rows[:, 0] == 0)):
-            bad = int(np.nonzero((rows[:, 1] != 1) | (rows[:, 0] != 0))[0][0])
-            head = rows[bad, :4].tobytes().hex(' ')
-            raise BagFormatError(f'not little-endian XCDR1 (encapsulation {head}) in message '
-                                 f'{int(idx[bad])}')
-        while idx.shape[0]:
-            layout = _layout(spec, _parse_sizes(spec, rows[0].tobytes()))
-            arr = rows.view(layout.dtype(width))[:, 0]
-            match = np.ones(idx.shape[0], dtype=bool)
-            for name, value in layout.structural:
-                match &= arr[name] == value
-            groups.append((idx[match], layout, arr[match]))
-            idx, rows = idx[~match], rows[~match]
+    base = 0
+    for batch in parts:
+        n = batch.offsets.shape[0]
+        if batch.lengths.shape[0] != n:
+            raise BagFormatError('offsets and lengths differ in count')
+        if n and (batch.offsets.min() < 0
+                  or (batch.offsets + batch.lengths).max() > batch.buf.size):
+            raise BagFormatError('message offsets/lengths outside the buffer')
+        for width in np.unique(batch.lengths):
+            width = int(width)
+            idx = np.nonzero(batch.lengths == width)[0]
+            if width < _HEADER:
+                raise BagFormatError(f'CDR payload of {width} bytes is shorter than its header')
+            offsets = batch.offsets[idx]
+            head = _rows_view(batch.buf, offsets, width, _head_dtype(width))['h']
+            bad = (head[:, 0] != 0) | (head[:, 1] != 1)
+            if np.any(bad):
+                first = int(np.nonzero(bad)[0][0])
+                text = head[first].tobytes().hex(' ')
+                raise BagFormatError(f'not little-endian XCDR1 (encapsulation {text}) in '
+                                     f'message {base + int(idx[first])}')
+            while idx.shape[0]:
+                start = int(offsets[0])
+                layout = _layout(spec, _parse_sizes(spec, batch.buf[start:start + width]
+                                                    .tobytes()))
+                arr = _rows_view(batch.buf, offsets, width, layout.dtype(width))
+                match = np.ones(idx.shape[0], dtype=bool)
+                for name, value in layout.structural:
+                    match &= arr[name] == value
+                if np.all(match):
+                    groups.append((base + idx, layout, arr))
+                    break
+                groups.append((base + idx[match], layout, arr[match]))
+                idx, offsets = idx[~match], offsets[~match]
+        base += n
     return groups
+
+
+@functools.lru_cache(maxsize=1024)
+def _head_dtype(width: int) -> np.dtype:
+    return np.dtype({'names': ['h'], 'formats': [('u1', (4,))], 'offsets': [0],
+                     'itemsize': width})
 
 
 def _text(col: np.ndarray) -> NDArray[np.str_]:
@@ -654,14 +708,14 @@ def _empty(n: int, width: int) -> np.ndarray:
     return np.full((n, width), np.nan)
 
 
-def decode_odometry(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> OdometryArrays:
+def decode_odometry(payloads: Payloads) -> OdometryArrays:
     """Decode ``nav_msgs/msg/Odometry`` payloads into arrays (see :class:`OdometryArrays`).
 
     Raises:
         BagFormatError: a payload is short, corrupt or not little-endian XCDR1.
 
     """
-    batch = as_batch(payloads)
+    batch = _as_parts(payloads)
     parts = []
     for idx, layout, arr in _decode_groups(_ODOMETRY, batch):
         parts.append((idx, {
@@ -675,7 +729,7 @@ def decode_odometry(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> Odomet
             'pose_covariance': arr['pose_covariance'].reshape(-1, 6, 6),
             'twist_covariance': arr['twist_covariance'].reshape(-1, 6, 6),
         }))
-    n = batch.offsets.shape[0]
+    n = _count(batch)
     cols = _assemble(n, parts) if parts else {
         'stamp_ns': np.zeros(0, np.int64), 'frame_id': np.zeros(0, np.str_),
         'child_frame_id': np.zeros(0, np.str_), 'position': np.zeros((0, 3)),
@@ -686,14 +740,14 @@ def decode_odometry(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> Odomet
     return OdometryArrays(**cols)
 
 
-def decode_wrench(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> WrenchArrays:
+def decode_wrench(payloads: Payloads) -> WrenchArrays:
     """Decode ``geometry_msgs/msg/WrenchStamped`` payloads (see :class:`WrenchArrays`).
 
     Raises:
         BagFormatError: a payload is short, corrupt or not little-endian XCDR1.
 
     """
-    batch = as_batch(payloads)
+    batch = _as_parts(payloads)
     parts = []
     for idx, layout, arr in _decode_groups(_WRENCH, batch):
         parts.append((idx, {
@@ -702,7 +756,7 @@ def decode_wrench(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> WrenchAr
             'force': arr['force'],
             'torque': arr['torque'],
         }))
-    n = batch.offsets.shape[0]
+    n = _count(batch)
     cols = _assemble(n, parts) if parts else {
         'stamp_ns': np.zeros(0, np.int64), 'frame_id': np.zeros(0, np.str_),
         'force': np.zeros((0, 3)), 'torque': np.zeros((0, 3)),
@@ -710,14 +764,14 @@ def decode_wrench(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> WrenchAr
     return WrenchArrays(**cols)
 
 
-def decode_joint_state(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> JointStateArrays:
+def decode_joint_state(payloads: Payloads) -> JointStateArrays:
     """Decode ``sensor_msgs/msg/JointState`` payloads (see :class:`JointStateArrays`).
 
     Raises:
         BagFormatError: a payload is short or corrupt, or messages disagree in joint count.
 
     """
-    batch = as_batch(payloads)
+    batch = _as_parts(payloads)
     groups = _decode_groups(_JOINT_STATE, batch)
     width = 0
     for _, layout, _ in groups:
@@ -749,7 +803,7 @@ def decode_joint_state(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> Joi
             else:
                 raise BagFormatError(f'JointState {key} has {count} values for {width} joints')
         parts.append((idx, cols))
-    n = batch.offsets.shape[0]
+    n = _count(batch)
     out = _assemble(n, parts) if parts else {
         'stamp_ns': np.zeros(0, np.int64), 'frame_id': np.zeros(0, np.str_),
         'name': np.zeros((0, 0), np.str_), 'position': np.zeros((0, 0)),
@@ -759,7 +813,7 @@ def decode_joint_state(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> Joi
 
 
 def decode_float64_multiarray(
-    payloads: Sequence[bytes] | np.ndarray | CdrBatch,
+    payloads: Payloads,
 ) -> MultiArrayArrays:
     """Decode ``std_msgs/msg/Float64MultiArray`` payloads (see :class:`MultiArrayArrays`).
 
@@ -767,8 +821,8 @@ def decode_float64_multiarray(
         BagFormatError: a payload is short or corrupt, or messages disagree in element count.
 
     """
-    batch = as_batch(payloads)
-    n = batch.offsets.shape[0]
+    batch = _as_parts(payloads)
+    n = _count(batch)
     parts = []
     dims: set[tuple[tuple[str, ...], tuple[int, ...]]] = set()
     shaped = True
@@ -796,16 +850,16 @@ def decode_float64_multiarray(
     return MultiArrayArrays(out['data'], (), ())
 
 
-def decode_clock(payloads: Sequence[bytes] | np.ndarray | CdrBatch) -> ClockArrays:
+def decode_clock(payloads: Payloads) -> ClockArrays:
     """Decode ``rosgraph_msgs/msg/Clock`` payloads into (N,) times in ns.
 
     Raises:
         BagFormatError: a payload is short or not little-endian XCDR1.
 
     """
-    batch = as_batch(payloads)
+    batch = _as_parts(payloads)
     parts = [(idx, {'stamp_ns': _stamp(arr)}) for idx, _, arr in _decode_groups(_CLOCK, batch)]
-    n = batch.offsets.shape[0]
+    n = _count(batch)
     out = _assemble(n, parts) if parts else {'stamp_ns': np.zeros(0, np.int64)}
     return ClockArrays(**out)
 

@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 import zstandard
 
-from .cdr import CdrBatch, DECODERS, gather_rows
+from .cdr import CdrBatch, CdrSegments, DECODERS, gather_rows
 from .errors import BagError, BagFormatError, BagNotFoundError
 from .writer import custom_data_from_records, MCAP_MAGIC, ROSBAG2_RECORD
 
@@ -202,10 +202,8 @@ def scan_mcap(path: str | os.PathLike[str]) -> ScanResult:
                 problem = (f'truncated {name} record at offset {pos} ({length} bytes, '
                            f'{size - pos - 9} present)')
                 break
-            if first:
-                if op != 0x01:
-                    raise BagFormatError(f'{path}: first record is {name}, not Header')
-                first = False
+            if first and op != 0x01:
+                raise BagFormatError(f'{path}: first record is {name}, not Header')
             try:
                 if op == 0x06:
                     body = _Body(stream.read(min(length, 64 + 4096)))
@@ -214,6 +212,7 @@ def scan_mcap(path: str | os.PathLike[str]) -> ScanResult:
                     body = _Body(stream.read(length))
                     if op == 0x01:
                         profile = body.string()
+                        first = False
                     elif op == 0x03:
                         sid, sname, enc = body.u2(), body.string(), body.string()
                         schemas[sid] = SchemaInfo(sid, sname, enc, body.take(body.u4()))
@@ -245,6 +244,8 @@ def scan_mcap(path: str | os.PathLike[str]) -> ScanResult:
                 problem = f'malformed {name} record at offset {pos}: {exc}'
                 break
             pos += 9 + length
+    if first:
+        raise BagFormatError(f'{path}: no complete Header record ({problem})')
     return ScanResult(profile, schemas, channels, chunks, loose, metadata, complete, problem,
                       pos)
 
@@ -703,9 +704,23 @@ class BagReader:
         if decoder is None:
             raise BagFormatError(f'{self.path}: no array decoder for {msgtype} ({topic}); '
                                  f'known: {", ".join(sorted(DECODERS))}')
-        times, batch = self.read_topic_cdr(topic)
+        cid = self._by_topic[topic]
+        times: list[np.ndarray] = []
+        parts: list[CdrBatch] = []
+        for chunk in self._chunks:
+            entries = (chunk.index or {}).get(cid)
+            if entries is None or not entries.shape[0]:
+                continue
+            raw = self._raw(chunk)
+            offs, sizes = self._locate(raw, entries, cid)
+            times.append(entries[:, 0].astype(np.int64))
+            parts.append(CdrBatch(np.frombuffer(raw, dtype=np.uint8), offs, sizes))
+        t = np.concatenate(times) if times else np.zeros(0, dtype=np.int64)
+        payloads: CdrBatch | CdrSegments = CdrSegments(tuple(parts))
+        if self._loose.get(cid) or (t.shape[0] > 1 and np.any(np.diff(t) < 0)):
+            t, payloads = self.read_topic_cdr(topic)
         try:
-            return TopicArrays(times, decoder(batch))
+            return TopicArrays(t, decoder(payloads))
         except BagFormatError as exc:
             raise BagFormatError(f'{self.path}: {topic}: {exc}') from None
 

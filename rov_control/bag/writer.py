@@ -278,6 +278,7 @@ class McapFileWriter:
         self._reset_chunk()
         self._write(MCAP_MAGIC + _record(Header(profile=PROFILE, library=LIBRARY)))
         self._file.flush()
+        self._mark_good()
 
     # -- chunk state ------------------------------------------------------------------------
 
@@ -316,6 +317,7 @@ class McapFileWriter:
         self.schemas[schema.id] = schema
         self._write(_record(schema))
         self._file.flush()
+        self._mark_good()
         return schema.id
 
     def add_channel(
@@ -330,6 +332,7 @@ class McapFileWriter:
         self.channel_counts[channel.id] = 0
         self._write(_record(channel))
         self._file.flush()
+        self._mark_good()
         return channel.id
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
@@ -338,6 +341,7 @@ class McapFileWriter:
         self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(raw), name=name))
         self._write(raw)
         self._file.flush()
+        self._mark_good()
 
     def add_message(
         self, channel_id: int, log_time: int, publish_time: int, data: bytes, sequence: int = 0
@@ -427,6 +431,7 @@ class McapFileWriter:
         self.flushed_messages += self.chunk_messages
         self._reset_chunk()
         self.sync()
+        self._mark_good()
 
     def sync(self) -> None:
         """Flush Python's buffer to the OS (and fsync when enabled)."""
@@ -481,6 +486,34 @@ class McapFileWriter:
     def abort(self) -> None:
         """Close the file as it is (unfinished)."""
         self._file.close()
+
+    def _mark_good(self) -> None:
+        self._good = (self._pos, dict(self.channel_counts), self.message_count, self.start_ns,
+                      self.end_ns, self.flushed_messages)
+
+    def rollback(self) -> int:
+        """After an OSError (disk full, file too large): cut the file back to the end of the
+        last record written completely, drop the open chunk; return the messages dropped.
+
+        Writing can go on from there (:meth:`finish` included) once there is room again.
+        """
+        pos, counts, total, start, end, flushed = self._good
+        dropped = self.message_count - total
+        try:
+            self._file.close()          # its buffer cannot be written: discarded
+        except OSError:
+            pass
+        os.truncate(self.path, pos)
+        self._file = open(self.path, 'r+b')
+        self._file.seek(pos)
+        self._pos = pos
+        self.channel_counts = {cid: counts.get(cid, 0) for cid in self.channels}
+        self.message_count, self.start_ns, self.end_ns = total, start, end
+        self.flushed_messages = flushed
+        self._chunk_indexes = [c for c in self._chunk_indexes if c.chunk_start_offset < pos]
+        self._metadata_indexes = [m for m in self._metadata_indexes if m.offset < pos]
+        self._reset_chunk()
+        return dropped
 
 
 class _Topic:
@@ -783,6 +816,16 @@ class BagWriter:
             return False
         self._finish_chunk()
         return True
+
+    def discard_unwritten(self) -> int:
+        """After an OSError from a write: drop what did not reach the file (the open chunk, a
+        partly written record) so that :meth:`close` writes a valid bag of everything flushed
+        before. Returns the number of messages dropped."""
+        self._closed = False
+        dropped = self._file.rollback()
+        for t in self._topics.values():
+            t.count = self._file.channel_counts.get(t.channel_id, 0)
+        return dropped
 
     def _check_open(self) -> None:
         if self._closed:

@@ -1,5 +1,8 @@
 """Shared runs of the Section 4 scenario for the paper-claim and Lyapunov tests.
 
+Tests reach these through fixtures only (``import conftest`` is ambiguous when several test
+directories have one).
+
 The whole study (6 laws x 4 DOFs x 600 s) is simulated once per session at the documented
 control period T and once at T/2; the tests read the records. Halving T is how the tests tell a
 discretisation effect (it shrinks with T) from a property of the continuous-time closed loop
@@ -11,7 +14,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pytest
@@ -87,6 +90,23 @@ def with_period(doc: dict[str, Any], period: float) -> dict[str, Any]:
     changed = copy.deepcopy(doc)
     changed['control_period'] = period
     return changed
+
+
+@pytest.fixture
+def section4_doc() -> dict[str, Any]:
+    """A fresh copy of the section4.yaml document, for a test to change and run."""
+    return section4_document()
+
+
+@pytest.fixture(scope='session')
+def run_study() -> Callable[..., Study]:
+    """``run_study(doc, laws=None, period=None)``: simulate a scenario document as a Study."""
+
+    def run(doc: dict[str, Any], *, laws: list[str] | None = None,
+            period: float | None = None) -> Study:
+        return run_document(doc if period is None else with_period(doc, period), laws=laws)
+
+    return run
 
 
 @pytest.fixture(scope='session')

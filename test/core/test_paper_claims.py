@@ -1,4 +1,4 @@
-"""Section 4's claims, checked for every law on every DOF of Table 3 on config/scenarios/section4.yaml.
+"""Section 4's claims, for every law on every DOF of Table 3, on config/scenarios/section4.yaml.
 
 Section 4 reports: PD's errors stay bounded (and, Sec. 3.1, do not vanish: it tracks with a
 lasting error); EL and NL drive dx and dv to zero; AEL and ANL drive dv to zero with bounded

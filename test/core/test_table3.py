@@ -1,4 +1,4 @@
-"""Table 3: the physical parameters shipped in config/jhu_rov.yaml and the lumped form (Table 2)."""
+"""Table 3: the physical parameters in config/jhu_rov.yaml and their lumped form (Table 2)."""
 
 from __future__ import annotations
 

@@ -126,9 +126,21 @@ class Probe:
                 raise AssertionError(f'timed out after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=min(0.05, remaining))
 
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 20.0) -> None:
+        """Wait until ``count`` publishers of ``topic`` are in the graph (so a subscription made
+        before is matched before what they publish next; start the node that triggers the
+        traffic only after this)."""
+        self.wait_for(lambda: self.node.count_publishers(topic) >= count, timeout,
+                      f'{count} publisher(s) of {topic}')
+
     def wait_for_messages(self, received: list[Any], count: int, timeout: float,
                           what: str = 'messages') -> None:
         self.wait_for(lambda: len(received) >= count, timeout, f'{count} {what}')
+
+    def wait_exit(self, child: bringup.Child, timeout: float) -> int:
+        """Spin (so subscriptions keep receiving) until ``child`` exits; its exit status."""
+        self.wait_for(lambda: child.returncode() is not None, timeout, f'{child.name} to exit')
+        return int(child.returncode())  # type: ignore[arg-type]
 
     def call(self, srv_type: Any, service: str, request: Any, timeout: float = 10.0) -> Any:
         """Call a service (waiting for it to appear) and return the response."""

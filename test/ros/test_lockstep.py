@@ -2,10 +2,10 @@
 
 Plant, controller and reference run as three processes over DDS; the test records what the
 controller publishes (controller/error: dx, dv, tau; controller/estimates: Psi^_k) and compares
-every step with :func:`rov_control.simulator.simulate` on the same scenario, to 1e-9. The only
-difference between the two computations is the reference: offline the sinusoid is evaluated
-directly, over ROS it is the quintic Hermite through knots 0.05 s apart (~1e-12 m, amplified by
-at most k_p ~ 3e2 in tau), and stamps [ns] / 1e9 vs k * T (1 ulp).
+every step with :func:`rov_control.simulator.simulate` on the same scenario, to 1e-9. The
+reference node sends the sinusoid as knots one control period apart, so every control sample
+falls on a knot and the controller's quintic Hermite returns the knot's exact x_d, v_d, vd';
+what remains is the time of a sample, [ns] / 1e9 over ROS vs k * T offline (1 ulp).
 """
 
 from __future__ import annotations
@@ -38,11 +38,15 @@ def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, l
                              parameters=params['plant'])
         harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
                      namespace=ns, parameters=params['controller'])
+        # The controller waits for the reference and the plant for the controller: start the
+        # reference only once this probe sees the controller's publishers, so no step is missed.
+        probe.wait_for_publishers(f'/{ns}/controller/error')
+        probe.wait_for_publishers(f'/{ns}/controller/estimates')
         harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
                      namespace=ns, parameters=params['reference'])
         probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
                        plant.returncode() not in (None, 0), 60.0, f'{n} control cycles')
-        assert harness.wait_exit(plant, 10.0) == 0, plant.output()
+        assert probe.wait_exit(plant, 10.0) == 0, plant.output()
         assert 'misses=0' in plant.output()
     assert len(errors) == n and len(estimates) == n     # one message per step, no duplicates
     stamps = np.array([stamp_to_ns(m.header.stamp) for m in errors])
