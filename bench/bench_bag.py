@@ -19,13 +19,19 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from rov_control.bag import BagReader, BagWriter, encode_odometry  # noqa: E402
+from rov_control.bag import (  # noqa: E402
+    BagReader, BagWriter, encode_odometry, msgdef, type_hash)
 
 TOPIC = '/rov/odom'
 
 
-def write_bag(path: Path, n: int, compression: str) -> float:
-    """Encode and write n odometry messages at 100 Hz; return the elapsed wall time, s."""
+def write_bag(path: Path, n: int, compression: str) -> tuple[float, float]:
+    """Encode and write n odometry messages at 100 Hz; return (encode, encode + write) s.
+
+    The one-time cost of loading the typestore (first schema lookup) is excluded.
+    """
+    msgdef('nav_msgs/msg/Odometry')
+    type_hash('nav_msgs/msg/Odometry')
     rng = np.random.default_rng(0)
     stamps = np.arange(n, dtype=np.int64) * 10_000_000
     position, linear, angular = rng.normal(size=(3, n, 3))
@@ -36,8 +42,9 @@ def write_bag(path: Path, n: int, compression: str) -> float:
         writer.add_topic(TOPIC, 'nav_msgs/msg/Odometry')
         rows = encode_odometry(stamps, 'odom_ned', 'base_link_fsd', position, orientation,
                                linear, angular)
+        encoded = time.perf_counter()
         writer.write_block(TOPIC, stamps, rows)
-    return time.perf_counter() - start
+    return encoded - start, time.perf_counter() - start
 
 
 def read_ours(path: Path) -> float:
@@ -75,11 +82,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'bench'
-        t_write = write_bag(path, args.n, args.compression)
+        t_encode, t_write = write_bag(path, args.n, args.compression)
         size = sum(p.stat().st_size for p in path.iterdir())
         t_ours = read_ours(path)
         t_rosbags = read_rosbags(path)
     print(f'{args.n} nav_msgs/Odometry messages, {args.compression}, {size / 1e6:.1f} MB')
+    print(f'encode                   {args.n / t_encode:12,.0f} msg/s  ({t_encode:.3f} s)')
     print(f'encode + write           {args.n / t_write:12,.0f} msg/s  ({t_write:.3f} s)')
     print(f'read + decode (bag)      {args.n / t_ours:12,.0f} msg/s  ({t_ours:.3f} s)')
     print(f'read + deserialize (rosbags) {args.n / t_rosbags:8,.0f} msg/s  ({t_rosbags:.3f} s)')

@@ -203,10 +203,12 @@ def measure_batch(n_runs: int, duration: float, c_exes: dict[str, Path], threads
     n_steps = scenarios[0].n_steps
     dof_steps = n_runs * N_DOFS * n_steps
     result = simulate(scenarios, record=False)  # warm-up, excluded
-    started = time.perf_counter()
-    batch_arrays(scenarios)
-    sample_references(scenarios, np.arange(n_steps) * scenarios[0].control_period)
-    prepare_s = time.perf_counter() - started
+    prepare_s = float('inf')
+    for _ in range(repeats):  # simulate()'s own set-up: stacking and sampling the reference
+        started = time.perf_counter()
+        batch_arrays(scenarios)
+        sample_references(scenarios, np.arange(n_steps) * scenarios[0].control_period)
+        prepare_s = min(prepare_s, time.perf_counter() - started)
     numba_metrics = metrics_array(result)
     if not np.all(numba_metrics[..., METRICS.index('steps')] == n_steps):
         raise RuntimeError(f'batch {n_runs}: a loop diverged; the benchmark needs full runs')

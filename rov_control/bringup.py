@@ -162,6 +162,7 @@ class NodeGraph:
     children: list[Child] = field(default_factory=list)
     pgid: int | None = None
     removed_shm: list[str] = field(default_factory=list)
+    received_signal: int | None = None
 
     def __post_init__(self) -> None:
         self._shm_before = shm_files()
@@ -187,7 +188,7 @@ class NodeGraph:
     def running(self) -> list[Child]:
         return [c for c in self.children if c.returncode() is None]
 
-    def signal(self, signum: int) -> None:
+    def send_signal(self, signum: int) -> None:
         """Send ``signum`` to every child still running (by PID; the group is only ours)."""
         for child in self.running():
             try:
@@ -217,13 +218,15 @@ class NodeGraph:
                 return None
             time.sleep(0.05)
 
-    def shutdown(self, *, timeout: float = 5.0, kill_timeout: float = 2.0) -> dict[str, int]:
-        """SIGINT, then SIGTERM after ``timeout``, then SIGKILL; return the exit codes."""
-        for signum, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, kill_timeout),
+    def shutdown(self, *, timeout: float = 5.0, kill_timeout: float = 2.0,
+                 first: int = signal.SIGINT) -> dict[str, int]:
+        """``first`` (SIGINT), then SIGTERM after ``timeout`` [s], then SIGKILL after
+        ``kill_timeout``; close the logs, clean /dev/shm; return the exit codes by name."""
+        for signum, wait in ((first, timeout), (signal.SIGTERM, kill_timeout),
                              (signal.SIGKILL, kill_timeout)):
             if not self.running():
                 break
-            self.signal(signum)
+            self.send_signal(signum)
             self.wait(wait, self.running())
         for child in self.children:
             if child.log is not None:
@@ -232,9 +235,12 @@ class NodeGraph:
         return {c.name: c.returncode() for c in self.children}  # type: ignore[misc]
 
     def forward_signals(self) -> None:
-        """Install SIGINT/SIGTERM handlers that forward the signal to the children."""
+        """Install SIGINT/SIGTERM handlers: the signal is forwarded to every child and
+        KeyboardInterrupt is raised in the caller, which then calls :meth:`shutdown` (that
+        escalates to SIGTERM and SIGKILL for children that do not stop)."""
         def forward(signum: int, frame: object) -> None:
-            self.signal(signum)
+            self.received_signal = signum
+            self.send_signal(signum)
             raise KeyboardInterrupt
         for signum in (signal.SIGINT, signal.SIGTERM):
             self._old_handlers[signum] = signal.signal(signum, forward)

@@ -190,16 +190,17 @@ class PlantNode(Node):
 
     def _finish(self) -> None:
         self.done = True
+        self._done_wall = time.monotonic()
         self._publish_status()
         self.get_logger().info(f'plant: done at t = {self._t_ns / conv.NS_PER_S:.3f} s; '
                                + ', '.join(f'{k.key}={k.value}' for k in self._stats()))
 
     # --- lockstep -----------------------------------------------------------------------------
     def _publish_step(self) -> None:
+        conv.write_odometry(self._odom, self._t_ns, self._slots, self._x[0], self._v[0])
+        self._odom_pub.publish(self._odom)          # first: the controller is waiting for it
         conv.set_stamp(self._clock_msg.clock, self._t_ns)
         self._clock_pub.publish(self._clock_msg)
-        conv.write_odometry(self._odom, self._t_ns, self._slots, self._x[0], self._v[0])
-        self._odom_pub.publish(self._odom)
         self._sent_wall = self._step_wall = time.monotonic()
 
     def _on_retry(self) -> None:
@@ -225,7 +226,8 @@ class PlantNode(Node):
         if self._lockstep:
             if ns != self._t_ns or self.done:
                 return                      # a repeated or stale answer
-            self._started = True
+            if not self._started:
+                self._started, self._first_wall = True, time.monotonic()
             self._commands += 1
             conv.read_wrench(msg, self._slots, self._tau[0])
             self._advance()
@@ -302,6 +304,9 @@ class PlantNode(Node):
                   'misses': self._misses, 'dropped': self._dropped, 'overruns': self._overruns,
                   'latency_p50_us': p50, 'latency_p99_us': p99, 'latency_max_us': top,
                   'done': self.done}
+        if self._lockstep and self._started:     # wall time since the first command [s]
+            values['wall_s'] = (self._done_wall if self.done else time.monotonic()) - \
+                self._first_wall
         return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
 
     def _publish_status(self) -> None:

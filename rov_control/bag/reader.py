@@ -222,10 +222,9 @@ def scan_mcap(path: str | os.PathLike[str]) -> ScanResult:
                         if not in_summary or cid not in channels:
                             channels[cid] = ChannelInfo(cid, topic, sid, enc, body.string_map())
                     elif op == 0x05:
-                        cid, seq, log, pub = body.u2(), body.u4(), body.u8(), body.u8()
+                        cid, _, log, pub = body.u2(), body.u4(), body.u8(), body.u8()
                         if not in_summary:
                             loose.append((cid, log, pub, body.data[body.pos:]))
-                        del seq
                     else:
                         mname = body.string()
                         if not in_summary:
@@ -417,8 +416,9 @@ class BagReader:
         self._stream.seek(max(0, size - 8))
         if size > 8 + 29 + 8 and self._stream.read(8) == MCAP_MAGIC:
             try:
-                self._stream.seek(0)
-                summary = SeekingReader(self._stream).get_summary()
+                if self._summary_crc_ok(size):
+                    self._stream.seek(0)
+                    summary = SeekingReader(self._stream).get_summary()
             except Exception:  # noqa: BLE001 - any failure: fall back to a linear scan
                 summary = None
         self.indexed = summary is not None and bool(summary.chunk_indexes)
@@ -431,6 +431,9 @@ class BagReader:
             for i, ci in enumerate(sorted(summary.chunk_indexes,
                                           key=lambda c: (c.message_start_time,
                                                          c.chunk_start_offset))):
+                if not 8 <= ci.chunk_start_offset <= ci.chunk_start_offset + ci.chunk_length \
+                        + ci.message_index_length <= size:
+                    raise BagFormatError(f'{self.path}: chunk index points outside the file')
                 ref = self._chunk_ref(ci.chunk_start_offset, ci.chunk_length)
                 index = None
                 if ci.message_index_length:
@@ -438,6 +441,8 @@ class BagReader:
                     index = _parse_message_indexes(self._stream.read(ci.message_index_length))
                 self._chunks.append(_Chunk(ref, index, i))
             for mi in summary.metadata_indexes:
+                if not 8 <= mi.offset <= mi.offset + mi.length <= size:
+                    raise BagFormatError(f'{self.path}: metadata index points outside the file')
                 self._stream.seek(mi.offset)
                 head = self._stream.read(9)
                 if len(head) != 9 or head[0] != 0x0C:
@@ -466,6 +471,21 @@ class BagReader:
         self._schemas = schemas
         self._channels = channels
         self._finish_open(records)
+
+    def _summary_crc_ok(self, size: int) -> bool:
+        """True if the footer's summary CRC matches (or is 0, i.e. not written)."""
+        footer_pos = size - 8 - 29
+        self._stream.seek(footer_pos)
+        footer = self._stream.read(29)
+        if footer[:9] != b'\x02' + (20).to_bytes(8, 'little'):
+            return False
+        summary_start, _, crc = struct.unpack_from('<QQI', footer, 9)
+        if crc == 0:
+            return True
+        if not 8 <= summary_start <= footer_pos:
+            return False
+        self._stream.seek(summary_start)
+        return zlib.crc32(self._stream.read(footer_pos + 25 - summary_start)) == crc
 
     def _chunk_ref(self, offset: int, length: int) -> ChunkRef:
         self._stream.seek(offset)

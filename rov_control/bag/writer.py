@@ -19,14 +19,16 @@ the rest into a valid bag. Pass ``fsync=True`` to survive a machine crash as wel
 
 from __future__ import annotations
 
+import functools
 from importlib.metadata import PackageNotFoundError, version
 import math
 import os
 from pathlib import Path
 import shutil
 import struct
+import threading
 import time
-from typing import NamedTuple, TYPE_CHECKING
+from typing import Any, Callable, NamedTuple, TYPE_CHECKING, TypeVar
 import zlib
 
 import lz4.frame
@@ -516,6 +518,20 @@ class McapFileWriter:
         return dropped
 
 
+_F = TypeVar('_F', bound=Callable[..., Any])
+
+
+def _locked(method: _F) -> _F:
+    """Serialise calls of a BagWriter method (a recorder may write from several threads)."""
+
+    @functools.wraps(method)
+    def wrapper(self: BagWriter, *args: Any, **kwargs: Any) -> Any:
+        with self._lock:
+            return method(self, *args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
+
+
 class _Topic:
     __slots__ = ('name', 'msgtype', 'channel_id', 'qos', 'type_hash', 'count', 'last_ns')
 
@@ -533,7 +549,8 @@ class BagWriter:
     """Write a rosbag2 directory ``path`` with ``metadata.yaml`` and ``<name>_0.mcap``.
 
     Use as a context manager (or call :meth:`close`). On leaving the context, also through an
-    exception, the bag is closed and complete with everything written so far.
+    exception, the bag is closed and complete with everything written so far. Methods may be
+    called from several threads (they are serialised by a lock).
 
     Args:
         path: bag directory to create.
@@ -562,6 +579,7 @@ class BagWriter:
         fsync: bool = False,
         metadata: Mapping[str, str] | None = None,
     ) -> None:
+        self._lock = threading.RLock()
         _compressor(compression)
         if chunk_size < 1:
             raise ValueError(f'chunk_size must be positive, got {chunk_size}')
@@ -629,6 +647,7 @@ class BagWriter:
 
     # -- topics and metadata ----------------------------------------------------------------
 
+    @_locked
     def add_topic(self, name: str, msgtype: str, *, qos_profiles: str = '') -> int:
         """Register topic ``name`` of type ``msgtype``; return its MCAP channel id.
 
@@ -666,6 +685,7 @@ class BagWriter:
         self._topics[name] = _Topic(name, msgtype, channel_id, qos, type_hash)
         return channel_id
 
+    @_locked
     def set_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Store ``data`` as MCAP Metadata record ``name`` (written now, kill safe).
 
@@ -693,6 +713,7 @@ class BagWriter:
         except KeyError:
             raise BagWriteError(f'unknown topic {topic!r}: call add_topic first') from None
 
+    @_locked
     def write(
         self,
         topic: str,
@@ -730,6 +751,7 @@ class BagWriter:
         ):
             self._finish_chunk()
 
+    @_locked
     def write_block(
         self,
         topic: str,
@@ -799,11 +821,13 @@ class BagWriter:
         self._file.finish_chunk()
         self._last_flush = time.monotonic()
 
+    @_locked
     def flush(self) -> None:
         """Write the open chunk to the file now (a killed process keeps it)."""
         self._check_open()
         self._finish_chunk()
 
+    @_locked
     def flush_if_due(self) -> bool:
         """Flush if ``flush_period_s`` of wall time passed since the last flush; True if done.
 
@@ -817,6 +841,7 @@ class BagWriter:
         self._finish_chunk()
         return True
 
+    @_locked
     def discard_unwritten(self) -> int:
         """After an OSError from a write: drop what did not reach the file (the open chunk, a
         partly written record) so that :meth:`close` writes a valid bag of everything flushed
@@ -840,6 +865,7 @@ class BagWriter:
         return bag_information(
             self.mcap_path.name, topics, self._file.start_ns, self._file.end_ns, self._custom)
 
+    @_locked
     def close(self) -> None:
         """Finish the MCAP file (summary, indexes) and write ``metadata.yaml``. Idempotent."""
         if self._closed:
@@ -847,7 +873,8 @@ class BagWriter:
         self._closed = True
         info = self.information()
         self._file.finish_chunk()
-        self._file.add_metadata(ROSBAG2_RECORD, {'serialized_metadata': dump_bag_information(info)})
+        self._file.add_metadata(ROSBAG2_RECORD,
+                                {'serialized_metadata': dump_bag_information(info)})
         self._file.finish()
         write_metadata_yaml(self.path, info)
 

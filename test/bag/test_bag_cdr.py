@@ -216,8 +216,8 @@ def test_odometry_decoder_reads_rosbags_serialization(store: Any) -> None:
             header=_header(store, int(values['stamp_ns'][i]), frames[i]),
             child_frame_id=children[i],
             pose=ty['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=cov[i, 0]),
-            twist=ty['geometry_msgs/msg/TwistWithCovariance'](twist=twist,
-                                                               covariance=cov[i, 1]))
+            twist=ty['geometry_msgs/msg/TwistWithCovariance'](
+                twist=twist, covariance=cov[i, 1]))
         payloads.append(bytes(store.serialize_cdr(msg, 'nav_msgs/msg/Odometry')))
     out = cdr.decode_odometry(payloads)
     np.testing.assert_array_equal(out.stamp_ns, values['stamp_ns'])

@@ -1,0 +1,104 @@
+"""Message <-> array conversions of the nodes (no rclpy.init: messages are plain objects)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rov_control.nodes import conversions as conv
+from rov_control.reference import Knots, Sinusoid
+from rov_sim.validation import ConfigError
+
+ALL = conv.dof_slots(['surge', 'sway', 'heave', 'yaw'])
+
+
+def test_odometry_round_trip_and_field_layout():
+    msg = conv.odometry_message('odom_ned', 'base_link_fsd')
+    x = np.array([1.0, -2.0, 3.5, 0.7])
+    v = np.array([0.1, 0.2, -0.3, -0.05])
+    conv.write_odometry(msg, 12_345_000_000, ALL, x, v)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345_000_000)
+    assert (msg.header.frame_id, msg.child_frame_id) == ('odom_ned', 'base_link_fsd')
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    assert (p.x, p.y, p.z) == (1.0, -2.0, 3.5)
+    assert (q.x, q.y) == (0.0, 0.0) and q.z == pytest.approx(math.sin(0.35))
+    assert (msg.twist.twist.linear.x, msg.twist.twist.angular.z) == (0.1, -0.05)
+    x2, v2 = np.zeros(4), np.zeros(4)
+    conv.read_odometry(msg, ALL, x2, v2)
+    np.testing.assert_allclose(x2, x, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(v2, v)
+
+
+def test_subset_of_dofs_leaves_the_other_fields_zero():
+    slots = conv.dof_slots(['heave', 'yaw'])
+    msg = conv.wrench_message('base_link_fsd')
+    conv.write_wrench(msg, 5, slots, np.array([-31.0, 0.5]))
+    assert (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z) == (0.0, 0.0, -31.0)
+    assert (msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z) == (0.0, 0.0, 0.5)
+    tau = np.zeros(2)
+    conv.read_wrench(msg, slots, tau)
+    np.testing.assert_array_equal(tau, [-31.0, 0.5])
+
+
+def test_yaw_beyond_pi_comes_back_wrapped():
+    msg = conv.odometry_message('w', 'b')
+    conv.write_odometry(msg, 0, conv.dof_slots(['yaw']), np.array([4.0]), np.array([0.0]))
+    x, v = np.zeros(1), np.zeros(1)
+    conv.read_odometry(msg, conv.dof_slots(['yaw']), x, v)
+    assert x[0] == pytest.approx(4.0 - 2 * math.pi)
+
+
+def test_dof_slots_refuses_unknown_or_repeated_names():
+    for names in (['surge', 'surge'], ['roll'], []):
+        with pytest.raises(ConfigError, match='dof_names'):
+            conv.dof_slots(names)
+
+
+def test_trajectory_round_trip_with_yaw_unwrapped():
+    t = np.arange(0.0, 20.0, 0.1)
+    s = Sinusoid(np.array([1.0, 2.5]), np.array([10.0, 8.0]), np.zeros(2), np.zeros(2))
+    r = s.sample(t)
+    knots = Knots(t, r[:, :, 0].copy(), r[:, :, 1].copy(), r[:, :, 2].copy())
+    slots = conv.dof_slots(['surge', 'yaw'])     # yaw amplitude 2.5 rad passes through +-pi
+    msg = conv.trajectory_from_knots(knots, slots, start_ns=7, frame_id='odom_ned')
+    assert conv.stamp_to_ns(msg.header.stamp) == 7 and len(msg.points) == len(t)
+    back = conv.knots_from_trajectory(msg, slots)
+    np.testing.assert_allclose(back.times, t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(back.positions, knots.positions, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(back.velocities, knots.velocities)
+    np.testing.assert_array_equal(back.accelerations, knots.accelerations)
+
+
+def test_one_point_trajectory_is_a_setpoint_and_empty_is_refused():
+    knots = Knots(np.zeros(1), np.array([[0.3]]), np.zeros((1, 1)), np.zeros((1, 1)))
+    slots = conv.dof_slots(['sway'])
+    back = conv.knots_from_trajectory(conv.trajectory_from_knots(knots, slots), slots)
+    np.testing.assert_array_equal(back.sample(np.array([0.0, 5.0]))[:, 0], [[0.3, 0, 0]] * 2)
+    msg = conv.trajectory_from_knots(knots, slots)
+    msg.points = []
+    with pytest.raises(ConfigError):
+        conv.knots_from_trajectory(msg, slots)
+
+
+def test_error_and_estimates_layout():
+    msg = conv.error_message(['surge', 'yaw'])
+    conv.write_error(msg, 10, np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0]))
+    assert list(msg.name) == ['surge', 'yaw']
+    assert (list(msg.position), list(msg.velocity), list(msg.effort)) == (
+        [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+    psi = np.arange(8.0).reshape(2, 4)
+    est = conv.estimates_message(2)
+    conv.write_estimates(est, psi)
+    assert [(d.label, d.size) for d in est.layout.dim] == [('dof', 2), ('param', 4)]
+    np.testing.assert_array_equal(conv.read_estimates(est), psi)
+
+
+def test_time_conversions_are_exact_on_the_control_grid():
+    for k in (0, 1, 7, 12345, 59999):
+        ns = k * 10_000_000
+        msg = conv.odometry_message('w', 'b')
+        conv.set_stamp(msg.header.stamp, ns)
+        assert conv.stamp_to_ns(msg.header.stamp) == ns
+        assert conv.seconds_to_ns(conv.ns_to_seconds(ns)) == ns
