@@ -78,6 +78,7 @@ def publish(namespace: str, rate: float, duration: float, counts_file: Path,
     period_ns = int(round(1e9 / rate))
     counts = dict.fromkeys(pubs, 0)
     n = int(round(duration * rate))
+    counts_file.with_suffix('.started').touch()
     start = time.monotonic_ns()
     late = 0
     try:
@@ -171,15 +172,18 @@ def run(args: argparse.Namespace) -> int:
         env=env, cwd=REPO, stdout=open(tmp / 'publisher.log', 'wb'), stderr=subprocess.STDOUT,
         process_group=recorder.pid)
     samples: list[tuple[float, float, float]] = []
+    started = counts_file.with_suffix('.started')
     t0 = time.monotonic()
     try:
+        while publisher.poll() is None and not started.exists():
+            time.sleep(0.01)
+        samples.append((time.monotonic() - t0, *proc_sample(recorder.pid)))
         while publisher.poll() is None:
-            samples.append((time.monotonic() - t0, *proc_sample(recorder.pid)))
             try:
                 publisher.wait(args.sample)
             except subprocess.TimeoutExpired:
                 pass
-        samples.append((time.monotonic() - t0, *proc_sample(recorder.pid)))
+            samples.append((time.monotonic() - t0, *proc_sample(recorder.pid)))
     finally:
         for proc in (publisher, recorder):
             if proc.poll() is None:
@@ -211,16 +215,12 @@ def run(args: argparse.Namespace) -> int:
     for t, rss, cpu in samples[::step] + ([samples[-1]] if len(samples) % step != 1 else []):
         print(f'  {t:6.0f}   {rss:9.1f}   {cpu:7.2f}')
     if len(samples) >= 2:
-        rss0 = samples[1][1] if len(samples) > 2 else samples[0][1]
-        rss1 = samples[-1][1]
-        first = samples[1] if len(samples) > 2 else samples[0]
-        cpu = samples[-1][2] - first[2]
-        share = (samples[-1][0] - first[0]) / max(published['elapsed'], 1e-9)
-        print(f'  RSS first sample after start {rss0:.1f} MiB, end {rss1:.1f} MiB; '
-              f'CPU {cpu:.1f} s after the first sample for ~{share * total_rec:.0f} messages = '
-              f'{1e6 * cpu / max(share * total_rec, 1):.1f} us/message '
-              f'({100 * cpu / max(samples[-1][0] - first[0], 1e-9):.0f}% of a core); '
-              f'total CPU incl. start-up {samples[-1][2]:.1f} s')
+        (t_a, rss0, cpu0), (t_b, rss1, cpu1) = samples[0], samples[-1]
+        cpu = cpu1 - cpu0
+        print(f'  RSS when publishing started {rss0:.1f} MiB, at the end {rss1:.1f} MiB '
+              f'(max {max(r for _, r, _ in samples):.1f}); CPU while publishing {cpu:.1f} s for '
+              f'{total_rec} messages = {1e6 * cpu / max(total_rec, 1):.1f} us/message '
+              f'({100 * cpu / max(t_b - t_a, 1e-9):.0f}% of a core)')
     print(f'  bag {bag} ({sum(f.stat().st_size for f in bag.iterdir()) / 2**20:.1f} MiB)')
     return 0
 

@@ -256,7 +256,15 @@ class ReplayOptions:
         return chosen
 
     def target(self, topic: str) -> str:
-        return self.remap.get(topic, topic)
+        """The published name of bag topic ``topic``: an exact remap first, then the longest
+        matching namespace prefix (a remap whose OLD ends in ``/``)."""
+        if topic in self.remap:
+            return self.remap[topic]
+        prefixes = [old for old in self.remap if old.endswith('/') and topic.startswith(old)]
+        if prefixes:
+            old = max(prefixes, key=len)
+            return self.remap[old].rstrip('/') + '/' + topic[len(old):]
+        return topic
 
 
 def parse_remaps(entries: Iterable[str]) -> dict[str, str]:
@@ -270,15 +278,22 @@ def parse_remaps(entries: Iterable[str]) -> dict[str, str]:
     return out
 
 
-def replay_offsets(log_ns: np.ndarray, *, first_ns: int, start: float, rate: float) -> np.ndarray:
-    """Wall-clock offsets [ns] after the replay start at which to publish each message.
+def replay_offset(log_ns: int, origin_ns: int, rate: float) -> int:
+    """Wall-clock offset [ns] after the replay start at which to publish a message logged at
+    ``log_ns``, for a replay starting at bag time ``origin_ns`` (negative: skipped)."""
+    return int((log_ns - origin_ns) / rate)
 
-    ``first_ns`` is the bag's first log time; messages before ``first_ns + start`` get
-    negative offsets (the caller skips them). Offsets keep the recorded spacing / ``rate``.
-    """
-    log_ns = np.asarray(log_ns, dtype=np.int64)
-    origin = int(first_ns) + int(round(start * NS_PER_S))
-    return np.round((log_ns - origin) / rate).astype(np.int64)
+
+def replay_origin(first_ns: int, start: float) -> int:
+    """Bag time [ns] at which a replay with ``start`` [s] begins."""
+    return int(first_ns) + int(round(start * NS_PER_S))
+
+
+def replay_offsets(log_ns: np.ndarray, *, first_ns: int, start: float, rate: float) -> np.ndarray:
+    """:func:`replay_offset` of every message (the whole schedule, for tests and planning)."""
+    origin = replay_origin(first_ns, start)
+    return np.array([replay_offset(int(t), origin, rate) for t in np.asarray(log_ns)],
+                    dtype=np.int64)
 
 
 def clock_due(bag_ns: int, last_clock_ns: int | None, period_ns: int) -> bool:

@@ -237,7 +237,9 @@ def scan_mcap(path: str | os.PathLike[str]) -> ScanResult:
                     if stream.read(8) != MCAP_MAGIC:
                         problem = 'footer is not followed by the closing magic'
                         complete = False
-                    pos += 9 + length
+                        pos += 9 + length
+                    else:
+                        pos += 9 + length + 8
                     break
             except _Malformed as exc:
                 problem = f'malformed {name} record at offset {pos}: {exc}'

@@ -111,7 +111,7 @@ def recover_bag(path: str | os.PathLike[str], *, compression: str = 'zstd') -> R
     if scan.complete:
         try:
             with BagReader(mcap, strict=True) as reader:
-                usable = reader.indexed
+                usable = reader.problem is None
                 topics = [
                     TopicRecord(name, info.msgtype, reader.qos_profiles[name],
                                 _type_hash(info.msgtype, {}), info.count)

@@ -237,3 +237,72 @@ def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
         writer.write_block('cmd_wrench', stamps, encode_wrench(stamps, BODY_FRAME, force,
                                                                 torque))
     return Path(out)
+
+
+@dataclass(frozen=True)
+class IdentificationData:
+    """What identification needs from a bag: samples at a uniform period, thrust held.
+
+    Attributes:
+        t: (N,) sample times [s] from the first odometry; tau: (N, D) held thrust [N | N m];
+        v: (N, D) measured velocity [m/s | rad/s]; period: T [s]; dof_names; truth: (D, 4)
+        [m, d_Q, d_L, b] of the plant that produced the bag when it stores it, else None.
+
+    """
+
+    t: np.ndarray
+    tau: np.ndarray
+    v: np.ndarray
+    period: float
+    dof_names: tuple[str, ...]
+    truth: np.ndarray | None
+
+
+def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
+                            cmd_wrench: str = 'cmd_wrench',
+                            dof_names: tuple[str, ...] | None = None) -> IdentificationData:
+    """Commanded wrench and measured twist of a bag, aligned on the odometry stamps.
+
+    The thrust at sample k is the latest command stamped at or before it (zero-order hold);
+    samples before the first command are dropped. Raises ValueError (naming the bag) when a
+    topic is missing or the odometry is not uniformly sampled.
+    """
+    from rov_control.bag import BagReader
+    from rov_control.evaluation.loading import (dof_names_from_metadata, held_values,
+                                                ODOMETRY, plant_from_metadata, WRENCH)
+    from rov_control.frames import join_dofs
+
+    path = Path(path)
+    with BagReader(path) as reader:
+        for topic, msgtype in ((odom, ODOMETRY), (cmd_wrench, WRENCH)):
+            info = reader.topics.get(topic)
+            if info is None or info.msgtype != msgtype or info.count == 0:
+                raise ValueError(f'{path}: needs topic {topic} ({msgtype}) with messages '
+                                 f'(topics: {", ".join(sorted(reader.topics)) or "none"})')
+        metadata = dict(reader.metadata)
+        names = dof_names or dof_names_from_metadata(metadata) or ('surge', 'sway', 'heave',
+                                                                   'yaw')
+        _, od = reader.read_topic_arrays(odom)
+        _, wr = reader.read_topic_arrays(cmd_wrench)
+    stamp = od.stamp_ns
+    v = join_dofs(od.linear, od.angular[:, 2], names)
+    order = np.argsort(wr.stamp_ns, kind='stable')
+    tau = held_values(stamp, wr.stamp_ns[order],
+                      join_dofs(wr.force, wr.torque[:, 2], names)[order])
+    keep = np.isfinite(tau).all(axis=1)
+    stamp, v, tau = stamp[keep], v[keep], tau[keep]
+    if stamp.size < 10:
+        raise ValueError(f'{path}: {stamp.size} odometry samples with a command; need >= 10')
+    steps = np.diff(stamp)
+    period_ns = float(np.median(steps))
+    if period_ns <= 0 or np.abs(steps - period_ns).max() > 0.01 * period_ns:
+        raise ValueError(f'{path}: {odom} is not uniformly sampled (steps '
+                         f'{steps.min()}..{steps.max()} ns)')
+    truth = None
+    for record in ('identification', 'scenario'):
+        if record in metadata:
+            truth = plant_from_metadata({'scenario': metadata[record]}, names)
+            if truth is not None:
+                break
+    return IdentificationData((stamp - stamp[0]) / 1e9, tau, v, period_ns / 1e9, tuple(names),
+                              truth)

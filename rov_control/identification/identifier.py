@@ -18,15 +18,23 @@ Data: samples v_k [m/s | rad/s] at t_k = t_0 + k T and the thrust tau_k [N | N m
 
         v^' = -a (v^ - v) + Phi^^T f,     Phi^^' = -G f (v^ - v),   a > 0, G = G^T > 0,
 
-    for which V = (v^ - v)^2 / 2 + (Phi^ - Phi)^T G^-1 (Phi^ - Phi) / 2 has
-    V' = -a (v^ - v)^2 <= 0 (Lyapunov stable; Phi^ -> Phi under persistent excitation). It is
-    discretised with the interval regressor (*): v^_{k+1} = v^_k - a T e_k + Phi^_k^T F_k and
-    Phi^_{k+1} = Phi^_k - G F_k e_k with e_k = v^_k - v_k, so that with Phi^ = Phi the error
-    decays exactly (no discretisation bias). G = (lambda a / T) R^-1 with R = mean(F F^T) / T^2,
-    the regressor correlation, so that every parameter direction converges at about ``lambda``
-    [1/s] (v|v| and v are ~98% correlated over a sinusoid: a diagonal G would leave one direction
-    orders of magnitude slower). Several passes over the data, the gain halved after each; the
-    result is the mean of Phi^ over the last pass (it averages out measurement noise).
+    for which V = (v^ - v)^2 / 2 + (Phi^ - Phi)^T G^-1 (Phi^ - Phi) / 2 has V' <= -a (v^ - v)^2
+    (Lyapunov stable; Phi^ -> Phi under persistent excitation). By default (``regressor=
+    'observer'``) f is evaluated at the observer's own velocity, f = [tau, v^|v^|, v^, 1]: then
+    e' = -a e + (Phi^ - Phi)^T f(v^) + beta (g(v^) - g(v)) + mu (v^ - v), and the last two
+    terms only add dissipation (beta, mu <= 0 and g = v|v| increasing), so V' <= -a e^2 still;
+    but the measurement noise no longer enters the regressor, where it would correlate with the
+    error and bias the estimates (by ~sigma^2 / E[v^2]: 10% of yaw d_Q at 1 deg/s).
+    ``regressor='measured'`` uses f(v) of the measured velocity, literally (6). Discretised
+    per sample with the interval regressor (*) (Heun predictor for v^_{k+1}), so that with
+    Phi^ = Phi and v^ = v the observer reproduces the data (no discretisation bias):
+    v^_{k+1} = v^_k - a T (e_k + e_{k+1}) / 2 + Phi^_k^T F_k, Phi^_{k+1} = Phi^_k - G F_k e_k,
+    e_k = v^_k - v_k. The gain is normalised: G = lambda a R^-1, R = mean(f f^T), so that
+    every parameter direction converges at about ``lambda`` [1/s] (v|v| and v are ~98%
+    correlated over a sinusoid: a diagonal G would leave one direction orders of magnitude
+    slower). Several passes over the data (the observer restarts at v^ = v at each), the gain
+    divided by ``decay`` after each; the result is the mean of Phi^ over the last pass (it
+    averages the noise-driven wander of Phi^).
 (b) :func:`least_squares_identify`: batch least squares of the integrated form of (5) over
     windows of W samples, v_{k+W} - v_k = Phi^T sum_{j=k}^{k+W-1} F_j, for every k. Integrating
     instead of differentiating keeps velocity noise from being amplified: the left side's noise

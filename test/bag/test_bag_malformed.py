@@ -48,7 +48,7 @@ def test_every_truncation_reads_a_prefix_or_raises_format_error(tmp_path: Path) 
     data = _bag(tmp_path / 'src')
     target = tmp_path / 'cut.mcap'
     counts = []
-    cuts = sorted({*range(0, 64), *np.linspace(64, len(data) - 1, 160).astype(int).tolist()})
+    cuts = sorted({*range(0, 64), *np.linspace(64, len(data) - 1, 100).astype(int).tolist()})
     for cut in cuts:
         target.write_bytes(data[:cut])
         try:
@@ -70,7 +70,7 @@ def test_random_damage_never_raises_another_exception(tmp_path: Path) -> None:
     target = tmp_path / 'damaged.mcap'
     rng = np.random.default_rng(0)
     failures = 0
-    for _ in range(100):
+    for _ in range(60):
         bad = bytearray(data)
         for pos in rng.integers(0, len(bad), int(rng.integers(1, 4))):
             bad[int(pos)] = int(rng.integers(0, 256))

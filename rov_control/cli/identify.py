@@ -1,0 +1,120 @@
+"""``rov identify``: the paper's Section 2, plant identification from a bag.
+
+    rov identify BAG_DIR [--method adaptive|lsq|both] [--json]
+    rov identify --experiment config/scenarios/identification.yaml --out BAG_DIR [--no-noise]
+
+The first form fits m, d_Q, d_L, b per DOF from ``cmd_wrench`` and the ``odom`` twist with the
+stable adaptive identifier and/or batch least squares, and prints both forms as in Table 3 with
+the model error e_i = mean |v_model - v_p|. The second records the open-loop identification
+experiment on the simulated vehicle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Sequence, TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from rov_control.identification import IdentificationResult
+
+UNIT_PHYSICAL = {'linear': ('kg', 'kg/m', 'kg/s', 'N'),
+                 'yaw': ('kg m^2', 'kg m^2', 'kg m^2/s', 'N m')}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'identify', help='identify the plant (Section 2) from a bag, or record the experiment',
+        description='Fit m, d_Q, d_L, b per DOF from commanded wrench and measured velocity '
+        '(stable adaptive identifier and batch least squares), print Table 3 style results '
+        'and e_i = mean |v_model - v_p|; or, with --experiment, simulate and record the '
+        'open-loop sinusoidal-thrust experiment.')
+    p.add_argument('bag', type=Path, nargs='?', metavar='BAG_DIR', help='bag to identify from')
+    p.add_argument('--method', choices=('adaptive', 'lsq', 'both'), default='both')
+    p.add_argument('--json', action='store_true', help='print JSON instead of the tables')
+    p.add_argument('--topic-odom', default='odom', metavar='NAME')
+    p.add_argument('--topic-cmd-wrench', default='cmd_wrench', metavar='NAME')
+    p.add_argument('--experiment', type=Path, metavar='YAML',
+                   help='identification scenario to simulate and record (needs --out)')
+    p.add_argument('--out', type=Path, metavar='BAG_DIR', help='bag to write (--experiment)')
+    p.add_argument('--no-noise', action='store_true', help='record without velocity noise')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --out bag')
+    p.set_defaults(func=run)
+
+
+def _fmt(value: float) -> str:
+    return f' {value:>10.4g}' if math.isfinite(value) else f'{"nan":>11}'
+
+
+def format_results(results: Sequence[IdentificationResult], truth: np.ndarray | None) -> str:
+    """Table 3 layout per method: lumped (alpha, beta, mu, nu, e_i), physical, and the error
+    against the plant stored in the bag (relative; d_L absolute, since Table 3 has d_L = 0)."""
+    lines = []
+    for r in results:
+        lines.append(f'method: {r.method}')
+        lines.append(f'{"DOF":<8}{"alpha":>11}{"beta":>11}{"mu":>11}{"nu":>11}'
+                     f'{"error e_i":>16}')
+        for j, name in enumerate(r.dof_names):
+            err = (f'{math.degrees(r.error[j]):10.4g} deg/s' if name == 'yaw'
+                   else f'{r.error[j]:10.4g} m/s  ')
+            lines.append(f'{name:<8}' + ''.join(_fmt(x) for x in r.phi[j]) + f'  {err}')
+        lines.append(f'{"DOF":<8}{"mass":>11}{"d_Q":>11}{"d_L":>11}{"buoyancy":>11}  units')
+        for j, name in enumerate(r.dof_names):
+            units = UNIT_PHYSICAL['yaw' if name == 'yaw' else 'linear']
+            lines.append(f'{name:<8}' + ''.join(_fmt(x) for x in r.psi[j]) +
+                         f'  [{", ".join(units)}]')
+        if truth is not None:
+            lines.append(f'{"vs plant":<8}{"m rel":>11}{"d_Q rel":>11}{"d_L abs":>11}'
+                         f'{"b rel":>11}')
+            for j, name in enumerate(r.dof_names):
+                rel = [(r.psi[j, i] - truth[j, i]) / abs(truth[j, i]) if truth[j, i] else
+                       math.nan for i in range(4)]
+                lines.append(f'{name:<8}{rel[0]:>11.3%}{rel[1]:>11.3%}'
+                             f'{r.psi[j, 2] - truth[j, 2]:>11.4g}{rel[3]:>11.3%}')
+        lines.append('')
+    return '\n'.join(lines).rstrip()
+
+
+def run(args: argparse.Namespace) -> int:
+    from rov_control.cli.main import CliError
+    from rov_control import identification as ident
+
+    if args.experiment is not None:
+        if args.out is None:
+            raise CliError('--experiment needs --out BAG_DIR')
+        experiment = ident.load_experiment(args.experiment)
+        if args.no_noise:
+            experiment = experiment.without_noise()
+        data = ident.run_experiment(experiment)
+        path = ident.write_experiment_bag(data, args.out, overwrite=args.overwrite)
+        print(f'wrote {path}: {data.t.size} samples x {len(experiment.dof_names)} DOFs, '
+              f'{experiment.duration:g} s at {1.0 / experiment.sample_period:g} Hz')
+        return 0
+    if args.bag is None:
+        raise CliError('give a BAG_DIR to identify from, or --experiment YAML --out BAG_DIR')
+    data = ident.read_identification_bag(args.bag, odom=args.topic_odom,
+                                         cmd_wrench=args.topic_cmd_wrench)
+    methods = ('adaptive', 'lsq') if args.method == 'both' else (args.method,)
+    results = []
+    for method in methods:
+        fit = ident.adaptive_identify if method == 'adaptive' else ident.least_squares_identify
+        results.append(fit(data.tau, data.v, data.period, dof_names=data.dof_names))
+    if args.json:
+        doc = {'bag': str(args.bag), 'samples': int(data.t.size), 'period_s': data.period,
+               'results': [r.as_dict() for r in results]}
+        if data.truth is not None:
+            doc['plant'] = {n: dict(zip(('mass', 'quadratic_drag', 'linear_drag', 'buoyancy'),
+                                        map(float, data.truth[j])))
+                            for j, n in enumerate(data.dof_names)}
+        json.dump(doc, sys.stdout, indent=1)
+        sys.stdout.write('\n')
+    else:
+        print(f'{args.bag}: {data.t.size} samples at {1.0 / data.period:g} Hz, '
+              f'{data.t[-1]:g} s, DOFs {", ".join(data.dof_names)}')
+        print(format_results(results, data.truth))
+    return 0

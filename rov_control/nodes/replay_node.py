@@ -1,0 +1,237 @@
+"""``replay``: publish the topics of a rosbag2 MCAP bag again, with their recorded timing.
+
+Messages are published as they are stored (raw CDR, never deserialised) in log-time order, at
+wall-clock offsets (log time - first log time - ``start``) / ``rate`` from the start of the
+replay (:func:`rov_control.recording.replay_offsets`). Options: ``rate``, ``start`` [s] into the
+bag, ``loop``, ``topics`` (bag names; default all), ``remap`` (``OLD:=NEW``; an OLD ending in
+``/`` renames a namespace prefix), ``clock`` [Hz]: publish ``/clock`` with the bag time (the
+recorded ``/clock`` is then not replayed) so that nodes with ``use_sim_time`` follow the bag.
+Each topic is offered with the QoS stored in the bag (a latched ``reference`` stays latched).
+``wait_for_subscribers`` N: before starting, wait (at most ``wait_timeout`` s) until every
+publisher has N subscribers; ``delay`` [s] after that. The process exits 0 at the end of the
+bag (unless ``loop``), on SIGINT or SIGTERM.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import importlib
+from pathlib import Path
+import signal
+import sys
+import time
+from typing import Any, Iterator, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from rov_control import recording as rec
+from rov_control.bag import BagError, BagReader
+from rov_control.nodes.params import declare, Spec
+from rov_sim.validation import ConfigError
+
+EXIT_CONFIG = 2
+NS_PER_S = 1_000_000_000
+MAX_SLEEP = 0.05
+
+
+def parameter_specs() -> list[Spec]:
+    return [
+        Spec('bag', '', 'bag directory (or .mcap file) to replay', read_only=True),
+        Spec('rate', 1.0, 'playback rate (2: twice as fast)', minimum=1e-6, maximum=1e6,
+             read_only=True),
+        Spec('start', 0.0, 'start this far into the bag [s]', minimum=0.0, maximum=1e9,
+             read_only=True),
+        Spec('loop', False, 'start again at the end', read_only=True),
+        Spec('topics', [], 'bag topics to replay (empty: all)', read_only=True, element=str),
+        Spec('remap', [], 'OLD:=NEW topic renames (OLD/ : a namespace prefix)', read_only=True,
+             element=str),
+        Spec('clock', 0.0, 'publish /clock with the bag time at this rate [Hz] (0: no)',
+             minimum=0.0, maximum=1e5, read_only=True),
+        Spec('wait_for_subscribers', 0, 'wait until every publisher has this many '
+             'subscribers', minimum=0, maximum=1000, read_only=True),
+        Spec('wait_timeout', 30.0, 'longest wait for subscribers [s]', minimum=0.0,
+             maximum=3600.0, read_only=True),
+        Spec('delay', 0.0, 'wait this long before the first message [s]', minimum=0.0,
+             maximum=3600.0, read_only=True),
+    ]
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    bag: Path
+    options: rec.ReplayOptions
+    wait_for_subscribers: int
+    wait_timeout: float
+    delay: float
+
+
+def parse_config(values: dict[str, Any]) -> ReplayConfig:
+    if not values['bag']:
+        raise ConfigError('bag', 'no bag given')
+    try:
+        options = rec.ReplayOptions(
+            rate=float(values['rate']), start=float(values['start']), loop=bool(values['loop']),
+            topics=tuple(values['topics'] or ()), remap=rec.parse_remaps(values['remap'] or []),
+            clock=float(values['clock']))
+    except rec.RecordingError as error:
+        raise ConfigError('replay', str(error)) from None
+    return ReplayConfig(Path(values['bag']), options, int(values['wait_for_subscribers']),
+                        float(values['wait_timeout']), float(values['delay']))
+
+
+def message_class(msgtype: str) -> type:
+    """The Python class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def qos_profile(choice: rec.QosChoice) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(choice.depth, 1),
+        reliability=ReliabilityPolicy.RELIABLE if choice.reliable
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local
+        else DurabilityPolicy.VOLATILE)
+
+
+class ReplayNode(Node):
+    """Opens the bag and creates the publishers; :meth:`play` does the replay."""
+
+    def __init__(self, *, context: Context | None = None, node_name: str = 'replay',
+                 **kwargs: Any) -> None:
+        super().__init__(node_name, context=context, **kwargs)
+        self.cfg = parse_config(declare(self, parameter_specs()))
+        self.done = False
+        self.exit_status = 0
+        self.published = 0
+        try:
+            self._reader = BagReader(self.cfg.bag)
+        except BagError as error:
+            raise ConfigError('bag', str(error)) from None
+        try:
+            self.topics = self.cfg.options.select(self._reader.topics)
+        except rec.RecordingError as error:
+            self._reader.close()
+            raise ConfigError('topics', str(error)) from None
+        self._pubs: dict[str, Any] = {}
+        for topic in self.topics:
+            info = self._reader.topics[topic]
+            try:
+                msg_class = message_class(info.msgtype)
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warn(f'{topic}: type {info.msgtype} not installed: skipped')
+                continue
+            choice = rec.qos_from_profile_yaml(self._reader.qos_profiles.get(topic, ''))
+            self._pubs[topic] = self.create_publisher(msg_class, self.cfg.options.target(topic),
+                                                      qos_profile(choice))
+        self._clock_pub = (self.create_publisher(Clock, '/clock', 10)
+                           if self.cfg.options.clock > 0 else None)
+        self._clock_msg = Clock()
+        self._first_ns = self._reader.start_ns
+        self.get_logger().info(
+            f'replaying {self.cfg.bag}: {list(self._pubs)} as '
+            f'{[self.cfg.options.target(t) for t in self._pubs]}, rate {self.cfg.options.rate}')
+
+    def _sleep_until(self, target_ns: int, wall0: int, bag0: int) -> bool:
+        """Sleep until the monotonic time ``target_ns``, publishing /clock meanwhile."""
+        opts = self.cfg.options
+        while not self.done:
+            now = time.monotonic_ns()
+            if now >= target_ns:
+                return True
+            wake = target_ns
+            if self._clock_pub is not None:
+                bag_now = bag0 + int((now - wall0) * opts.rate)
+                self._publish_clock(bag_now)
+                wake = min(wake, now + int(NS_PER_S / opts.clock))
+            time.sleep(min(MAX_SLEEP, max(0, wake - now) / NS_PER_S))
+        return False
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(bag_ns, NS_PER_S)
+        self._clock_pub.publish(self._clock_msg)  # type: ignore[union-attr]
+        self._last_clock = bag_ns
+
+    def wait_for_subscribers(self) -> bool:
+        need = self.cfg.wait_for_subscribers
+        deadline = time.monotonic() + self.cfg.wait_timeout
+        while need and not self.done:
+            short = [t for t, p in self._pubs.items() if p.get_subscription_count() < need]
+            if not short:
+                return True
+            if time.monotonic() > deadline:
+                self.get_logger().warn(f'{short}: fewer than {need} subscribers after '
+                                       f'{self.cfg.wait_timeout} s; starting anyway')
+                return False
+            time.sleep(MAX_SLEEP)
+        return True
+
+    def _messages(self) -> Iterator[tuple[str, int, bytes]]:
+        return self._reader.messages(list(self._pubs))
+
+    def play(self) -> None:
+        opts = self.cfg.options
+        self.wait_for_subscribers()
+        if self.cfg.delay:
+            self._sleep_until(time.monotonic_ns() + int(self.cfg.delay * NS_PER_S), 0, 0)
+        origin = rec.replay_origin(self._first_ns, opts.start)
+        clock_period = int(NS_PER_S / opts.clock) if opts.clock > 0 else 0
+        while not self.done:
+            wall0 = time.monotonic_ns()
+            self._last_clock = None
+            for topic, log_ns, data in self._messages():
+                if log_ns < origin:
+                    continue
+                if not self._sleep_until(wall0 + rec.replay_offset(log_ns, origin, opts.rate),
+                                         wall0, origin):
+                    return
+                if clock_period and rec.clock_due(log_ns, self._last_clock, clock_period):
+                    self._publish_clock(log_ns)
+                self._pubs[topic].publish(data)
+                self.published += 1
+            if not opts.loop:
+                break
+        self.get_logger().info(f'replay done: {self.published} messages published')
+
+    def destroy_node(self) -> None:
+        self._reader.close()
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """The ``replay`` executable: 0 at the end of the bag or on a signal, 2 on a bad option."""
+    from rclpy.exceptions import ParameterException
+
+    context = Context()
+    rclpy.init(args=list(sys.argv if args is None else args), context=context,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node: ReplayNode | None = None
+
+    def stop(signum: int, frame: object) -> None:
+        if node is None:
+            raise KeyboardInterrupt
+        node.done = True
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
+    status = 0
+    try:
+        node = ReplayNode(context=context)
+        node.play()
+    except (ConfigError, ParameterException) as error:
+        print(f'replay: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
+        status = EXIT_CONFIG
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return status
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
