@@ -101,8 +101,8 @@ def lockstep_run(session: harness.Session, probe: harness.Probe, ns: str, kind: 
     with session.graph(ns) as graph:
         if kind == 'bare-pair':
             bare_responder(graph, ns)
-            plant = graph.start(f'{ns}-bare-plant', BARE + ['plant', '--steps', str(steps),
-                                                             '--ros-args', '-r', f'__ns:=/{ns}'])
+            plant = graph.start(f'{ns}-bare-plant', BARE + [
+                'plant', '--steps', str(steps), '--ros-args', '-r', f'__ns:=/{ns}'])
             probe.wait_exit(plant, 120.0)
             result = json.loads(plant.output().strip().splitlines()[-1])
             wall, done = result['wall_s'], result['steps']
@@ -135,7 +135,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
     parser.add_argument('--seconds', type=float, default=10.0, help='realtime window [s]')
     parser.add_argument('--steps', type=int, default=10000, help='lockstep steps per run')
+    parser.add_argument('--quick', action='store_true', help='3 s window, 3000 steps')
     args = parser.parse_args(argv)
+    if args.quick:
+        args.seconds, args.steps = 3.0, 3000
     tmp = Path(tempfile.mkdtemp(prefix='rov_bench_'))
     session = harness.Session(tmp, domain_id=150 + os.getpid() % 50)
     session.apply_to_this_process()

@@ -37,6 +37,8 @@ import yaml
 
 from rov_control.control_config import controller_from_mapping, ControllerConfig
 from rov_control.laws import LAW_KEYS
+from rov_control.options import apply_model_error, options_from_mapping, OPTION_KEYS, \
+    ScenarioOptions
 from rov_control.paths import config_dir
 from rov_control.reference import Reference, reference_from_mapping
 from rov_control.yaml_io import load_yaml_file, load_yaml_text
@@ -45,7 +47,7 @@ from rov_sim.validation import as_float, as_int, check_keys, ConfigError, float_
 
 SCENARIO_KEYS = frozenset({'name', 'description', 'plant', 'dofs', 'controller', 'reference',
                            'duration', 'control_period', 'plant_substeps', 'initial_state',
-                           'sweep'})
+                           'sweep'}) | OPTION_KEYS
 MAX_STEPS = 50_000_000
 
 
@@ -68,6 +70,7 @@ class Scenario:
     initial_position: np.ndarray
     initial_velocity: np.ndarray
     document: Mapping[str, Any]
+    options: ScenarioOptions | None = None   # thrusters, sensing, ... (rov_control.options)
 
     @property
     def dof_names(self) -> tuple[str, ...]:
@@ -239,5 +242,7 @@ def scenario_from_mapping(doc: Mapping[str, Any], *, base_dir: Path | None = Non
     title = doc.get('name', name)
     if not isinstance(title, str):
         raise ConfigError('name', 'must be a string')
+    options = options_from_mapping(doc, n, period=period, substeps=substeps)
+    controller = apply_model_error(doc.get('model_error'), controller, plant, n)
     return Scenario(title, label or title, plant, controller, reference, duration, period,
-                    substeps, x0, v0, copy.deepcopy(dict(doc)))
+                    substeps, x0, v0, copy.deepcopy(dict(doc)), options)

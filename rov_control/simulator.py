@@ -31,6 +31,7 @@ class SimulationResult:
     psi_hat: np.ndarray
     reference: np.ndarray
     metrics: dict[str, np.ndarray]
+    tau_applied: np.ndarray | None = None   # thrust after the thruster model (extended kernel)
 
     @property
     def diverged(self) -> np.ndarray:
@@ -76,12 +77,24 @@ def _same(a: object, b: object) -> bool:
 
 
 def simulate(scenarios: Sequence[Scenario] | Scenario, *, record: bool = True,
-             stride: int = 1, final_window: float | None = None) -> SimulationResult:
-    """Simulate every scenario over its duration. ``final_window`` [s] defaults to the last 10%."""
+             stride: int = 1, final_window: float | None = None,
+             extended: bool | None = None) -> SimulationResult:
+    """Simulate every scenario over its duration. ``final_window`` [s] defaults to the last 10%.
+
+    Scenarios with options (thrusters, sensing, ...) run on the extended kernel of
+    :mod:`rov_control.extended_kernel` (``extended=True`` forces it, ``False`` refuses options).
+    """
     if isinstance(scenarios, Scenario):
         scenarios = [scenarios]
     scenarios = tuple(scenarios)
     check_batch(scenarios)
+    with_options = any(s.options is not None and s.options.active for s in scenarios)
+    if extended is False and with_options:
+        raise ScenarioError('these scenarios use options only the extended kernel runs')
+    if extended or with_options:
+        from rov_control.extended_kernel import simulate_extended
+        return simulate_extended(scenarios, record=record, stride=stride,
+                                 final_window=final_window)
     first = scenarios[0]
     n_steps = first.n_steps
     period = first.control_period

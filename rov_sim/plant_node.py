@@ -8,8 +8,9 @@ The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``subs
   and publishes odometry stamped with the node clock. After ``command_timeout`` [s] without a
   command the thrust is zero (logged once, and again once when commands resume). A cycle whose
   command has not arrived by the next tick is counted as dropped; a tick that comes whole
-  periods late counts them as overruns and advances them too (simulated time keeps up with the
-  wall clock). The latency from odometry stamp to command receipt is measured for every command.
+  periods late counts them as overruns and advances them too (simulated time stays locked to
+  the elapsed wall-clock time). The latency from odometry stamp to command receipt is measured
+  for every command.
 - ``lockstep``: the plant owns simulated time (starting at 0). It publishes ``/clock`` and
   ``odom`` for t_k, waits for the ``cmd_wrench`` stamped t_k, then advances. While waiting it
   retransmits odom every ``lockstep_retry`` s (the controller answers a repeated stamp with the
@@ -133,6 +134,8 @@ class PlantNode(Node):
         self._x = cfg.initial_position[None].copy()
         self._v = cfg.initial_velocity[None].copy()
         self._tau = np.zeros((1, len(names)))
+        advance_batch(self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b, 0.01,
+                      1)                     # load the compiled kernel before the first step
         self._lockstep = cfg.mode == 'lockstep'
         self._period_ns = cfg.period_ns
         self._end_ns = conv.seconds_to_ns(cfg.duration) if cfg.duration > 0 else None
@@ -163,7 +166,7 @@ class PlantNode(Node):
             self._answered_ns = -1
             self._last_cmd_wall = time.monotonic()
             self._timed_out = False
-            self._last_tick: int | None = None
+            self._wall0: int | None = None     # monotonic [ns] of the first tick
             self.create_timer(1.0 / cfg.rate, self._on_tick)
         self.get_logger().info(f'plant: {cfg.mode} at {cfg.rate:g} Hz on {list(names)}')
 
@@ -249,12 +252,13 @@ class PlantNode(Node):
         if self.done:
             return
         now = time.monotonic_ns()
-        steps = 1
-        if self._last_tick is not None and now - self._last_tick > 1.5 * self._period_ns:
-            late = (now - self._last_tick) // self._period_ns - 1   # whole periods skipped
-            self._overruns += late
-            steps += min(late, 100)          # catch up: simulated time keeps up with the wall
-        self._last_tick = now
+        if self._wall0 is None:
+            self._wall0, self._k0 = now, self._k
+        # Simulated time is locked to the wall clock: a late tick advances the periods it
+        # missed (counted as overruns), so t_sim stays within one period of the elapsed time.
+        behind = (now - self._wall0) // self._period_ns + 1 - (self._k - self._k0)
+        steps = int(min(max(behind, 1), 100))
+        self._overruns += steps - 1
         if self._sent_ns >= 0 and self._answered_ns != self._sent_ns:
             self._dropped += 1
         if not self._timed_out and now / 1e9 - self._last_cmd_wall > self._cfg.command_timeout:

@@ -102,3 +102,19 @@ def test_time_conversions_are_exact_on_the_control_grid():
         conv.set_stamp(msg.header.stamp, ns)
         assert conv.stamp_to_ns(msg.header.stamp) == ns
         assert conv.seconds_to_ns(conv.ns_to_seconds(ns)) == ns
+
+
+def test_controller_reference_sampler_equals_knots_sample():
+    from rov_control.nodes.controller_node import ReferenceSampler
+    t = np.arange(0.0, 10.0, 0.05)
+    s = Sinusoid(np.array([1.0, 0.3]), np.array([7.0, 3.0]), np.array([0.2, 0.0]), np.zeros(2))
+    r = s.sample(t)
+    knots = Knots(t, r[:, :, 0].copy(), r[:, :, 1].copy(), r[:, :, 2].copy())
+    sampler = ReferenceSampler(knots, start_ns=1_000_000_000)
+    probe_ns = [0, 1_000_000_000, 1_000_000_000 + 3_333_333, 1_000_000_000 + 10**7 * 437,
+                1_000_000_000 + 9_950_000_000, 1_000_000_000 + 9_951_234_567, 50 * 10**9]
+    for ns in probe_ns:
+        expected = knots.sample(np.array([(ns - 1_000_000_000) / 1e9]))[0]
+        np.testing.assert_array_equal(sampler.at(ns), expected)
+    one = Knots(np.zeros(1), np.array([[0.5, 1.0]]), np.zeros((1, 2)), np.zeros((1, 2)))
+    np.testing.assert_array_equal(ReferenceSampler(one, 0).at(123), [[0.5, 0, 0], [1.0, 0, 0]])

@@ -33,7 +33,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--plant-params', type=Path, default=None)
     parser.add_argument('--controller-params', type=Path, default=None)
     parser.add_argument('--reference-params', type=Path, default=None)
-    parser.add_argument('--record', action='store_true', help='also start the recorder')
+    parser.add_argument('--record', nargs='?', const='', default=None, metavar='BAG_DIR',
+                        help='also start the recorder (into BAG_DIR, default: a dated name)')
     parser.add_argument('--recorder-params', type=Path, default=None)
     parser.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID to use')
     parser.set_defaults(func=run)
@@ -77,18 +78,19 @@ def run(args: argparse.Namespace) -> int:
     }
     modules = {'plant': 'rov_sim.plant_node', 'controller': 'rov_control.nodes.controller_node',
                'reference': 'rov_control.nodes.reference_node'}
-    if args.record:
+    if args.record is not None:
         if importlib.util.find_spec('rov_control.nodes.recorder_node') is None:
             raise CliError('--record: the recorder node is not available in this version')
         modules['recorder'] = 'rov_control.nodes.recorder_node'
         files['recorder'] = args.recorder_params
-        overrides['recorder'] = {}
+        overrides['recorder'] = {'output': str(Path(args.record).resolve())} if args.record \
+            else {}
     env = bringup.ros_environment(domain_id=args.domain_id)
     graph = bringup.NodeGraph(env=env, cwd=Path.cwd())
     graph.forward_signals()
     status = 0
     try:
-        for name in ('reference', 'controller', 'plant', 'recorder'):
+        for name in ('reference', 'controller', 'recorder', 'plant'):   # plant last: it drives
             if name not in modules:
                 continue
             argv = bringup.node_argv(modules[name], name=name, namespace=args.namespace or None,

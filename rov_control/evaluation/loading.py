@@ -6,9 +6,10 @@ Source of the tracking errors, in order of preference:
    velocity = dv, effort = tau, exactly what the controller used (9).
 2. else ``odom`` and ``reference``: dx = x_d - x and dv = v_d - v of (9) with x, v from
    ``nav_msgs/msg/Odometry`` and x_d, v_d sampled from the active
-   ``trajectory_msgs/msg/MultiDOFJointTrajectory`` (a quintic :class:`~rov_control.reference.Knots`)
-   at the odometry stamps; tau from ``cmd_wrench`` held (zero-order hold) until the next
-   command. The yaw error is wrapped to (-pi, pi] as the controller does.
+   ``trajectory_msgs/msg/MultiDOFJointTrajectory`` (quintic
+   :class:`~rov_control.reference.Knots`) at the odometry stamps; tau from ``cmd_wrench``
+   held (zero-order hold) until the next command. The yaw error is wrapped to (-pi, pi] as
+   the controller does.
 
 Every topic is decoded with the vectorised CDR decoders of :mod:`rov_control.bag` (no Python
 object per message). Times are header stamps (simulation time when the graph runs on
@@ -204,8 +205,8 @@ def knots_from_points(points: Any, dof_names: Sequence[str]) -> Knots:
 
 def reference_errors(odom_stamp_ns: np.ndarray, odom_log_ns: np.ndarray, x: np.ndarray,
                      v: np.ndarray, is_angle: np.ndarray,
-                     trajectories: Sequence[tuple[int, int, Knots]]) -> tuple[np.ndarray,
-                                                                             np.ndarray]:
+                     trajectories: Sequence[tuple[int, int, Knots]]
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """dx = x_d - x, dv = v_d - v of (9) at the odometry samples (NaN before any reference).
 
     Args:
@@ -274,15 +275,20 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             if names is None:
                 names = recorded or dof_names_from_metadata(metadata) or DOF_NAMES[
                     :err.position.shape[1]]
-            if err.position.shape[1] != len(names):
-                raise EvaluationError(f'{path}: {topics.error} has {err.position.shape[1]} '
-                                      f'joints for DOFs {list(names)}')
-            if recorded and recorded != names:
+            if recorded:
+                missing = [n for n in names if n not in recorded]
+                if missing:
+                    raise EvaluationError(f'{path}: {topics.error} has no joint {missing[0]!r} '
+                                          f'(joints: {list(recorded)})')
                 order = [recorded.index(n) for n in names]
-            else:
+            elif err.position.shape[1] == len(names):
                 order = list(range(len(names)))
+            else:
+                raise EvaluationError(f'{path}: {topics.error} has {err.position.shape[1]} '
+                                      f'unnamed joints for DOFs {list(names)}')
             dx, dv, tau = (np.asarray(a, dtype=float)[:, order]
                            for a in (err.position, err.velocity, err.effort))
+            bag_names = recorded or tuple(names)
             is_angle = np.array([n == YAW for n in names])
             dx[:, is_angle] = wrap_angle(dx[:, is_angle])
             source = topics.error
@@ -290,7 +296,8 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             if present[topics.reference].msgtype != TRAJECTORY:
                 raise EvaluationError(f'{path}: {topics.reference} is '
                                       f'{present[topics.reference].msgtype}, not {TRAJECTORY}')
-            names = names or dof_names_from_metadata(metadata) or DOF_NAMES
+            bag_names = dof_names_from_metadata(metadata) or DOF_NAMES
+            names = names or bag_names
             log, odom = reader.read_topic_arrays(topics.odom)
             stamp = _stamps(odom, log)
             yaw = quaternion_to_yaw(odom.orientation_xyzw)
@@ -339,15 +346,18 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
         if has(topics.estimates, MULTIARRAY):
             elog, est = reader.read_topic_arrays(topics.estimates)
             data = np.asarray(est.data, dtype=float)
-            d = len(names)
-            if data.ndim == 2 and data.shape[1] == 4 * d:
-                data = data.reshape(-1, d, 4)
-            if data.ndim == 3 and data.shape[1:] == (d, 4):
-                psi_hat = data
+            full = len(bag_names)
+            if data.ndim == 2 and data.shape[1] == 4 * full:
+                data = data.reshape(-1, full, 4)
+            if data.ndim == 3 and data.shape[1:] == (full, 4) and all(
+                    n in bag_names for n in names):
+                psi_hat = data[:, [bag_names.index(n) for n in names]]
                 # estimates carry no stamp: align by log time with the error samples
                 t_est = _log_to_time(elog, log, stamp, start_ns)
     label = label or path.name
-    laws = laws_from_metadata(metadata, len(names), label)
+    all_laws = laws_from_metadata(metadata, len(bag_names), label)
+    laws = tuple(all_laws[bag_names.index(n)] if n in bag_names else all_laws[0]
+                 for n in names)
     return RunData(path, label, laws, tuple(names), t, dx, dv, tau, t_est, psi_hat,
                    plant_from_metadata(metadata, names), source, start_ns, metadata)
 

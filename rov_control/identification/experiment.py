@@ -234,8 +234,8 @@ def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
         writer.add_topic('cmd_wrench', 'geometry_msgs/msg/WrenchStamped')
         writer.write_block('odom', stamps, encode_odometry(
             stamps, WORLD_FRAME, BODY_FRAME, position, yaw_to_quaternion(yaw), linear, angular))
-        writer.write_block('cmd_wrench', stamps, encode_wrench(stamps, BODY_FRAME, force,
-                                                                torque))
+        writer.write_block('cmd_wrench', stamps,
+                           encode_wrench(stamps, BODY_FRAME, force, torque))
     return Path(out)
 
 

@@ -275,7 +275,7 @@ def simulate_velocity(tau: np.ndarray, v0: np.ndarray, psi: np.ndarray, period: 
 
 @jit
 def _simulate_kernel(tau, v0, psi, period, substeps):
-    """Velocity of (4) per DOF, RK4 with thrust held (:func:`rov_sim.dynamics.hold_and_integrate`)."""
+    """Velocity of (4) per DOF: RK4, thrust held (``rov_sim.dynamics.hold_and_integrate``)."""
     n, d = tau.shape
     out = np.empty((n, d))
     for j in range(d):

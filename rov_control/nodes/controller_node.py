@@ -37,8 +37,9 @@ from rov_control.control_config import controller_from_mapping, ControllerConfig
 from rov_control.laws import LAW_KEYS
 from rov_control.nodes import conversions as conv
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
-from rov_control.reference import Knots
+from rov_control.reference import Knots, quintic_coefficients
 from rov_control.sampled_data import control_batch
+from rov_sim.jit import jit
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
 from rov_sim.validation import as_float, ConfigError
 
@@ -47,7 +48,6 @@ TABLE3 = {'mass': (266.3, 424.6, 1603.3, 98.04), 'quadratic_drag': (1173.4, 2120
           187.1), 'linear_drag': (0.0, 0.0, 0.0, 0.0), 'buoyancy': (-1.96, 1.73, -31.01, 0.1197)}
 REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CACHE_STEPS = 1000
 
 
 @dataclass(frozen=True)
@@ -108,28 +108,63 @@ def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> Control
                                 bool(tree['wait_for_reference']), str(tree['body_frame']))
 
 
-class ReferenceSampler:
-    """[x_d, v_d, vd'] (D, 3) at odometry stamps, from Knots started at ``start_ns``.
+@jit
+def _hermite_at(times, coeff, first, last, t, out):
+    """[x_d, v_d, vd'] (D, 3) at time t [s]: :meth:`Knots.sample` for one time, compiled.
 
-    Samples are computed a block of CACHE_STEPS control periods ahead in one vectorised call
-    (the same elementwise arithmetic as one call per stamp, so bit-identical results); a stamp
-    off the grid is sampled on its own.
+    ``coeff`` (K-1, D, 6) are the segments' quintic coefficients from the core's
+    :func:`quintic_coefficients`; the evaluation (clamping, Horner order) is the one of
+    Knots.sample, so both give the same numbers (checked in test/test_conversions.py).
+    """
+    k = times.shape[0]
+    if t < times[0]:
+        out[:, :] = first
+        return out
+    if k == 1 or t > times[k - 1]:
+        out[:, 0] = last
+        out[:, 1] = 0.0
+        out[:, 2] = 0.0
+        return out
+    seg = np.searchsorted(times, t, side='right') - 1
+    seg = min(max(seg, 0), k - 2)
+    h = times[seg + 1] - times[seg]
+    s = min(max(t - times[seg], 0.0), h)
+    for j in range(out.shape[0]):
+        c0, c1, c2, c3, c4, c5 = (coeff[seg, j, 0], coeff[seg, j, 1], coeff[seg, j, 2],
+                                  coeff[seg, j, 3], coeff[seg, j, 4], coeff[seg, j, 5])
+        out[j, 0] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+        out[j, 1] = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
+        out[j, 2] = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
+    return out
+
+
+class ReferenceSampler:
+    """[x_d, v_d, vd'] (D, 3) at odometry stamps [ns] from Knots started at ``start_ns``.
+
+    The per-segment quintic coefficients are computed once (vectorised core call); one sample
+    then costs about a microsecond instead of ~75 us for a one-element Knots.sample.
     """
 
-    def __init__(self, knots: Knots, start_ns: int, period_ns: int) -> None:
+    def __init__(self, knots: Knots, start_ns: int) -> None:
         self.knots = knots
         self.start_ns = start_ns
-        self._period_ns = period_ns
-        self._base_ns = 0
-        self._cache = np.empty((0, knots.n_dofs, 3))
+        self._times = np.ascontiguousarray(knots.times)
+        if len(knots.times) > 1:
+            h = np.diff(knots.times)[:, None]
+            p, v, a = knots.positions, knots.velocities, knots.accelerations
+            coeff = quintic_coefficients(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:])
+        else:
+            coeff = np.zeros((0, knots.n_dofs, 6))
+        self._coeff = np.ascontiguousarray(coeff)
+        self._first = np.ascontiguousarray(np.stack([knots.positions[0], knots.velocities[0],
+                                                     knots.accelerations[0]], axis=-1))
+        self._last = np.ascontiguousarray(knots.positions[-1])
+        self._out = np.zeros((knots.n_dofs, 3))
 
     def at(self, ns: int) -> np.ndarray:
-        k, rest = divmod(ns - self._base_ns, self._period_ns)
-        if rest != 0 or not 0 <= k < len(self._cache):
-            ahead = ns - self.start_ns + self._period_ns * np.arange(CACHE_STEPS, dtype=np.int64)
-            self._cache = self.knots.sample(ahead / conv.NS_PER_S)
-            self._base_ns, k = ns, 0
-        return self._cache[k]
+        """The samples at stamp ``ns``; the returned array is reused by the next call."""
+        return _hermite_at(self._times, self._coeff, self._first, self._last,
+                           (ns - self.start_ns) / conv.NS_PER_S, self._out)
 
 
 class ControllerNode(Node):
@@ -158,6 +193,7 @@ class ControllerNode(Node):
         self._pending: Knots | None = None       # a zero-stamp reference awaiting its start
         self._last_ns = -1
         self._apply(cfg, ())
+        self._warm_up()
         self._cmd = conv.wrench_message(cfg.body_frame)
         self._error = conv.error_message(names)
         self._estimates = conv.estimates_message(n)
@@ -176,16 +212,21 @@ class ControllerNode(Node):
         self._law, self._kp, self._kd = c.law_codes[None], c.kp[None], c.kd[None]
         self._eps, self._gamma, self._model = c.epsilon[None], c.gamma[None], c.model[None]
         self._period = cfg.control_period
-        self._period_ns = conv.seconds_to_ns(cfg.control_period)
         self._wait = cfg.wait_for_reference
         if any(name.startswith('psi_hat0.') for name in changed):
             self._psi_hat = c.psi_hat0[None].copy()
-        if self._sampler is not None:
-            self._sampler = ReferenceSampler(self._sampler.knots, self._sampler.start_ns,
-                                             self._period_ns)
         if changed:
             self.get_logger().info(f'parameters {list(changed)} applied; laws now '
                                    f'{[law.key for law in c.laws]}')
+
+    def _warm_up(self) -> None:
+        """Load the compiled kernels now, not in the first control cycle."""
+        n = len(self._slots)
+        zeros = np.zeros((1, n))
+        control_batch(self._law, zeros, zeros, zeros, zeros, zeros, self._is_angle, self._kp,
+                      self._kd, self._eps, self._gamma, self._model, self._psi_hat, 0.01)
+        ReferenceSampler(Knots(np.arange(2.0), np.zeros((2, n)), np.zeros((2, n)),
+                               np.zeros((2, n))), 0).at(1)
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
@@ -197,7 +238,7 @@ class ControllerNode(Node):
         if start == 0:
             self._pending, self._sampler = knots, None
         else:
-            self._pending, self._sampler = None, ReferenceSampler(knots, start, self._period_ns)
+            self._pending, self._sampler = None, ReferenceSampler(knots, start)
         self.get_logger().info(f'reference: {len(knots.times)} points over '
                                f'{knots.times[-1] - knots.times[0]:.3f} s')
 
@@ -210,8 +251,7 @@ class ControllerNode(Node):
             return
         conv.read_odometry(msg, self._slots, self._x[0], self._v[0])
         if self._pending is not None:
-            self._sampler, self._pending = ReferenceSampler(self._pending, ns,
-                                                            self._period_ns), None
+            self._sampler, self._pending = ReferenceSampler(self._pending, ns), None
         if self._sampler is not None:
             ref = self._sampler.at(ns)
         else:

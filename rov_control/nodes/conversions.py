@@ -22,7 +22,7 @@ import array
 import math
 from typing import Sequence
 
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -158,8 +158,9 @@ def write_wrench(msg: WrenchStamped, ns: int, slots: np.ndarray, tau: np.ndarray
 def read_wrench(msg: WrenchStamped, slots: np.ndarray, tau: np.ndarray) -> None:
     """Write the thrust of ``slots`` from ``msg`` into tau (D,)."""
     f = msg.wrench.force
+    axes = (f.x, f.y, f.z, msg.wrench.torque.z)
     for j, slot in enumerate(slots):
-        tau[j] = (f.x, f.y, f.z, msg.wrench.torque.z)[slot]
+        tau[j] = axes[slot]
 
 
 # --- controller outputs -----------------------------------------------------------------------

@@ -161,21 +161,42 @@ def run_node(name: str, build: Callable[[Any], Node], args: Sequence[str] | None
 
     ``build(context)`` creates the node; a ConfigError (or a parameter type/format error from
     rclpy) at start-up prints ``<name>: invalid parameter ...`` and gives exit status 2.
+    SIGINT and SIGTERM set ``node.done``, which ends the spin loop cleanly (exit status 0).
     """
     import rclpy
     from rclpy.context import Context
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
+    import signal
+    from rclpy.signals import SignalHandlerOptions
+
     context = Context()
     try:
-        rclpy.init(args=list(args) if args is not None else None, context=context)
+        rclpy.init(args=list(args) if args is not None else None, context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
     except Exception as error:  # noqa: BLE001 - rcl reports bad params files as RCLError
         print(f'{name}: cannot start: {" ".join(str(error).split())}', file=sys.stderr)
         return EXIT_CONFIG
     node = None
+    stop = {'requested': False}
+
+    def on_signal(signum: int, frame: object) -> None:
+        # SIGINT/SIGTERM end the spin loop between callbacks (no exception inside a callback)
+        stop['requested'] = True
+        if node is not None:
+            node.done = True  # type: ignore[attr-defined]
+            wake = getattr(node, 'wake_executor', None)
+            if wake is not None:
+                wake()
+        elif signum == signal.SIGINT:
+            raise KeyboardInterrupt
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         node = build(context)
+        if stop['requested']:
+            node.done = True  # type: ignore[attr-defined]
         (spin or spin_events)(node)
     except (ConfigError, ParameterException) as error:
         print(f'{name}: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
@@ -183,6 +204,8 @@ def run_node(name: str, build: Callable[[Any], Node], args: Sequence[str] | None
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
@@ -201,6 +224,8 @@ def spin_events(node: Node) -> None:
     context = node.context
     executor = EventsExecutor(context=context)
     executor.add_node(node)
+    # spin_once returns only when no event is pending; wake() makes it return now
+    node.wake_executor = executor.wake  # type: ignore[attr-defined]
     try:
         while rclpy.ok(context=context) and not getattr(node, 'done', False):
             executor.spin_once(timeout_sec=0.1)

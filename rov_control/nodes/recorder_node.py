@@ -43,6 +43,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rov_control import recording as rec
 from rov_control.bag import BagError, BagExistsError, BagWriter
 from rov_control.nodes.params import declare, plain, Spec
+from rov_control.yaml_io import load_yaml_file
 from rov_sim.validation import ConfigError
 
 EXIT_WRITE_ERROR = 1
@@ -115,8 +116,8 @@ def parse_config(values: Mapping[str, Any], namespace: str) -> RecorderConfig:
     if values['executor'] not in rec.EXECUTORS:
         raise ConfigError('executor', f'must be one of {list(rec.EXECUTORS)}')
     scenario = values['scenario']
-    if scenario and not Path(scenario).is_file():
-        raise ConfigError('scenario', f'{scenario}: no such file')
+    if scenario:
+        load_yaml_file(scenario)                 # a readable, well-formed YAML file (safe load)
     output = Path(values['output'] or rec.default_output())
     return RecorderConfig(output, topics, types, values['compression'], bool(values['overwrite']),
                           int(values['chunk_size']), float(values['flush_period']),
@@ -147,19 +148,24 @@ class RecorderNode(Node):
                                       overwrite=self.cfg.overwrite,
                                       chunk_size=self.cfg.chunk_size,
                                       flush_period_s=self.cfg.flush_period)
-        self._reserve = self._make_reserve()
-        self._writer.set_metadata(rec.INFO_RECORD, rec.recorder_info(
-            self.cfg.topics, self.get_namespace(), self.cfg.compression))
-        if self.cfg.scenario:
-            self._writer.set_metadata(rec.SCENARIO_RECORD, {
-                'yaml': Path(self.cfg.scenario).read_text(encoding='utf-8'),
-                'file': str(Path(self.cfg.scenario).resolve())})
+        try:
+            self._reserve = self._make_reserve()
+            self._writer.set_metadata(rec.INFO_RECORD, rec.recorder_info(
+                self.cfg.topics, self.get_namespace(), self.cfg.compression))
+            if self.cfg.scenario:
+                self._writer.set_metadata(rec.SCENARIO_RECORD, {
+                    'yaml': Path(self.cfg.scenario).read_text(encoding='utf-8'),
+                    'file': str(Path(self.cfg.scenario).resolve())})
+        except BaseException:
+            self._writer.close()
+            raise
         self._subs: dict[str, Any] = {}
+        self._log_clock = rec.LogClock()
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._with_info = self.cfg.executor == 'single'
         self._params = rec.ParameterStore(self.cfg.nodes)
         self._pending_nodes: set[str] = set()
-        self._clients: dict[str, tuple[Any, Any]] = {}
+        self._param_clients: dict[str, tuple[Any, Any]] = {}
         self.create_subscription(ParameterEvent, '/parameter_events', self._on_parameter_event,
                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self._status_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -209,17 +215,14 @@ class RecorderNode(Node):
 
     def _callback(self, topic: str) -> Callable[..., None]:
         write = self._writer.write
-        last = [0]
+        log_time = self._log_clock.log          # non-decreasing even if the clock steps back
         now_ns: Callable[[], int] = (
             (lambda: self.get_clock().now().nanoseconds) if self._sim_time else time.time_ns)
 
         def store(data: bytes, publish_ns: int | None) -> None:
             if self.done:
                 return
-            log = now_ns()
-            if log < last[0]:
-                log = last[0]                   # the clock stepped back: keep the order
-            last[0] = log
+            log = log_time(topic, now_ns())
             try:
                 write(topic, log, data, publish_ns)
             except OSError as error:
@@ -252,11 +255,11 @@ class RecorderNode(Node):
         for node in self.cfg.nodes:
             if node in self._params.values or node in self._pending_nodes or node not in names:
                 continue
-            if node not in self._clients:
-                self._clients[node] = (
+            if node not in self._param_clients:
+                self._param_clients[node] = (
                     self.create_client(ListParameters, f'{node}/list_parameters'),
                     self.create_client(GetParameters, f'{node}/get_parameters'))
-            lister, getter = self._clients[node]
+            lister, getter = self._param_clients[node]
             if not (lister.service_is_ready() and getter.service_is_ready()):
                 continue
             self._pending_nodes.add(node)
@@ -269,7 +272,7 @@ class RecorderNode(Node):
             self._pending_nodes.discard(node)
             return
         names = list(response.result.names)
-        getter = self._clients[node][1]
+        getter = self._param_clients[node][1]
         request = GetParameters.Request(names=names)
         getter.call_async(request).add_done_callback(
             lambda f: self._on_get(node, names, f))

@@ -180,6 +180,7 @@ class ReplayNode(Node):
             self._sleep_until(time.monotonic_ns() + int(self.cfg.delay * NS_PER_S), 0, 0)
         origin = rec.replay_origin(self._first_ns, opts.start)
         clock_period = int(NS_PER_S / opts.clock) if opts.clock > 0 else 0
+        passes = 0
         while not self.done:
             wall0 = time.monotonic_ns()
             self._last_clock = None
@@ -188,14 +189,16 @@ class ReplayNode(Node):
                     continue
                 if not self._sleep_until(wall0 + rec.replay_offset(log_ns, origin, opts.rate),
                                          wall0, origin):
-                    return
+                    break
                 if clock_period and rec.clock_due(log_ns, self._last_clock, clock_period):
                     self._publish_clock(log_ns)
                 self._pubs[topic].publish(data)
                 self.published += 1
+            passes += 1
             if not opts.loop:
                 break
-        self.get_logger().info(f'replay done: {self.published} messages published')
+        self.get_logger().info(f'replay {"interrupted" if self.done else "done"}: '
+                               f'{self.published} messages published in {passes} pass(es)')
 
     def destroy_node(self) -> None:
         self._reader.close()

@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 import harness
+from rov_control.nodes.controller_node import REFERENCE_QOS
 from rov_control.nodes.conversions import read_estimates
 
 KP, KD = 300.0, 600.0
@@ -79,6 +82,25 @@ def test_live_law_switch_and_refusals(ros_session, probe):
         probe.wait_for_messages(errors, before + 50, 10.0, 'cycles after the refusals')
         assert controller.returncode() is None
         assert odom, 'no odometry seen'
+
+        # the reference node republishes when its parameters change (transient local: a late
+        # subscriber such as this one gets the latest message)
+        refs = probe.collect(MultiDOFJointTrajectory, f'/{ns}/reference', REFERENCE_QOS)
+        probe.wait_for_messages(refs, 1, 10.0, 'the latched reference')
+        (result,) = probe.set_parameters(f'/{ns}/reference', {'position': [0.8]})
+        assert result.successful, result.reason
+        probe.wait_for(lambda: refs[-1].points[0].transforms[0].translation.x == 0.8, 10.0,
+                       'the republished reference')
+        (result,) = probe.set_parameters(f'/{ns}/reference', {'type': 'spiral'})
+        assert not result.successful and 'unknown reference type' in result.reason
+        # ~/reset puts the vehicle back at its initial state
+        probe.wait_for(lambda: abs(odom[-1].pose.pose.position.x) > 0.3, 10.0,
+                       'the vehicle away from its initial position')
+        seen = len(odom)
+        response = probe.call(Trigger, f'/{ns}/plant/reset', Trigger.Request())
+        assert response.success
+        probe.wait_for(lambda: any(abs(m.pose.pose.position.x) < 0.05 for m in odom[seen:]),
+                       10.0, 'odometry back near the initial position')
 
     n = min(len(errors), len(estimates))
     dx = np.array([m.position[0] for m in errors[:n]])

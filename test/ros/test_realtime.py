@@ -3,12 +3,14 @@
 Bound on the final-window |dx| (last 5 s of 15 s), stated before the run:
 - the offline sampled-data EL loop on this scenario has final |dx| <= 8e-4 m (zero-order hold
   at T = 10 ms; see test_lockstep for the exact equivalence);
-- in real time the reference is sampled at the odometry's wall-clock stamp while the plant state
-  is for its own tick, so timer jitter dt adds |v_d| dt; with |v_d| <= 2 pi 0.5 / 10 = 0.31 m/s
-  and dt up to 10 ms (one period, a generous allowance on a loaded 2-core machine) that is
-  3.1e-3 m.
-So |dx| < 8e-4 + 3.1e-3 ~ 4e-3 m; we assert 5e-3 m, 1% of the 0.5 m amplitude. PD with the same
-gains ends at 0.18 m on this scenario offline, so the bound separates tracking from not.
+- in real time two more effects enter: the reference is sampled at the odometry's wall-clock
+  stamp while the plant state is for its own tick (the plant keeps simulated time within one
+  period of the wall clock), and a command that comes back later than the next tick is applied
+  one period late (the plant holds the previous one). Each is a timing error of at most ~T,
+  worth |v_d| T with |v_d| <= 2 pi 0.5 / 10 = 0.31 m/s, i.e. 3.1e-3 m each, 6.3e-3 m together.
+So |dx| < 8e-4 + 6.3e-3 ~ 7e-3 m even on a loaded machine; we assert 1e-2 m, 2% of the 0.5 m
+amplitude. PD with the same gains ends at 0.18 m on this scenario offline, 18 times the bound,
+so the bound separates tracking from not tracking.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from rov_control.bringup import scenario_node_parameters
 from rov_control.nodes.conversions import stamp_to_ns
 from rov_control.scenario import load_scenarios
 
-BOUND = 5e-3   # [m], see the module docstring
+BOUND = 1e-2   # [m], see the module docstring
 RUN = 15.0     # [s] of wall-clock time
 WINDOW = 5.0   # [s], final window
 

@@ -1,0 +1,57 @@
+"""Launch the simulated JHU ROV graph on a ROS 2 install: plant, controller, reference, recorder.
+
+    ros2 launch rov_control sim.launch.py namespace:=rov1 mode:=lockstep record:=true
+
+Arguments: ``namespace`` (default: none), ``mode`` (realtime | lockstep), ``plant_params``,
+``controller_params``, ``reference_params`` (default: the YAML files in the package's share
+dir), ``record`` (start the recorder, default false) and ``bag`` (its output directory). In
+lockstep the controller waits for the reference (``wait_for_reference``), so the run starts on
+it. Without a ROS install, ``rov run`` starts the same graph.
+"""
+
+from __future__ import annotations
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch_ros.actions import Node
+
+
+def generate_launch_description() -> LaunchDescription:
+    config = os.path.join(get_package_share_directory('rov_control'), 'config')
+    namespace = LaunchConfiguration('namespace')
+    mode = LaunchConfiguration('mode')
+    lockstep = PythonExpression(["'", mode, "' == 'lockstep'"])
+    arguments = [
+        DeclareLaunchArgument('namespace', default_value='', description='vehicle namespace'),
+        DeclareLaunchArgument('mode', default_value='realtime',
+                              choices=['realtime', 'lockstep'], description='plant mode'),
+        DeclareLaunchArgument('plant_params', default_value=os.path.join(config, 'jhu_rov.yaml')),
+        DeclareLaunchArgument('controller_params',
+                              default_value=os.path.join(config, 'controller.yaml')),
+        DeclareLaunchArgument('reference_params',
+                              default_value=os.path.join(config, 'reference.yaml')),
+        DeclareLaunchArgument('record', default_value='false', description='start the recorder'),
+        DeclareLaunchArgument('bag', default_value='', description='recorder output directory'),
+    ]
+    nodes = [
+        Node(package='rov_control', executable='reference', name='reference',
+             namespace=namespace, output='screen',
+             parameters=[LaunchConfiguration('reference_params')]),
+        Node(package='rov_control', executable='controller', name='controller',
+             namespace=namespace, output='screen',
+             parameters=[LaunchConfiguration('controller_params'),
+                         {'wait_for_reference': lockstep}]),
+        Node(package='rov_control', executable='recorder', name='recorder',
+             namespace=namespace, output='screen', condition=IfCondition(
+                 LaunchConfiguration('record')),
+             parameters=[{'output': LaunchConfiguration('bag')}]),
+        Node(package='rov_control', executable='plant', name='plant', namespace=namespace,
+             output='screen',
+             parameters=[LaunchConfiguration('plant_params'), {'mode': mode}]),
+    ]
+    return LaunchDescription(arguments + nodes)

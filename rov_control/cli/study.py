@@ -1,0 +1,59 @@
+"""``rov study``: reproduce Section 4 (six laws, four DOFs) over ROS or offline, with a report.
+
+Writes ``<out>/report.md`` (scenario and gains, the claims of Section 4 and of the conclusion
+with measured numbers and PASS/FAIL, ranking of the laws, ROS-vs-offline difference, figures),
+``<out>/results.json``, ``<out>/figures/``, the bags (``<out>/bags/<law>`` from the ROS graphs,
+``<out>/offline/<law>`` from the offline simulator) and the per-law node parameter files. Progress
+goes to stderr; Ctrl-C stops every process the study started.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rov_control.cli.main import CliError
+from rov_control.laws import LAW_KEYS
+from rov_control.paths import config_file
+from rov_sim.params import DOF_NAMES
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser('study', help='reproduce Section 4 over ROS (or offline) '
+                                   'and write a report', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--offline', action='store_true',
+                        help='use the offline simulator only (no ROS processes)')
+    parser.add_argument('--out', type=Path, default=Path('study'),
+                        help='output directory (default: ./study)')
+    parser.add_argument('--scenario', type=Path, default=None,
+                        help='scenario file (default: config/scenarios/section4.yaml)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='simulated seconds per run (default: the scenario\'s)')
+    parser.add_argument('--laws', nargs='+', choices=LAW_KEYS, default=None,
+                        help='laws to run (default: the scenario\'s sweep)')
+    parser.add_argument('--dofs', nargs='+', choices=DOF_NAMES, default=None,
+                        help='DOFs to run (default: the scenario\'s)')
+    parser.add_argument('--jobs', type=int, default=None,
+                        help='ROS graphs run at the same time (default: min(2, CPUs))')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace the outputs of an earlier study in --out')
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rov_control.study import default_jobs, run_study, StudyError, StudyOptions
+
+    scenario = args.scenario or config_file('scenarios/section4.yaml')
+    if not Path(scenario).is_file():
+        raise CliError(f'no such scenario file: {scenario}')
+    options = StudyOptions(scenario=Path(scenario), out=args.out, duration=args.duration,
+                           laws=tuple(dict.fromkeys(args.laws)) if args.laws else None,
+                           dofs=tuple(dict.fromkeys(args.dofs)) if args.dofs else None,
+                           offline=args.offline, overwrite=args.overwrite,
+                           jobs=args.jobs or default_jobs())
+    try:
+        result = run_study(options)
+    except StudyError as error:
+        raise CliError(str(error)) from None
+    return 0 if all(c.verdict != 'FAIL' for c in result.claims) else 1

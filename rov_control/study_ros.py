@@ -1,0 +1,341 @@
+"""The ROS part of ``rov study``: one lockstep graph per law, ``jobs`` graphs at a time.
+
+Each graph is four processes started with :class:`rov_control.bringup.NodeGraph` (their own
+process group, loopback-only DDS with the shipped Fast DDS profile, ROS logs in a temporary
+directory): ``recorder``, ``controller``, ``plant`` (``mode: lockstep``) and ``reference``, all in
+the namespace ``/<law>`` and on a ROS_DOMAIN_ID of their own, so concurrent graphs never see
+each other. Their parameters are generated from the scenario
+(:func:`rov_control.bringup.scenario_node_parameters`) and written as params files in
+``<out>/params/<law>/``, next to the scenario the recorder stores in the bag; node output goes to
+``<out>/logs/<law>/<node>.log``.
+
+A small monitor node in this process (a private rclpy context on the graph's domain) watches
+the graph: it waits until the recorder and the controller have discovered each other's topics
+before the reference is started (the controller waits for the reference and the lockstep plant
+for the controller, so nothing is published before the recorder listens); it reads the
+simulated time from ``plant/status`` for the progress lines and, once the plant has finished,
+the recorder's per-topic counts on ``/diagnostics``: the recorder is stopped (SIGINT: the bag
+is closed and indexed) only when it has written every step. A child that fails, a graph that
+makes no progress, and SIGINT/SIGTERM to this process end every graph (SIGINT, SIGTERM, SIGKILL
+by PID) and remove the Fast DDS shared-memory files they leave.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import tempfile
+import time
+from typing import Any, Callable, Mapping, Sequence
+
+import yaml
+
+from rov_control import bringup
+from rov_control.scenario import Scenario
+
+RECORDED = {'odom': 'nav_msgs/msg/Odometry', 'cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
+            'reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+            'controller/error': 'sensor_msgs/msg/JointState',
+            'controller/estimates': 'std_msgs/msg/Float64MultiArray'}
+MODULES = {'recorder': 'rov_control.nodes.recorder_node',
+           'controller': 'rov_control.nodes.controller_node',
+           'plant': 'rov_sim.plant_node', 'reference': 'rov_control.nodes.reference_node'}
+DISCOVERY_TIMEOUT = 60.0      # [s] wall, for the graph to come up (a loaded machine is slow)
+STALL_TIMEOUT = 60.0          # [s] wall without simulated progress
+DRAIN_TIMEOUT = 60.0          # [s] wall for the recorder to write the last steps
+ENV_KEYS = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+            'RMW_IMPLEMENTATION', 'ROS_LOG_DIR', 'ROS_HOME')
+
+
+class GraphError(RuntimeError):
+    """A graph failed; the message names the law, the node and the end of its log."""
+
+
+def nested(params: Mapping[str, object]) -> dict[str, Any]:
+    """``{'model.mass': v}`` -> ``{'model': {'mass': v}}`` (params-file form)."""
+    tree: dict[str, Any] = {}
+    for key, value in params.items():
+        node = tree
+        *parents, leaf = key.split('.')
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree
+
+
+def write_params(path: Path, node: str, params: Mapping[str, object]) -> Path:
+    """A ROS params file ``{node: {ros__parameters: params}}`` (``node`` fully qualified)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': nested(params)}},
+                                   sort_keys=False), encoding='utf-8')
+    return path
+
+
+def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path
+                     ) -> dict[str, dict[str, object]]:
+    """Parameters of the four nodes of one law's graph."""
+    params = bringup.scenario_node_parameters(scenario, mode='lockstep')
+    params['plant']['lockstep_on_timeout'] = 'wait'
+    params['recorder'] = {
+        'output': str(bag), 'topics': list(RECORDED),
+        'topic_types': [f'{name}={msgtype}' for name, msgtype in RECORDED.items()],
+        'overwrite': True, 'scenario': str(scenario_file), 'status_period': 0.2,
+        'compression': 'zstd'}
+    return params
+
+
+class Monitor:
+    """A node in this process on the graph's domain: graph queries and the status topics."""
+
+    def __init__(self, namespace: str, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.ns = '/' + namespace.strip('/')
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(f'study_monitor_{os.getpid()}', namespace=self.ns,
+                         context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.plant: dict[str, str] = {}
+        self.recorded: dict[str, int] = {}
+        self.node.create_subscription(DiagnosticArray, f'{self.ns}/plant/status',
+                                      self._on_plant, 10)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+
+    def _on_plant(self, msg: Any) -> None:
+        if msg.status:
+            self.plant = {kv.key: kv.value for kv in msg.status[0].values}
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name == f'{self.ns}/recorder':
+                counts = {}
+                for kv in status.values:
+                    try:
+                        counts[kv.key] = int(kv.value)
+                    except ValueError:
+                        pass
+                self.recorded = counts
+
+    def spin(self, timeout: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def discovered(self) -> bool:
+        """Every publisher and subscriber of the graph is known (recorder included)."""
+        n = self.node
+        ns = self.ns
+        pubs = {'odom': 1, 'cmd_wrench': 1, 'controller/error': 1, 'controller/estimates': 1}
+        subs = {'odom': 2, 'cmd_wrench': 2, 'controller/error': 1, 'controller/estimates': 1,
+                'reference': 2}
+        return (all(n.count_publishers(f'{ns}/{t}') >= k for t, k in pubs.items())
+                and all(n.count_subscribers(f'{ns}/{t}') >= k for t, k in subs.items()))
+
+    def close(self) -> None:
+        import rclpy
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)
+
+
+class LawGraph:
+    """One law's graph and its state: starting -> running -> draining -> done."""
+
+    def __init__(self, scenario: Scenario, out: Path, domain_id: int, ros_tmp: Path,
+                 progress: Callable[..., None]) -> None:
+        self.scenario = scenario
+        self.law = scenario.label
+        self.ns = scenario.label
+        self.out = out
+        self.domain_id = domain_id
+        self.progress = progress
+        self.bag = out / 'bags' / self.law
+        env = bringup.ros_environment(domain_id=domain_id, log_dir=ros_tmp / self.law)
+        self.graph = bringup.NodeGraph(env=env, log_dir=out / 'logs' / self.law)
+        self.monitor: Monitor | None = None
+        self.state = 'new'
+        self.since = time.monotonic()
+        self.sim_time = 0.0
+        self.stats: dict[str, float] = {}
+        self.children: dict[str, bringup.Child] = {}
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        params_dir = self.out / 'params' / self.law
+        params_dir.mkdir(parents=True, exist_ok=True)
+        scenario_file = params_dir / 'scenario.yaml'
+        scenario_file.write_text(self.scenario.to_yaml(), encoding='utf-8')
+        self.bag.parent.mkdir(parents=True, exist_ok=True)
+        params = graph_parameters(self.scenario, self.bag, scenario_file)
+        self.files = {name: write_params(params_dir / f'{name}.yaml', f'/{self.ns}/{name}',
+                                         values) for name, values in params.items()}
+        self.monitor = Monitor(self.ns, self.domain_id)
+        for name in ('recorder', 'controller', 'plant'):
+            self._start(name)
+        self.state = 'discovering'
+        self.since = time.monotonic()
+
+    def _start(self, name: str) -> None:
+        argv = bringup.node_argv(MODULES[name], name=name, namespace=self.ns,
+                                 params_files=[self.files[name]])
+        child = self.graph.start(name, argv)
+        self.children[name] = child
+        self.progress(f'ros {self.law}: started {name} (pid {child.pid}, domain '
+                      f'{self.domain_id})')
+
+    def poll(self) -> bool:
+        """Advance the state machine; True once the bag is closed. Raises GraphError."""
+        assert self.monitor is not None
+        self.monitor.spin(0.01)
+        now = time.monotonic()
+        for name, child in self.children.items():
+            code = child.returncode()
+            if code is not None and (code != 0 or name != 'plant'):
+                if not (self.state == 'closing' and name == 'recorder' and code == 0):
+                    self._fail(f'{name} exited with status {code}', child)
+        if self.state == 'discovering':
+            if self.monitor.discovered():
+                self._start('reference')
+                self.state, self.since = 'running', now
+                self.started_wall = now
+            elif now - self.since > DISCOVERY_TIMEOUT:
+                self._fail(f'the graph did not come up within {DISCOVERY_TIMEOUT:g} s')
+        elif self.state == 'running':
+            self._progress(now)
+            if self.children['plant'].returncode() == 0:
+                self.stats['wall_s'] = float(self.monitor.plant.get('wall_s', 'nan'))
+                self.state, self.since = 'draining', now
+            elif now - self.since > STALL_TIMEOUT:
+                self._fail(f'no simulated progress for {STALL_TIMEOUT:g} s (t = '
+                           f'{self.sim_time:g} s)')
+        elif self.state == 'draining':
+            if self._recorded_all():
+                os.kill(self.children['recorder'].pid, signal.SIGINT)
+                self.state, self.since = 'closing', now
+            elif now - self.since > DRAIN_TIMEOUT:
+                self._fail(f'the recorder did not write every step within {DRAIN_TIMEOUT:g} s '
+                           f'(counts {self.monitor.recorded})', self.children['recorder'])
+        elif self.state == 'closing':
+            code = self.children['recorder'].returncode()
+            if code == 0:
+                self.finish()
+                return True
+            if now - self.since > DRAIN_TIMEOUT:
+                self._fail('the recorder did not close the bag', self.children['recorder'])
+        return self.state == 'done'
+
+    def _progress(self, now: float) -> None:
+        assert self.monitor is not None
+        text = self.monitor.plant.get('sim_time')
+        if text is None:
+            return
+        sim = float(text)
+        if sim > self.sim_time:
+            self.sim_time, self.since = sim, now
+        dofs = ', '.join(self.scenario.dof_names)
+        self.progress(f'ros {self.law} [{dofs}]: t = {sim:6.1f} / {self.scenario.duration:g} s '
+                      'simulated', key=self.law, force=False)
+
+    def _recorded_all(self) -> bool:
+        assert self.monitor is not None
+        n = self.scenario.n_steps
+        counts = self.monitor.recorded
+        ns = f'/{self.ns}'
+        return all(counts.get(f'{ns}/{t}', 0) >= n for t in
+                   ('controller/error', 'controller/estimates', 'cmd_wrench', 'odom'))
+
+    def finish(self) -> None:
+        n = self.scenario.n_steps
+        wall = self.stats.get('wall_s', float('nan'))
+        self.stats.update(steps=float(n), steps_per_s=n / wall if wall == wall and wall > 0
+                          else float('nan'),
+                          total_wall_s=time.monotonic() - self.started_wall)
+        self.close()
+        self.state = 'done'
+        self.progress(f'ros {self.law}: {n} steps in {wall:.1f} s '
+                      f'({self.stats["steps_per_s"]:.0f} steps/s); bag {self.bag}')
+
+    def close(self) -> dict[str, int]:
+        """Stop every process still running (SIGINT, SIGTERM, SIGKILL) and the monitor."""
+        if self.monitor is not None:
+            self.monitor.close()
+            self.monitor = None
+        return self.graph.shutdown(timeout=5.0, kill_timeout=2.0)
+
+    def _fail(self, reason: str, child: bringup.Child | None = None) -> None:
+        tail = ''
+        if child is not None:
+            lines = child.output().strip().splitlines()[-8:]
+            tail = ('; last lines of its log:\n  ' + '\n  '.join(lines)) if lines else ''
+        raise GraphError(f'ros {self.law}: {reason}{tail}')
+
+
+def pick_domain_base(count: int) -> int:
+    """A block of ``count`` domain ids in 2..101 (the range whose ports are safe on Linux)."""
+    slots = max(1, 100 // max(count, 1))
+    return 2 + (os.getpid() % slots) * count
+
+
+def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
+               progress: Callable[..., None]) -> dict[str, dict[str, float]]:
+    """Run every scenario's graph (``jobs`` at a time); bags in ``out/bags/<law>``."""
+    shm_before = bringup.shm_files()
+    base = pick_domain_base(len(scenarios))
+    saved = {k: os.environ.get(k) for k in ENV_KEYS}
+    received: list[int] = []
+
+    def on_signal(signum: int, frame: object) -> None:
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    handlers = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    active: list[LawGraph] = []
+    stats: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix='rov_study_ros_') as tmp:
+        env = bringup.ros_environment(log_dir=Path(tmp) / 'monitor')
+        os.environ.update({k: env[k] for k in ENV_KEYS if k in env})
+        try:
+            pending = list(enumerate(scenarios))
+            while pending or active:
+                while pending and len(active) < jobs:
+                    i, scenario = pending.pop(0)
+                    graph = LawGraph(scenario, out, base + i, Path(tmp), progress)
+                    active.append(graph)
+                    graph.start()
+                for graph in list(active):
+                    if graph.poll():
+                        stats[graph.law] = graph.stats
+                        active.remove(graph)
+        except KeyboardInterrupt:
+            progress('interrupted: stopping every node')
+            raise
+        finally:
+            for graph in active:
+                codes = graph.close()
+                progress(f'ros {graph.law}: stopped ' + ', '.join(
+                    f'{k}={v}' for k, v in codes.items()))
+            for signum, handler in handlers.items():
+                signal.signal(signum, handler)
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+            removed = bringup.cleanup_shm(shm_before)
+            if removed:
+                progress(f'removed {len(removed)} shared-memory files left in /dev/shm')
+    return stats
+
+
+__all__ = ['GraphError', 'LawGraph', 'Monitor', 'graph_parameters', 'nested', 'run_graphs',
+           'write_params']

@@ -1,0 +1,166 @@
+"""``rov study`` end to end: offline (full duration, one DOF), ROS (short), and Ctrl-C.
+
+- Offline, the whole 600 s of section4.yaml on surge: every claim of Section 4 and of the
+  conclusion is in the report's table, with one row for the DOF, and PASSes (the same criteria
+  as test/core/test_paper_claims.py, on the data the report reads back from the bags).
+- ROS, 20 s of two laws on surge: plant, controller, reference and recorder run as processes;
+  20 s is shorter than the three 60 s analysis windows the claims need, so every row must say
+  N/A with that reason; the bags are complete and agree with the offline simulator to 1e-9.
+- SIGINT while the ROS graphs run: exit status 130, every process the study started is gone
+  (by PID) and no Fast DDS shared-memory file it created is left in /dev/shm.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from rov_control import bringup
+from rov_control.claims import PASS
+
+REPO = Path(__file__).resolve().parents[1]
+CLAIM_KEYS = ['pd_bounded', 'pd_lasting', 'el_zero', 'nl_dv', 'nl_dx', 'ael_dv', 'ael_psi',
+              'ael_dx', 'anl_dv', 'anl_psi', 'anl_dx', 'eanl_dv', 'eanl_psi', 'eanl_dx',
+              'fixed_vs_pd', 'adaptive_conclusion', 'eanl_conclusion', 'model_based_vs_pd']
+MIN_FIGURE_BYTES = 20_000
+
+
+def study(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.run([sys.executable, '-m', 'rov_control.cli.main', 'study', *args],
+                          cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def table_rows(report: str) -> list[list[str]]:
+    """The claims table's rows as cells (escaped pipes kept inside their cell)."""
+    section = report.split('## Claims of Section 4', 1)[1].split('**Justifications', 1)[0]
+    rows = []
+    for line in section.splitlines():
+        if line.startswith('| ') and not line.startswith('| # ') and '---' not in line:
+            cells = [c.strip().replace('\\|', '|')
+                     for c in re.split(r'(?<!\\)\|', line.strip())[1:-1]]
+            rows.append(cells)
+    return rows
+
+
+def check_figures(out: Path, laws: list[str], dofs: list[str]) -> None:
+    for law in laws:
+        kind = 'estimates' if law in ('ael', 'anl', 'eanl') else 'errors'
+        for dof in dofs:
+            figure = out / 'figures' / f'{law}_{dof}_{kind}.png'
+            assert figure.stat().st_size > MIN_FIGURE_BYTES, figure
+            assert f'(figures/{figure.name})' in (out / 'report.md').read_text()
+    assert (out / 'figures' / 'comparison.png').stat().st_size > MIN_FIGURE_BYTES
+
+
+def test_offline_study_reproduces_every_claim(tmp_path: Path) -> None:
+    out = tmp_path / 'study'
+    done = study('--offline', '--out', str(out), '--dofs', 'surge')
+    assert done.returncode == 0, done.stderr
+    # Progress names the laws, the DOF and the simulated seconds.
+    assert re.search(r'offline eanl \[surge\]: t = 600 / 600 s', done.stderr), done.stderr
+    results = json.loads((out / 'results.json').read_text())
+    assert [c['key'] for c in results['claims']] == CLAIM_KEYS
+    rows = table_rows((out / 'report.md').read_text())
+    assert len(rows) == len(CLAIM_KEYS)                 # one row per claim on the one DOF
+    for (number, statement, source, dof, measured, threshold, verdict), claim in zip(
+            rows, results['claims']):
+        assert statement == claim['statement'] and dof == 'surge'
+        assert source and measured and threshold
+        assert verdict == f'**{PASS}**', (statement, measured, threshold)
+    assert [c['verdict'] for c in results['claims']] == [PASS] * len(CLAIM_KEYS)
+    assert results['ros_vs_offline'] is None            # no ROS run in this directory
+    check_figures(out, results['laws'], ['surge'])
+    for law in results['laws']:
+        assert (out / 'offline' / law / 'metadata.yaml').is_file()
+    # The ranking puts PD last in tracking, as the paper's claims imply.
+    assert results['ranking']['surge']['tracking'][-1]['law'] == 'pd'
+    # An existing study is not overwritten without --overwrite.
+    again = study('--offline', '--out', str(out), '--dofs', 'surge', '--duration', '1')
+    assert again.returncode == 2 and '--overwrite' in again.stderr
+
+
+def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> None:
+    out = tmp_path / 'study'
+    done = study('--out', str(out), '--duration', '20', '--laws', 'el', 'anl', '--dofs',
+                 'surge')
+    assert done.returncode == 0, done.stderr
+    for law in ('el', 'anl'):
+        assert re.search(rf'ros {law}: started (recorder|controller|plant|reference)',
+                         done.stderr)
+        assert re.search(rf'ros {law} \[surge\]: t = +[0-9.]+ / 20 s simulated', done.stderr)
+        assert (out / 'bags' / law / 'metadata.yaml').is_file()
+        assert (out / 'params' / law / 'controller.yaml').is_file()
+    results = json.loads((out / 'results.json').read_text())
+    assert results['source'] == 'ros'
+    assert set(results['ros_runs']) == {'el', 'anl'}
+    comparison = results['ros_vs_offline']
+    assert set(comparison['per_law']) == {'el', 'anl'}
+    assert comparison['max_difference'] < 1e-9
+    assert comparison['per_law']['anl']['psi_hat'] < 1e-9
+    report = (out / 'report.md').read_text()
+    assert 'Largest |ROS − offline|' in report
+    rows = table_rows(report)
+    assert len(rows) == len(CLAIM_KEYS)
+    for row in rows:
+        # 20 s is less than three 60 s windows (or a law of the claim was not run): N/A.
+        assert row[-1] == 'N/A', row
+        assert 'needs 3 windows' in row[4] or 'not in this study' in row[4] or (
+            row[1].startswith('The ')), row
+    check_figures(out, ['el', 'anl'], ['surge'])
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            return stat.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) -> None:
+    shm_before = bringup.shm_files()
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'rov_control.cli.main', 'study', '--out', str(tmp_path / 's'),
+         '--duration', '600', '--laws', 'pd', 'el', '--dofs', 'surge'],
+        cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    pids: set[int] = set()
+    lines = []
+    try:
+        assert process.stderr is not None
+        deadline = time.monotonic() + 60.0
+        for line in process.stderr:            # event driven: each progress line
+            lines.append(line)
+            match = re.search(r'started \w+ \(pid (\d+)', line)
+            if match:
+                pids.add(int(match.group(1)))
+            if re.search(r't = +[0-9.]+ / 600 s simulated', line) and len(pids) == 8:
+                break
+            assert time.monotonic() < deadline, ''.join(lines)
+        else:
+            pytest.fail('the study ended before it was interrupted:\n' + ''.join(lines))
+        process.send_signal(signal.SIGINT)
+        rest = process.communicate(timeout=30.0)[1]
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert process.returncode == 130, ''.join(lines) + rest
+    assert 'interrupted' in rest
+    assert not [pid for pid in pids if _alive(pid)]
+    left = bringup.shm_files() - shm_before
+    # Files of other programs running meanwhile may be new too; none may be unused.
+    assert not (left - bringup._files_in_use()), left
