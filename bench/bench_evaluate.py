@@ -7,9 +7,9 @@ vectorised encoders and written with ``BagWriter.write_block``. Then measures, i
 
 - decode only: the vectorised decoders vs rosbags' typestore ``deserialize_cdr`` (ROS 2 Jazzy)
   on the same in-memory payloads (the first ``--sample`` messages of each topic), msg/s;
-- read + decode: ``BagReader.read_topic_arrays`` of every whole topic (read, decompress,
-  decode) vs rosbags' ``AnyReader`` + ``deserialize`` of the first messages, msg/s (rosbags'
-  cost is per message, so a sample gives its rate);
+- read + decode: ``BagReader.read_topics_arrays`` of the four whole topics (read,
+  decompress each chunk once, decode) vs rosbags' ``AnyReader`` + ``deserialize`` of the
+  first messages, msg/s (rosbags' cost is per message, so a sample gives its rate);
 - the whole ``rov evaluate BAG --json`` as a separate process, s.
 
 Not a test: it asserts nothing. Targets (issue 4): ours >= 5x rosbags, evaluate <= 30 s. Run:
@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 from pathlib import Path
+import resource
 import subprocess
 import sys
 import tempfile
@@ -89,16 +90,14 @@ def generate(path: Path, duration: float, rate: float) -> tuple[int, float]:
     return n, time.perf_counter() - start
 
 
-def decode_ours(path: Path) -> tuple[int, float]:
-    """Read, decompress and decode every topic with ``read_topic_arrays``; (count, s)."""
-    start = time.perf_counter()
-    total = 0
+def decode_ours(path: Path) -> tuple[int, float, float]:
+    """Read, decompress and decode all topics (``read_topics_arrays``); (count, s, CPU s)."""
+    start, cpu = time.perf_counter(), time.process_time()
     with BagReader(path) as reader:
-        for topic in TOPICS:
-            arrays = reader.read_topic_arrays(topic)
-            total += arrays.log_time_ns.shape[0]
-            del arrays
-    return total, time.perf_counter() - start
+        arrays = reader.read_topics_arrays(list(TOPICS))
+        total = sum(a.log_time_ns.shape[0] for a in arrays.values())
+        del arrays
+    return total, time.perf_counter() - start, time.process_time() - cpu
 
 
 def raw_messages(path: Path, sample: int) -> dict[str, list[bytes]]:
@@ -158,12 +157,16 @@ def read_rosbags(path: Path, sample: int) -> tuple[int, float]:
     return count, time.perf_counter() - start
 
 
-def evaluate_process(path: Path) -> float:
+def evaluate_process(path: Path) -> tuple[float, float]:
+    """Wall and CPU (user + system) seconds of ``rov evaluate BAG --json`` as a process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, '-m', 'rov_control.cli.main', 'evaluate', str(path),
                     '--json'], check=True, stdout=subprocess.DEVNULL, cwd=ROOT,
                    env={**os.environ, 'PYTHONPATH': str(ROOT)})
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> int:
@@ -178,16 +181,16 @@ def main() -> int:
         bag = Path(tmp) / 'hour'
         n, t_gen = generate(bag, args.duration, args.rate)
         size = sum(f.stat().st_size for f in bag.iterdir())
-        total, t_ours = decode_ours(bag)
+        total, t_ours, cpu_ours = decode_ours(bag)
         raw = raw_messages(bag, args.sample)
         count, t_only = decode_only_ours(raw)
         _, t_rosbags = decode_rosbags(raw)
         count_read, t_read_rosbags = read_rosbags(bag, args.sample)
-        t_eval = evaluate_process(bag)
+        t_eval, cpu_eval = evaluate_process(bag)
     rows = [
         ('decode only: ours (vectorised)', count, t_only),
         ('decode only: rosbags deserialize_cdr', count, t_rosbags),
-        ('read+decode: ours read_topic_arrays', total, t_ours),
+        ('read+decode: ours read_topics_arrays', total, t_ours),
         ('read+decode: rosbags AnyReader', count_read, t_read_rosbags),
     ]
     rates = {name: c / t for name, c, t in rows}
@@ -199,6 +202,8 @@ def main() -> int:
         'speedup_decode': rates[rows[0][0]] / rates[rows[1][0]],
         'speedup_read_decode': rates[rows[2][0]] / rates[rows[3][0]],
         'rosbags_whole_bag_s': total / rates[rows[3][0]], 'evaluate_s': t_eval,
+        'evaluate_cpu_s': cpu_eval, 'ours_read_decode_cpu_s': cpu_ours,
+        'load_average': os.getloadavg(), 'cpus': os.cpu_count(),
     }
     print(f'bag: {args.duration:g} s at {args.rate:g} Hz, 4 topics, {total:,} messages, '
           f'{size / 1e6:.0f} MB (zstd); generated in {t_gen:.1f} s')
@@ -208,7 +213,12 @@ def main() -> int:
     print(f'speedup, decode only: {results["speedup_decode"]:.1f}x; read + decode: '
           f'{results["speedup_read_decode"]:.1f}x (target >= 5x); rosbags would read the whole '
           f'bag in {results["rosbags_whole_bag_s"]:.0f} s')
-    print(f'rov evaluate of the whole bag (separate process): {t_eval:.1f} s (target <= 30 s)')
+    print(f'ours read+decode CPU time: {cpu_ours:.1f} s ({total / cpu_ours:,.0f} msg/s of CPU)')
+    print(f'rov evaluate of the whole bag (separate process): {t_eval:.1f} s wall, '
+          f'{cpu_eval:.1f} s CPU (target <= 30 s)')
+    load = os.getloadavg()
+    print(f'load average {load[0]:.1f} on {os.cpu_count()} CPUs (wall times include waiting '
+          'for other processes)')
     if args.json:
         args.json.write_text(json.dumps(results, indent=1) + '\n')
     return 0

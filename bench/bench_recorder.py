@@ -75,6 +75,9 @@ def publish(namespace: str, rate: float, duration: float, counts_file: Path,
     while wait_subscribers and time.monotonic() < deadline and any(
             p.get_subscription_count() < wait_subscribers for p in pubs.values()):
         executor.spin_once(timeout_sec=0.05)
+    settle = time.monotonic() + 1.0    # the readers' side of the match may lag the writers'
+    while wait_subscribers and time.monotonic() < settle:
+        executor.spin_once(timeout_sec=0.05)
     period_ns = int(round(1e9 / rate))
     counts = dict.fromkeys(pubs, 0)
     n = int(round(duration * rate))

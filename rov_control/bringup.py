@@ -285,7 +285,10 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
         'initial_velocity': [float(v) for v in s.initial_velocity]}  # type: ignore
     controller: dict[str, object] = {
         'dof_names': names, 'law': ctl.laws[0].key,
-        'law_per_dof': [law.key for law in ctl.laws], 'kp': [float(v) for v in ctl.kp],
+        # per-DOF overrides only when the laws differ, so that setting `law` live switches all
+        'law_per_dof': ([''] * len(names) if len(set(ctl.laws)) == 1
+                        else [law.key for law in ctl.laws]),
+        'kp': [float(v) for v in ctl.kp],
         'kd': [float(v) for v in ctl.kd], 'epsilon': [float(v) for v in ctl.epsilon],
         'control_period': float(s.control_period),  # type: ignore[attr-defined]
         'wait_for_reference': mode == 'lockstep'}

@@ -141,9 +141,12 @@ def _scenario_section(result: StudyResult) -> list[str]:
     first = next(iter(result.scenarios.values()))
     names = first.dof_names
     o = result.options
-    lines = [f'Scenario file: `{o.scenario}`' + (f' (duration overridden: {o.duration:g} s)'
-                                                   if o.duration else '')
-             + (f' (DOFs selected: {", ".join(o.dofs)})' if o.dofs else ''), '',
+    title = f'Scenario file: `{o.scenario}`'
+    if o.duration:
+        title += f' (duration overridden: {o.duration:g} s)'
+    if o.dofs:
+        title += f' (DOFs selected: {", ".join(o.dofs)})'
+    lines = [title, '',
              f'- laws: {", ".join(LAW_TITLES[k] for k in result.scenarios)}; DOFs: '
              f'{", ".join(names)}',
              f'- duration {first.duration:g} s, control period T = {first.control_period:g} s '

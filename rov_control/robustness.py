@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-import json
 import math
 from pathlib import Path
 import sys
@@ -32,6 +31,7 @@ from rov_control.laws import LAW_KEYS
 from rov_control.scenario import _resolve, Scenario, scenarios_from_document
 from rov_control.simulator import DIVERGENCE_LIMIT
 from rov_control.yaml_io import load_yaml_file
+from rov_sim.params import PARAM_NAMES
 from rov_sim.validation import as_float, as_int, check_keys, ConfigError, require
 
 FAMILIES = ('noise', 'saturation', 'model_error')
@@ -155,8 +155,7 @@ def level_document(cfg: StudyConfig, scales: Scales, family: str, level: float,
     elif family == 'saturation':
         doc['thrusters'] = {'limit': (level * scales.thrust).tolist()}
     elif family == 'model_error':
-        factor = {name: [level] * n for name in ('mass', 'quadratic_drag', 'linear_drag',
-                                                  'buoyancy')}
+        factor = {name: [level] * n for name in PARAM_NAMES}
         doc['model_error'] = {'model_factor': factor, 'psi_hat0_factor': factor}
     if guarded:
         doc['safeguards'] = guard_section(cfg.guards, scales,
@@ -228,10 +227,17 @@ class StudyResult:
     dof_steps: float
     total_runs: int
     accuracy: dict[str, float]
+    cpu_seconds: float = math.nan
 
     @property
     def throughput(self) -> float:
+        """DOF-steps per wall-clock second of the kernel."""
         return self.dof_steps / max(self.kernel_seconds, 1e-12)
+
+    @property
+    def cpu_throughput(self) -> float:
+        """DOF-steps per CPU second (all threads): what one idle core does."""
+        return self.dof_steps / max(self.cpu_seconds, 1e-12)
 
 
 def _stats(values: np.ndarray) -> tuple[float, float]:
@@ -312,6 +318,7 @@ def run_study(cfg: StudyConfig, *, families: Sequence[str] = FAMILIES,
     rows: list[dict[str, Any]] = []
     dof_rows: list[dict[str, Any]] = []
     kernel_seconds = 0.0
+    cpu_seconds = 0.0
     dof_steps = 0.0
     total_runs = 0
     scales = base_scales(cfg)
@@ -324,11 +331,13 @@ def run_study(cfg: StudyConfig, *, families: Sequence[str] = FAMILIES,
         arrays = batch(cfg, probe, scales)
         ref = _reference(first)
         started = time.perf_counter()
+        cpu_started = time.process_time()
         _, metrics = run_arrays(arrays, ref, first.is_angle, period=first.control_period,
                                 substeps=first.plant_substeps,
                                 final_steps=max(1, first.n_steps // 10),
                                 divergence=DIVERGENCE_LIMIT)
         kernel_seconds += time.perf_counter() - started
+        cpu_seconds += time.process_time() - cpu_started
         dof_steps += float(metrics['steps'].sum())
         total_runs += arrays['law'].shape[0]
         law_rows, law_dof_rows = summarise(metrics, scales, len(probe), cfg.runs,
@@ -340,7 +349,7 @@ def run_study(cfg: StudyConfig, *, families: Sequence[str] = FAMILIES,
             progress(f'{family} {level:g} {"on" if guarded else "off"}')
     accuracy = substep_accuracy(cfg) if accuracy_check else {}
     return StudyResult(cfg, dof_names, rows, dof_rows, kernel_seconds, dof_steps, total_runs,
-                       accuracy)
+                       accuracy, cpu_seconds)
 
 
 def base_scales(cfg: StudyConfig) -> Scales:

@@ -78,7 +78,7 @@ def plot(result: StudyResult, out: Path) -> list[Path]:
                             label=f'95th pct, safeguards {guard}')
                     for xi, r in zip(x, rows):
                         if r['diverged_share'] > 0:
-                            ax.annotate(f'{100 * r["diverged_share"]:.0f}% div',
+                            ax.annotate(f'{100 * r["diverged_share"]:.2g}% div',
                                         (xi, ax.get_ylim()[1] if not np.isfinite(
                                             r[f'median_rms_{name}']) else
                                          r[f'median_rms_{name}']),
@@ -124,9 +124,12 @@ def findings(result: StudyResult) -> list[str]:
             text = f'- **{law}**: '
             if broken:
                 b = broken[0]
+                dofs = [r['dof'] for r in result.dof_rows if r['family'] == family
+                        and r['level'] == b['level'] and r['law'] == law
+                        and r['safeguards'] == 'off' and r['diverged_share'] > BROKEN_SHARE]
                 text += (f'breaks at {family} {b["level"]:g} ({100 * b["diverged_share"]:.0f}% '
-                         f'of loops diverge; {100 * worst["diverged_share"]:.0f}% at '
-                         f'{worst["level"]:g}); ')
+                         f'of loops diverge: {", ".join(dofs)}; '
+                         f'{100 * worst["diverged_share"]:.0f}% at {worst["level"]:g}); ')
             else:
                 text += (f'no divergence (max {100 * max(r["diverged_share"] for r in off):.1f}%)'
                          '; ')
@@ -164,8 +167,10 @@ def write_outputs(result: StudyResult, out: Path, *, notes: str = '') -> dict[st
             'duration': cfg.duration, 'plant_substeps': cfg.plant_substeps,
             'levels': {k: list(v) for k, v in cfg.levels.items()},
             'safeguards': dict(cfg.guards), 'dof_names': list(result.dof_names),
-            'kernel_seconds': result.kernel_seconds, 'dof_steps': result.dof_steps,
-            'throughput_dof_steps_per_s': result.throughput, 'accuracy': result.accuracy}
+            'kernel_seconds': result.kernel_seconds, 'cpu_seconds': result.cpu_seconds,
+            'dof_steps': result.dof_steps, 'throughput_dof_steps_per_s': result.throughput,
+            'cpu_throughput_dof_steps_per_cpu_s': result.cpu_throughput,
+            'accuracy': result.accuracy}
     with open(paths['json'], 'w') as handle:
         json.dump({'meta': meta, 'table': result.rows, 'per_dof': result.dof_rows}, handle,
                   indent=1, default=float)
@@ -180,8 +185,10 @@ def write_outputs(result: StudyResult, out: Path, *, notes: str = '') -> dict[st
             f'a loop whose |x_d - x| exceeds {cfg.divergence_factor:g} A is diverged: counted, '
             f'never in a median. Tables: table.csv (per law), table_per_dof.csv (SI units), '
             f'results.json; plots: noise.png, saturation.png, model_error.png.\n',
-            f'Kernel throughput: {result.throughput:.3g} DOF-steps/s '
-            f'({result.dof_steps:.3g} DOF-steps in {result.kernel_seconds:.1f} s).\n']
+            f'Kernel throughput: {result.throughput:.3g} DOF-steps/s wall clock '
+            f'({result.dof_steps:.3g} DOF-steps in {result.kernel_seconds:.1f} s), '
+            f'{result.cpu_throughput:.3g} DOF-steps per CPU second '
+            f'({result.cpu_seconds:.1f} CPU s over all threads).\n']
     if result.accuracy:
         a = result.accuracy
         text.append(f'Accuracy of {a["substeps"]} sub-step(s) against 10 (nominal level, '

@@ -113,3 +113,19 @@ def guard_update(psi, psi_next, psi0, lo, hi, dead_zone, sigma, freeze, saturate
 def project(psi: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Psi^ clipped to [lo, hi] (new array)."""
     return np.minimum(np.maximum(psi, lo), hi)
+
+
+@jit
+def guard_batch(law, psi, psi_next, psi0, lo, hi, dead_zone, sigma, freeze, saturated, dv, dx,
+                eps, period):
+    """:func:`guard_update` for the outputs of :func:`rov_control.sampled_data.control_batch`
+    (arrays (B, D[, 4]); ``law`` codes, only AEL/ANL/eANL (>= 3) are guarded). Returns the new
+    Psi^_{k+1}; the inputs are not modified (for the controller node)."""
+    out = psi_next.copy()
+    for i in range(psi.shape[0]):
+        for j in range(psi.shape[1]):
+            if law[i, j] >= 3:
+                e = dv[i, j] + (eps[i, j] * dx[i, j] if law[i, j] == 5 else 0.0)
+                guard_update(psi[i, j], out[i, j], psi0[i, j], lo[i, j], hi[i, j],
+                             dead_zone[i, j], sigma[i, j], freeze, saturated[i, j], e, period)
+    return out

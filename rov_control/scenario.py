@@ -22,6 +22,9 @@ initial_state: {position: [...], velocity: [...]}
 sweep:                         # optional: dotted keys -> lists; one run per combination
   controller.law: [pd, el, nl, ael, anl, eanl]
 ```
+
+Optional sections beyond the paper (thrusters, sensing, model_error, disturbance, safeguards,
+seed) are described in :mod:`rov_control.options`; without them a run is the paper's.
 """
 
 from __future__ import annotations

@@ -10,12 +10,15 @@ each other. Their parameters are generated from the scenario
 ``<out>/logs/<law>/<node>.log``.
 
 A small monitor node in this process (a private rclpy context on the graph's domain) watches
-the graph: it waits until the recorder and the controller have discovered each other's topics
-before the reference is started (the controller waits for the reference and the lockstep plant
-for the controller, so nothing is published before the recorder listens); it reads the
+the graph: recorder, controller and reference start first, and the plant, whose first odometry
+starts the lockstep loop, only once the monitor sees that the recorder and the controller have
+discovered each other's topics (so nothing is published before the recorder listens, and the
+long reference message is built and delivered while the plant starts). The monitor reads the
 simulated time from ``plant/status`` for the progress lines and, once the plant has finished,
 the recorder's per-topic counts on ``/diagnostics``: the recorder is stopped (SIGINT: the bag
-is closed and indexed) only when it has written every step. A child that fails, a graph that
+is closed and indexed) only when it has written every step. Publishers and recorder keep a
+history of 10000 messages (a recorder starved of CPU lags, and a reliable keep-last link loses
+what falls out of the history); if the counts still stop short, that law runs again, once. A child that fails, a graph that
 makes no progress, and SIGINT/SIGTERM to this process end every graph (SIGINT, SIGTERM, SIGKILL
 by PID) and remove the Fast DDS shared-memory files they leave.
 """
@@ -44,12 +47,20 @@ MODULES = {'recorder': 'rov_control.nodes.recorder_node',
 DISCOVERY_TIMEOUT = 60.0      # [s] wall, for the graph to come up (a loaded machine is slow)
 STALL_TIMEOUT = 60.0          # [s] wall without simulated progress
 DRAIN_TIMEOUT = 60.0          # [s] wall for the recorder to write the last steps
+SETTLED = 3.0                 # [s] wall without a new recorded message: the count is final
+ATTEMPTS = 2                  # runs of a law whose recording lost messages
+QOS_DEPTH = 10000             # recorder history per topic, as deep as the controller's
 ENV_KEYS = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
             'RMW_IMPLEMENTATION', 'ROS_LOG_DIR', 'ROS_HOME')
 
 
 class GraphError(RuntimeError):
     """A graph failed; the message names the law, the node and the end of its log."""
+
+
+class LostMessages(GraphError):
+    """The recorder stopped short of every step: DDS dropped messages it could not take in
+    time (the publishers keep a short history), e.g. on a heavily loaded machine."""
 
 
 def nested(params: Mapping[str, object]) -> dict[str, Any]:
@@ -81,7 +92,7 @@ def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path
         'output': str(bag), 'topics': list(RECORDED),
         'topic_types': [f'{name}={msgtype}' for name, msgtype in RECORDED.items()],
         'overwrite': True, 'scenario': str(scenario_file), 'status_period': 0.2,
-        'compression': 'zstd'}
+        'compression': 'zstd', 'qos_depth': QOS_DEPTH}
     return params
 
 
@@ -129,11 +140,13 @@ class Monitor:
         self.executor.spin_once(timeout_sec=timeout)
 
     def discovered(self) -> bool:
-        """Every publisher and subscriber of the graph is known (recorder included)."""
+        """Recorder, controller and reference know each other's topics (the plant, which
+        starts the lockstep loop, is started after this)."""
         n = self.node
         ns = self.ns
-        pubs = {'odom': 1, 'cmd_wrench': 1, 'controller/error': 1, 'controller/estimates': 1}
-        subs = {'odom': 2, 'cmd_wrench': 2, 'controller/error': 1, 'controller/estimates': 1,
+        pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
+                'controller/estimates': 1}
+        subs = {'odom': 2, 'cmd_wrench': 1, 'controller/error': 1, 'controller/estimates': 1,
                 'reference': 2}
         return (all(n.count_publishers(f'{ns}/{t}') >= k for t, k in pubs.items())
                 and all(n.count_subscribers(f'{ns}/{t}') >= k for t, k in subs.items()))
@@ -167,6 +180,11 @@ class LawGraph:
         self.sim_time = 0.0
         self.stats: dict[str, float] = {}
         self.children: dict[str, bringup.Child] = {}
+        self.last_counts: dict[str, int] = {}
+        self.counted = time.monotonic()
+        self.started_wall = time.monotonic()
+        self.index = 0
+        self.attempt = 1
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -180,7 +198,7 @@ class LawGraph:
         self.files = {name: write_params(params_dir / f'{name}.yaml', f'/{self.ns}/{name}',
                                          values) for name, values in params.items()}
         self.monitor = Monitor(self.ns, self.domain_id)
-        for name in ('recorder', 'controller', 'plant'):
+        for name in ('recorder', 'controller', 'reference'):
             self._start(name)
         self.state = 'discovering'
         self.since = time.monotonic()
@@ -205,7 +223,7 @@ class LawGraph:
                     self._fail(f'{name} exited with status {code}', child)
         if self.state == 'discovering':
             if self.monitor.discovered():
-                self._start('reference')
+                self._start('plant')
                 self.state, self.since = 'running', now
                 self.started_wall = now
             elif now - self.since > DISCOVERY_TIMEOUT:
@@ -219,9 +237,15 @@ class LawGraph:
                 self._fail(f'no simulated progress for {STALL_TIMEOUT:g} s (t = '
                            f'{self.sim_time:g} s)')
         elif self.state == 'draining':
+            counts = dict(self.monitor.recorded)
+            if counts != self.last_counts:
+                self.last_counts, self.counted = counts, now
             if self._recorded_all():
                 os.kill(self.children['recorder'].pid, signal.SIGINT)
                 self.state, self.since = 'closing', now
+            elif counts and now - self.counted > SETTLED:
+                raise LostMessages(f'ros {self.law}: the recorder has {self._missing()} of '
+                                   f'{self.scenario.n_steps} steps')
             elif now - self.since > DRAIN_TIMEOUT:
                 self._fail(f'the recorder did not write every step within {DRAIN_TIMEOUT:g} s '
                            f'(counts {self.monitor.recorded})', self.children['recorder'])
@@ -247,12 +271,19 @@ class LawGraph:
                       'simulated', key=self.law, force=False)
 
     def _recorded_all(self) -> bool:
-        assert self.monitor is not None
+        """Every step of what the controller publishes is in the bag (odom is recorded too,
+        but its first message may precede the recorder's match with the plant)."""
         n = self.scenario.n_steps
+        return all(count >= n for count in self._counts().values())
+
+    def _counts(self) -> dict[str, int]:
+        assert self.monitor is not None
         counts = self.monitor.recorded
-        ns = f'/{self.ns}'
-        return all(counts.get(f'{ns}/{t}', 0) >= n for t in
-                   ('controller/error', 'controller/estimates', 'cmd_wrench', 'odom'))
+        return {t: counts.get(f'/{self.ns}/{t}', 0) for t in
+                ('controller/error', 'controller/estimates', 'cmd_wrench')}
+
+    def _missing(self) -> str:
+        return ', '.join(f'{t} {c}' for t, c in self._counts().items())
 
     def finish(self) -> None:
         n = self.scenario.n_steps
@@ -305,15 +336,27 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
         env = bringup.ros_environment(log_dir=Path(tmp) / 'monitor')
         os.environ.update({k: env[k] for k in ENV_KEYS if k in env})
         try:
-            pending = list(enumerate(scenarios))
+            pending = [(i, s, 1) for i, s in enumerate(scenarios)]
             while pending or active:
                 while pending and len(active) < jobs:
-                    i, scenario = pending.pop(0)
+                    i, scenario, attempt = pending.pop(0)
                     graph = LawGraph(scenario, out, base + i, Path(tmp), progress)
+                    graph.index, graph.attempt = i, attempt
                     active.append(graph)
                     graph.start()
                 for graph in list(active):
-                    if graph.poll():
+                    try:
+                        done = graph.poll()
+                    except LostMessages as error:
+                        if graph.attempt >= ATTEMPTS:
+                            raise
+                        progress(f'{error}; running {graph.law} again')
+                        graph.close()
+                        active.remove(graph)
+                        pending.insert(0, (graph.index, graph.scenario, graph.attempt + 1))
+                        continue
+                    if done:
+                        graph.stats['attempts'] = float(graph.attempt)
                         stats[graph.law] = graph.stats
                         active.remove(graph)
         except KeyboardInterrupt:

@@ -83,7 +83,7 @@ def parameter_specs(n: int) -> list[Spec]:
              maximum=100000.0, read_only=True),
         Spec('substeps', 10, 'RK4 sub-steps per period', minimum=1, maximum=10000),
         Spec('command_timeout', 0.5, 'realtime: zero thrust after this long without a command '
-             '[s]', minimum=0.0, maximum=3600.0),
+             '[s]; 0: never', minimum=0.0, maximum=3600.0),
         Spec('lockstep_timeout', 2.0, 'lockstep: longest wait for one step command [s]',
              minimum=0.001, maximum=3600.0),
         Spec('lockstep_retry', 0.05, 'lockstep: odom retransmission interval while waiting [s]',
@@ -261,7 +261,8 @@ class PlantNode(Node):
         self._overruns += steps - 1
         if self._sent_ns >= 0 and self._answered_ns != self._sent_ns:
             self._dropped += 1
-        if not self._timed_out and now / 1e9 - self._last_cmd_wall > self._cfg.command_timeout:
+        timeout = self._cfg.command_timeout
+        if not self._timed_out and timeout > 0 and now / 1e9 - self._last_cmd_wall > timeout:
             self._timed_out = True
             self.get_logger().warn(f'no cmd_wrench for {self._cfg.command_timeout} s: '
                                    'applying zero thrust')

@@ -167,3 +167,16 @@ def rk4_lag_factor(z: float) -> float:
     """R(z) = 1 - z + z^2/2 - z^3/6 + z^4/24: RK4's factor on the lag error per sub-step."""
     return 1.0 - z + z * z / 2.0 - z ** 3 / 6.0 + z ** 4 / 24.0
 
+
+@jit
+def actuate_batch(tau_c, previous, width, max_step, limit):
+    """:func:`actuator_output` over arrays (B, D): returns (u, saturated); for the plant node,
+    which keeps ``previous`` (the last u) as state."""
+    u = np.empty_like(tau_c)
+    saturated = np.zeros(tau_c.shape, dtype=np.bool_)
+    for i in range(tau_c.shape[0]):
+        for j in range(tau_c.shape[1]):
+            u[i, j] = actuator_output(tau_c[i, j], previous[i, j], width[i, j],
+                                      max_step[i, j], limit[i, j])
+            saturated[i, j] = u[i, j] != dead_band(tau_c[i, j], width[i, j])
+    return u, saturated

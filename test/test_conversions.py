@@ -118,3 +118,29 @@ def test_controller_reference_sampler_equals_knots_sample():
         np.testing.assert_array_equal(sampler.at(ns), expected)
     one = Knots(np.zeros(1), np.array([[0.5, 1.0]]), np.zeros((1, 2)), np.zeros((1, 2)))
     np.testing.assert_array_equal(ReferenceSampler(one, 0).at(123), [[0.5, 0, 0], [1.0, 0, 0]])
+
+
+def test_trajectory_cdr_matches_the_message_objects():
+    from rclpy.serialization import deserialize_message, serialize_message
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+    t = np.arange(0.0, 12.0, 0.01)
+    s = Sinusoid(np.array([1.0, 0.5, 2.5]), np.array([10.0, 6.0, 8.0]), np.zeros(3), np.zeros(3))
+    r = s.sample(t)
+    knots = Knots(t, r[:, :, 0].copy(), r[:, :, 1].copy(), r[:, :, 2].copy())
+    slots = conv.dof_slots(['surge', 'heave', 'yaw'])
+    data = conv.trajectory_cdr(knots, slots, start_ns=5, frame_id='odom_ned')
+    objects = conv.trajectory_from_knots(knots, slots, start_ns=5, frame_id='odom_ned')
+    # the same message on the wire (the bytes may differ only in CDR padding)
+    # (numpy's and libm's sin/cos/atan2 may differ in the last bit of the yaw quaternion)
+    decoded = deserialize_message(data, MultiDOFJointTrajectory)
+    assert len(data) == len(serialize_message(objects))
+    assert len(decoded.points) == len(objects.points) and decoded.header == objects.header
+    start, back = conv.knots_from_trajectory_cdr(data, slots)
+    expected = conv.knots_from_trajectory(objects, slots)
+    assert start == 5
+    for name in ('times', 'velocities', 'accelerations'):
+        np.testing.assert_array_equal(getattr(back, name), getattr(expected, name))
+    np.testing.assert_allclose(back.positions, expected.positions, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(back.positions[:, :2], knots.positions[:, :2])
+    with pytest.raises(ConfigError):
+        conv.knots_from_trajectory_cdr(data[:40], slots)

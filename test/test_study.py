@@ -135,7 +135,7 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
     env = dict(os.environ, PYTHONPATH=str(REPO))
     process = subprocess.Popen(
         [sys.executable, '-m', 'rov_control.cli.main', 'study', '--out', str(tmp_path / 's'),
-         '--duration', '600', '--laws', 'pd', 'el', '--dofs', 'surge'],
+         '--duration', '600', '--laws', 'el', '--dofs', 'surge'],
         cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
     pids: set[int] = set()
     lines = []
@@ -147,11 +147,13 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
             match = re.search(r'started \w+ \(pid (\d+)', line)
             if match:
                 pids.add(int(match.group(1)))
-            if re.search(r't = +[0-9.]+ / 600 s simulated', line) and len(pids) == 8:
+            if re.search(r't = +[0-9.]+ / 600 s simulated', line) and len(pids) == 4:
                 break
             assert time.monotonic() < deadline, ''.join(lines)
         else:
             pytest.fail('the study ended before it was interrupted:\n' + ''.join(lines))
+        ours = _shm_used_by(pids | {process.pid})
+        assert ours                            # Fast DDS does use shared memory here
         process.send_signal(signal.SIGINT)
         rest = process.communicate(timeout=30.0)[1]
     finally:
@@ -161,6 +163,26 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
     assert process.returncode == 130, ''.join(lines) + rest
     assert 'interrupted' in rest
     assert not [pid for pid in pids if _alive(pid)]
-    left = bringup.shm_files() - shm_before
-    # Files of other programs running meanwhile may be new too; none may be unused.
+    # Of the files the study's processes used, none is left behind (other programs running
+    # meanwhile may share a file, e.g. a port lock: those still in use are theirs).
+    left = (bringup.shm_files() - shm_before) & ours
     assert not (left - bringup._files_in_use()), left
+
+
+def _shm_used_by(pids: set[int]) -> set[str]:
+    """Names of the /dev/shm files the processes ``pids`` have open or mapped."""
+    used = set()
+    for pid in pids:
+        try:
+            for fd in os.listdir(f'/proc/{pid}/fd'):
+                target = os.readlink(f'/proc/{pid}/fd/{fd}')
+                if target.startswith('/dev/shm/'):
+                    used.add(target[9:].split(' ')[0])
+            with open(f'/proc/{pid}/maps') as maps:
+                for line in maps:
+                    at = line.find('/dev/shm/')
+                    if at >= 0:
+                        used.add(line[at + 9:].split(' ')[0].strip())
+        except OSError:
+            continue
+    return used

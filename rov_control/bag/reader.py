@@ -746,6 +746,48 @@ class BagReader:
         except BagFormatError as exc:
             raise BagFormatError(f'{self.path}: {topic}: {exc}') from None
 
+    def read_topics_arrays(self, topics: Iterable[str]) -> dict[str, TopicArrays]:
+        """:meth:`read_topic_arrays` of several topics, decompressing each chunk only once.
+
+        Raises:
+            BagError: no such topic.
+            BagFormatError: a type has no vectorised decoder, or a payload is corrupt.
+
+        """
+        names = list(dict.fromkeys(topics))
+        for topic in names:
+            if topic not in self.topics:
+                raise BagError(f'{self.path}: no topic {topic!r}')
+            if self.topics[topic].msgtype not in DECODERS:
+                return {name: self.read_topic_arrays(name) for name in names}
+        wanted = {self._by_topic[name]: name for name in names}
+        times: dict[str, list[np.ndarray]] = {name: [] for name in names}
+        parts: dict[str, list[CdrBatch]] = {name: [] for name in names}
+        for chunk in self._chunks:
+            index = chunk.index or {}
+            present = [cid for cid in wanted if cid in index and index[cid].shape[0]]
+            if not present:
+                continue
+            raw = self._raw(chunk)
+            buf = np.frombuffer(raw, dtype=np.uint8)
+            for cid in present:
+                offs, sizes = self._locate(raw, index[cid], cid)
+                times[wanted[cid]].append(index[cid][:, 0].astype(np.int64))
+                parts[wanted[cid]].append(CdrBatch(buf, offs, sizes))
+        out: dict[str, TopicArrays] = {}
+        for name in names:
+            t = np.concatenate(times[name]) if times[name] else np.zeros(0, dtype=np.int64)
+            if self._loose.get(self._by_topic[name]) or (
+                    t.shape[0] > 1 and np.any(np.diff(t) < 0)):
+                out[name] = self.read_topic_arrays(name)
+                continue
+            try:
+                out[name] = TopicArrays(t, DECODERS[self.topics[name].msgtype](
+                    CdrSegments(tuple(parts[name]))))
+            except BagFormatError as exc:
+                raise BagFormatError(f'{self.path}: {name}: {exc}') from None
+        return out
+
 
 def read_bag(path: str | os.PathLike[str]) -> dict[str, TopicArrays]:
     """Decode every fixed-layout topic of a bag: topic name -> :class:`TopicArrays`."""

@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
             doc['plant'] = {n: dict(zip(('mass', 'quadratic_drag', 'linear_drag', 'buoyancy'),
                                         map(float, data.truth[j])))
                             for j, n in enumerate(data.dof_names)}
-        json.dump(doc, sys.stdout, indent=1)
+        json.dump(doc, sys.stdout, indent=1, allow_nan=False)
         sys.stdout.write('\n')
     else:
         print(f'{args.bag}: {data.t.size} samples at {1.0 / data.period:g} Hz, '

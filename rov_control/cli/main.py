@@ -53,4 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # Run the package's module, not this __main__ copy: the subcommands raise
+    # rov_control.cli.main.CliError, which a second copy of the class would not catch.
+    from rov_control.cli.main import main as package_main
+    sys.exit(package_main())

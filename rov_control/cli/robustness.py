@@ -1,4 +1,4 @@
-"""``rov robustness``: the Monte Carlo robustness study of the six laws (rov_control.robustness)."""
+"""``rov robustness``: the Monte Carlo robustness study of the six laws (robustness.py)."""
 
 from __future__ import annotations
 
@@ -21,13 +21,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('study', nargs='?', type=Path, default=None,
                    help='study file (default config/scenarios/robustness.yaml)')
     p.add_argument('--runs', type=int, default=None, help='Monte Carlo samples per level')
-    p.add_argument('--levels', nargs='+', choices=FAMILIES, default=list(FAMILIES),
-                   help='disturbance families to run (default: all three)')
+    p.add_argument('--levels', nargs='+', default=list(FAMILIES), metavar='FAMILY[=L,...]',
+                   help='disturbance families to run, optionally with their levels, e.g. '
+                   '"noise=0,0.01,0.1 saturation" (default: all three with the study file\'s '
+                   'levels)')
     p.add_argument('--out', type=Path, default=Path('robustness'), help='output directory')
     p.add_argument('--seed', type=int, default=None, help='override the study seed')
     p.add_argument('--quick', action='store_true',
                    help='4 samples, 60 s runs: a smoke test of the whole pipeline')
     p.set_defaults(func=run)
+
+
+def parse_levels(items: list[str], defaults) -> tuple[list[str], dict[str, tuple[float, ...]]]:
+    """``['noise=0,0.01', 'saturation']`` -> (families, levels per family)."""
+    from rov_control.cli.main import CliError
+
+    families, levels = [], dict(defaults)
+    for item in items:
+        name, _, values = item.partition('=')
+        if name not in FAMILIES:
+            raise CliError(f'--levels: unknown family {name!r} (expected one of {FAMILIES})')
+        if values:
+            try:
+                parsed = tuple(float(v) for v in values.split(','))
+            except ValueError:
+                raise CliError(f'--levels {item}: levels must be numbers') from None
+            if any(v < 0 or (name != 'noise' and v == 0) or v != v for v in parsed):
+                raise CliError(f'--levels {item}: levels must be >= 0 (> 0 for {name})')
+            levels[name] = parsed
+        families.append(name)
+    return families, levels
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,17 +71,20 @@ def run(args: argparse.Namespace) -> int:
         if args.seed < 0:
             raise CliError('--seed must be >= 0')
         changes['seed'] = args.seed
+    families, levels = parse_levels(args.levels, cfg.levels)
+    changes['levels'] = levels
     cfg = cfg.with_(**changes)
-    n_batches = sum(2 * len(cfg.levels[f]) for f in args.levels)
+    n_batches = sum(2 * len(cfg.levels[f]) for f in families)
     bar = Progress(n_batches)
     started = time.perf_counter()
-    result = run_study(cfg, families=args.levels, progress=bar.step)
+    result = run_study(cfg, families=families, progress=bar.step)
     elapsed = time.perf_counter() - started
     print(format_table(result.rows))
     paths = write_outputs(result, args.out)
     print(f'{result.total_runs} runs x {len(result.dof_names)} DOFs x {cfg.duration:g} s in '
-          f'{elapsed:.1f} s (kernel {result.kernel_seconds:.1f} s, '
-          f'{result.throughput:.3g} DOF-steps/s)')
+          f'{elapsed:.1f} s (kernel {result.kernel_seconds:.1f} s wall, '
+          f'{result.cpu_seconds:.1f} s CPU: {result.throughput:.3g} DOF-steps/s, '
+          f'{result.cpu_throughput:.3g} per CPU second)')
     for path in paths.values():
         print(f'wrote {path}')
     return 0

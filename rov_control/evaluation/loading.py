@@ -268,8 +268,16 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
                 present[topic].count > 0)
 
         names = tuple(dof_names) if dof_names else None
-        if has(topics.error, JOINT_STATE):
-            log, err = reader.read_topic_arrays(topics.error)
+        use_error = has(topics.error, JOINT_STATE)
+        needed = [topics.error] if use_error else [
+            t for t, kind in ((topics.odom, ODOMETRY), (topics.cmd_wrench, WRENCH))
+            if has(t, kind)]
+        if has(topics.estimates, MULTIARRAY):
+            needed.append(topics.estimates)
+        # one pass over the chunks for every topic needed
+        decoded = reader.read_topics_arrays(needed)
+        if use_error:
+            log, err = decoded[topics.error]
             stamp = _stamps(err, log)
             recorded = tuple(str(n) for n in err.name[0]) if err.name.size else ()
             if names is None:
@@ -298,7 +306,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
                                       f'{present[topics.reference].msgtype}, not {TRAJECTORY}')
             bag_names = dof_names_from_metadata(metadata) or DOF_NAMES
             names = names or bag_names
-            log, odom = reader.read_topic_arrays(topics.odom)
+            log, odom = decoded[topics.odom]
             stamp = _stamps(odom, log)
             yaw = quaternion_to_yaw(odom.orientation_xyzw)
             x = join_dofs(odom.position, yaw, names)
@@ -318,7 +326,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             is_angle = np.array([n == YAW for n in names])
             dx, dv = reference_errors(stamp, log, x, v, is_angle, trajectories)
             if has(topics.cmd_wrench, WRENCH):
-                wlog, wrench = reader.read_topic_arrays(topics.cmd_wrench)
+                wlog, wrench = decoded[topics.cmd_wrench]
                 wstamp = _stamps(wrench, wlog)
                 order = np.argsort(wstamp, kind='stable')
                 tau_all = join_dofs(wrench.force, wrench.torque[:, 2], names)[order]
@@ -344,7 +352,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
         t_est = np.zeros(0)
         psi_hat = None
         if has(topics.estimates, MULTIARRAY):
-            elog, est = reader.read_topic_arrays(topics.estimates)
+            elog, est = decoded[topics.estimates]
             data = np.asarray(est.data, dtype=float)
             full = len(bag_names)
             if data.ndim == 2 and data.shape[1] == 4 * full:

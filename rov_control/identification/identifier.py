@@ -83,12 +83,15 @@ class IdentificationResult:
     history: np.ndarray | None = None
 
     def as_dict(self) -> dict[str, object]:
+        def num(value: float) -> float | None:
+            return float(value) if np.isfinite(value) else None
+
         out: dict[str, object] = {}
         for j, name in enumerate(self.dof_names):
             out[name] = {
-                'lumped': {k: float(self.phi[j, i]) for i, k in enumerate(LUMPED_NAMES)},
-                'physical': {k: float(self.psi[j, i]) for i, k in enumerate(PARAM_NAMES)},
-                'error': float(self.error[j]),
+                'lumped': {k: num(self.phi[j, i]) for i, k in enumerate(LUMPED_NAMES)},
+                'physical': {k: num(self.psi[j, i]) for i, k in enumerate(PARAM_NAMES)},
+                'error': num(self.error[j]),
             }
         return {'method': self.method, 'dofs': out}
 

@@ -48,6 +48,11 @@ TABLE3 = {'mass': (266.3, 424.6, 1603.3, 98.04), 'quadratic_drag': (1173.4, 2120
           187.1), 'linear_drag': (0.0, 0.0, 0.0, 0.0), 'buoyancy': (-1.96, 1.73, -31.01, 0.1197)}
 REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# History of the output publishers (reliable, keep-last): a reliable reader that falls this many
+# messages behind loses the oldest. In lockstep the loop runs as fast as the CPU allows, so a
+# recorder starved of CPU for a moment lags; 10000 messages is ~3 s of a 1000 steps/s loop
+# (a history of 10 lost messages in `rov study` on a loaded machine).
+OUTPUT_DEPTH = 10000
 
 
 @dataclass(frozen=True)
@@ -197,11 +202,12 @@ class ControllerNode(Node):
         self._cmd = conv.wrench_message(cfg.body_frame)
         self._error = conv.error_message(names)
         self._estimates = conv.estimates_message(n)
-        self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, 10)
-        self._error_pub = self.create_publisher(JointState, error_topic, 10)
-        self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic, 10)
+        self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, OUTPUT_DEPTH)
+        self._error_pub = self.create_publisher(JointState, error_topic, OUTPUT_DEPTH)
+        self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic,
+                                                    OUTPUT_DEPTH)
         self.create_subscription(MultiDOFJointTrajectory, reference_topic, self._on_reference,
-                                 REFERENCE_QOS)
+                                 REFERENCE_QOS, raw=True)
         self.create_subscription(Odometry, odom_topic, self._on_odom, 10)
         self.get_logger().info(f'controller: laws {[law.key for law in cfg.controller.laws]} '
                                f'on {list(names)}')
@@ -228,13 +234,13 @@ class ControllerNode(Node):
         ReferenceSampler(Knots(np.arange(2.0), np.zeros((2, n)), np.zeros((2, n)),
                                np.zeros((2, n))), 0).at(1)
 
-    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+    def _on_reference(self, data: bytes) -> None:
+        """A new reference (raw CDR: decoded in one pass) replaces the current one."""
         try:
-            knots = conv.knots_from_trajectory(msg, self._slots)
+            start, knots = conv.knots_from_trajectory_cdr(data, self._slots)
         except ConfigError as error:
             self.get_logger().warn(f'reference refused: {error}')
             return
-        start = conv.stamp_to_ns(msg.header.stamp)
         if start == 0:
             self._pending, self._sampler = knots, None
         else:

@@ -12,8 +12,11 @@ Field layout (DESIGN.md), for the DOFs [surge, sway, heave, yaw] = slots 0..3:
 - ``std_msgs/Float64MultiArray``: Psi^ (D, 4) row-major, dims ``dof`` and ``param``.
 
 A node handles a subset of the DOFs, given as ``slots`` (indices into DOF_NAMES); the other
-fields are left at zero. Writers fill preallocated messages in place (the hot loops reuse one
-message object per topic); readers write into preallocated arrays.
+fields are left at zero. Trajectories of many points are also converted straight to and from
+their CDR bytes (:func:`trajectory_cdr`, :func:`knots_from_trajectory_cdr`): building the
+Python message objects of a 60,000-point trajectory takes seconds, the CDR codec a fraction.
+Writers fill preallocated messages in place (the hot loops reuse one message object per topic);
+readers write into preallocated arrays.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from rov_control.bag.cdr import decode_multidof_trajectory, encode_multidof_trajectory
+from rov_control.bag.errors import BagFormatError
 from rov_control.reference import Knots
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
 from rov_sim.validation import ConfigError
@@ -278,3 +283,55 @@ def knots_from_trajectory(msg: MultiDOFJointTrajectory, slots: np.ndarray) -> Kn
         if slot == YAW:
             pos[:, j] = np.unwrap(pos[:, j])
     return Knots(times, pos, vel, acc)
+
+
+def trajectory_cdr(knots: Knots, slots: np.ndarray, *, start_ns: int = 0, frame_id: str = '',
+                   joint_name: str = 'base_link_fsd') -> bytes:
+    """:func:`trajectory_from_knots` as serialized CDR bytes (for ``publisher.publish``)."""
+    k = len(knots.times)
+    table = np.zeros((k, 4, 3))                   # [translation/yaw, velocity, acceleration]
+    for j, slot in enumerate(slots):
+        table[:, slot, 0] = knots.positions[:, j]
+        table[:, slot, 1] = knots.velocities[:, j]
+        table[:, slot, 2] = knots.accelerations[:, j]
+    yaw = table[:, YAW, 0]
+    rotation = np.zeros((k, 4))
+    rotation[:, 2], rotation[:, 3] = np.sin(0.5 * yaw), np.cos(0.5 * yaw)
+    zeros = np.zeros((k, 2))
+    angular = [np.column_stack([zeros, table[:, YAW, c]]) for c in (1, 2)]
+    tfs = np.array([seconds_to_ns(float(t)) for t in knots.times], dtype=np.int64)
+    return encode_multidof_trajectory(start_ns, frame_id, [joint_name], table[:, :3, 0],
+                                      rotation, table[:, :3, 1], angular[0], table[:, :3, 2],
+                                      angular[1], tfs)
+
+
+def knots_from_trajectory_cdr(data: bytes, slots: np.ndarray) -> tuple[int, Knots]:
+    """(header stamp [ns], Knots) of a serialized MultiDOFJointTrajectory; same rules as
+    :func:`knots_from_trajectory` (yaw from the quaternions, unwrapped; missing velocities or
+    accelerations are zero). Raises ConfigError for a payload that is not a trajectory."""
+    try:
+        points = decode_multidof_trajectory(data)
+    except BagFormatError as error:
+        raise ConfigError('reference', f'cannot decode: {error}') from None
+    if len(points.time_from_start_ns) == 0:
+        raise ConfigError('points', 'a trajectory needs at least one point')
+    if np.isnan(points.translation).any() or np.isnan(points.rotation_xyzw).any():
+        raise ConfigError('points', 'every point needs one transform')
+    d = len(slots)
+    n = len(points.time_from_start_ns)
+    pos, vel, acc = np.empty((n, d)), np.empty((n, d)), np.empty((n, d))
+    q = points.rotation_xyzw
+    yaw = np.unwrap(np.arctan2(2.0 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]),
+                               1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)))
+    for j, slot in enumerate(slots):
+        if slot == YAW:
+            pos[:, j] = yaw
+            vel[:, j] = points.angular_velocity[:, 2]
+            acc[:, j] = points.angular_acceleration[:, 2]
+        else:
+            pos[:, j] = points.translation[:, slot]
+            vel[:, j] = points.linear_velocity[:, slot]
+            acc[:, j] = points.linear_acceleration[:, slot]
+    vel, acc = np.nan_to_num(vel, nan=0.0), np.nan_to_num(acc, nan=0.0)
+    times = points.time_from_start_ns / NS_PER_S
+    return int(points.stamp_ns), Knots(times, pos, vel, acc)

@@ -120,11 +120,11 @@ class ReferenceNode(Node):
         self._publish(self._params.config, ())
 
     def _publish(self, cfg: ReferenceConfig, changed: Sequence[str]) -> None:
-        msg = conv.trajectory_from_knots(cfg.knots, self._slots,
-                                         start_ns=conv.seconds_to_ns(cfg.start_time),
-                                         frame_id=cfg.frame_id)
-        self._pub.publish(msg)
-        self.get_logger().info(f'reference: published {len(msg.points)} points'
+        data = conv.trajectory_cdr(cfg.knots, self._slots,
+                                   start_ns=conv.seconds_to_ns(cfg.start_time),
+                                   frame_id=cfg.frame_id)
+        self._pub.publish(data)              # serialized CDR: fast for long trajectories
+        self.get_logger().info(f'reference: published {len(cfg.knots.times)} points'
                                + (f' after {list(changed)} changed' if changed else ''))
 
 

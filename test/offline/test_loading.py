@@ -48,3 +48,39 @@ def test_configurable_topic_names(simulation: SimulationResult, tmp_path: Path) 
 def test_wrap_angle() -> None:
     np.testing.assert_allclose(wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi / 2, 0.1])),
                                [np.pi, np.pi, -np.pi / 2, 0.1])
+
+
+def test_reference_messages_replace_each_other_and_stamps_set_the_start() -> None:
+    """A second trajectory replaces the first from the first odometry logged after it; a
+    non-zero header stamp is its start time, zero means the next odometry's stamp."""
+    from rov_control.evaluation.loading import held_values, reference_errors
+    from rov_control.reference import Knots
+
+    stamps = np.arange(10, dtype=np.int64) * 1_000_000_000     # odometry at 0..9 s
+    x = np.zeros((10, 1))
+    ramp = Knots(np.array([0.0, 100.0]), np.array([[0.0], [100.0]]), np.ones((2, 1)),
+                 np.zeros((2, 1)))
+    hold = Knots(np.zeros(1), np.array([[7.0]]), np.zeros((1, 1)), np.zeros((1, 1)))
+    trajectories = [(2_500_000_000, 0, ramp), (6_000_000_000, 1_000_000_000, ramp),
+                    (8_000_000_000, 0, hold)]
+    dx, dv = reference_errors(stamps, stamps, x, x, np.array([False]), trajectories)
+    assert np.isnan(dx[:3]).all()                                # before any reference
+    np.testing.assert_allclose(dx[3:6, 0], [0.0, 1.0, 2.0])      # starts at the 3 s odometry
+    np.testing.assert_allclose(dx[6:8, 0], [5.0, 6.0])           # stamp 1 s: x_d = t - 1
+    np.testing.assert_allclose(dx[8:, 0], 7.0)
+    np.testing.assert_allclose(dv[3:8, 0], 1.0)
+    tau = held_values(np.array([0, 5, 10, 15]), np.array([5, 12]), np.array([[1.0], [2.0]]))
+    np.testing.assert_array_equal(tau[:, 0], [np.nan, 1.0, 1.0, 2.0])
+
+
+def test_one_pass_read_equals_per_topic_reads(law_bags: Path) -> None:
+    """BagReader.read_topics_arrays (used by the evaluation) matches read_topic_arrays."""
+    from rov_control.bag import BagReader
+
+    with BagReader(law_bags / 'anl') as reader:
+        together = reader.read_topics_arrays(list(reader.topics))
+        for topic in reader.topics:
+            alone = reader.read_topic_arrays(topic)
+            np.testing.assert_array_equal(together[topic].log_time_ns, alone.log_time_ns)
+            for a, b in zip(together[topic].data, alone.data):
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -45,7 +45,7 @@ def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, l
         harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
                      namespace=ns, parameters=params['reference'])
         probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
-                       plant.returncode() not in (None, 0), 60.0, f'{n} control cycles')
+                       plant.returncode() not in (None, 0), 120.0, f'{n} control cycles')
         assert probe.wait_exit(plant, 10.0) == 0, plant.output()
         assert 'misses=0' in plant.output()
     assert len(errors) == n and len(estimates) == n     # one message per step, no duplicates

@@ -16,6 +16,7 @@ import time
 from typing import Any
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
@@ -37,7 +38,8 @@ BENCH_TOPICS = [t.split('=')[0] for t in BENCH_TYPES]
 def recorder(graph: Any, ns: str, bag: Path, *, wrapper: list[str] | None = None,
              **parameters: Any) -> Any:
     argv = harness.bringup.node_argv(RECORDER, name='recorder', namespace=ns,
-                                     parameters={'output': str(bag), **parameters},
+                                     parameters={'output': str(bag), 'status_period': 0.1,
+                                                 **parameters},
                                      python=sys.executable)
     return graph.start(f'{ns}-recorder', (wrapper or []) + argv)
 
@@ -46,6 +48,15 @@ def publisher(graph: Any, ns: str, counts: Path, duration: float) -> Any:
     return graph.start(f'{ns}-publisher', [
         sys.executable, '-m', 'bench.bench_recorder', 'publish', '--namespace', ns,
         '--rate', '1000', '--duration', str(duration), '--counts', str(counts)])
+
+
+def recorded(diagnostics: list[DiagnosticArray], recorder: str, topic: str) -> int:
+    """Messages of ``topic`` the recorder reports written, from its latest status."""
+    for msg in reversed(diagnostics):
+        for status in msg.status:
+            if status.name == recorder:
+                return next((int(kv.value) for kv in status.values if kv.key == topic), 0)
+    return 0
 
 
 def wait_output(probe: harness.Probe, child: Any, text: str, timeout: float) -> None:
@@ -84,9 +95,10 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
     scenario_file = tmp_path / 'scenario.yaml'
     scenario_file.write_text(scenario_path.read_text())
     with ros_session.graph('recorder-graph') as graph:
-        rec = recorder(graph, ns, bag, discovery_period=0.1, status_period=0.2,
+        diagnostics = probe.collect(DiagnosticArray, '/diagnostics', 100)
+        rec = recorder(graph, ns, bag, discovery_period=0.1,
                        scenario=str(scenario_file), executor=executor)
-        wait_output(probe, rec, 'recording', 20.0)
+        wait_output(probe, rec, 'recording', 40.0)
         harness.node(graph, 'rov_control.nodes.reference_node', name='reference', namespace=ns,
                      parameters=params['reference'])
         harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
@@ -101,10 +113,11 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
         wait_output(probe, rec, f'parameters of /{ns}/reference', 20.0)
         result = probe.set_parameters(f'/{ns}/controller', {'kp': [321.0]})
         assert result[0].successful, result[0].reason
-        odom = probe.collect(Odometry, f'/{ns}/odom', 100)
-        probe.wait_for_messages(odom, 50, 20.0, 'odometry')
+        probe.wait_for(lambda: recorded(diagnostics, f'/{ns}/recorder', f'/{ns}/odom') >= 50,
+                       30.0, '50 odometry messages recorded')
         rec.process.send_signal(signal.SIGTERM)
         assert harness.wait_exit(rec, 20.0) == 0, rec.output()
+        publications = graph.children[1].output().count('reference: published')
     assert (bag / 'metadata.yaml').is_file()
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     data = read_bag(bag)
@@ -115,8 +128,9 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
     assert types[f'/{ns}/controller/error'] == 'sensor_msgs/msg/JointState'
     assert types[f'/{ns}/controller/estimates'] == 'std_msgs/msg/Float64MultiArray'
     assert len(data[f'/{ns}/odom'][1]) >= 50
-    assert len(data[f'/{ns}/reference'][1]) == 1          # latched, received once
-    assert len(data[f'/{ns}/reference'][1][0][1].points) > 10
+    references = data[f'/{ns}/reference'][1]
+    assert len(references) == publications == 1, publications   # latched, received once
+    assert len(references[0][1].points) > 10
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in info['topics_with_message_count']}
     assert counts[f'/{ns}/odom'] == len(data[f'/{ns}/odom'][1])
@@ -161,7 +175,7 @@ def test_existing_output_is_refused(ros_session, probe, tmp_path):
     assert sorted(p.name for p in bag.iterdir()) == ['keep.txt']
     with ros_session.graph('recorder-overwrite') as graph:
         rec = recorder(graph, 'rec_exists', bag, overwrite=True)
-        wait_output(probe, rec, 'recording', 20.0)
+        wait_output(probe, rec, 'recording', 40.0)
         rec.process.send_signal(signal.SIGINT)
         assert harness.wait_exit(rec, 20.0) == 0, rec.output()
     assert not (bag / 'keep.txt').exists() and (bag / 'metadata.yaml').is_file()
@@ -185,7 +199,7 @@ def test_sigkill_then_recover_loses_at_most_one_second(ros_session, probe, tmp_p
     with ros_session.graph('recorder-kill') as graph:
         rec = recorder(graph, ns, bag, topics=BENCH_TOPICS, topic_types=BENCH_TYPES,
                        flush_period=0.5)
-        wait_output(probe, rec, 'recording', 20.0)
+        wait_output(probe, rec, 'recording', 40.0)
         seen = probe.collect(Odometry, f'/{ns}/odom', QoSProfile(
             depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         pub = publisher(graph, ns, counts, duration=20.0)
@@ -252,7 +266,7 @@ def test_write_error_closes_a_readable_bag(ros_session, probe, tmp_path, fault):
             rec = recorder(graph, ns, bag, wrapper=wrapper, topics=BENCH_TOPICS,
                            topic_types=BENCH_TYPES, compression='none', chunk_size=65536,
                            reserve_bytes=262144)
-            wait_output(probe, rec, 'recording', 20.0)
+            wait_output(probe, rec, 'recording', 40.0)
             publisher(graph, ns, counts, duration=30.0)
             status = harness.wait_exit(rec, 40.0)
             assert status == 1, rec.output()

@@ -80,7 +80,7 @@ def test_rate_two_takes_half_the_time(ros_session, probe, tmp_path):
         got, times = timed_collect(probe, Odometry, target)
         run_replay(ros_session, probe, f'replay-rate{rate:g}', replay_cli(
             str(bag), '--rate', str(rate), '--topics', '/syn/odom', '--remap', remap,
-            '--wait-for-subscribers', '1'), lambda got=got: len(got) >= N)
+            '--wait-for-subscribers', '1', '--delay', '0.5'), lambda got=got: len(got) >= N)
         probe.wait_for(lambda got=got: len(got) >= N, 10.0, 'all messages')
         assert len(got) == N                                  # counts equal, no duplicates
         assert stamps(got) == sorted(stamps(got))             # in order
@@ -99,7 +99,7 @@ def test_start_topics_remap_and_clock(ros_session, probe, tmp_path):
     clock, _ = timed_collect(probe, Clock, '/clock')
     run_replay(ros_session, probe, 'replay-start', replay_cli(
         str(bag), '--start', '1.0', '--rate', '4', '--topics', '/syn/odom2', '/clock',
-        '--remap', '/syn/:=/moved/', '--clock', '200', '--wait-for-subscribers', '1'),
+        '--remap', '/syn/:=/moved/', '--clock', '200', '--wait-for-subscribers', '1', '--delay', '0.5'),
         lambda: len(odom) >= N // 2)
     probe.wait_for(lambda: len(odom) >= N // 2, 10.0, 'the second half')
     assert len(odom) == N // 2 and not other                  # start 1 s in; odom not chosen
@@ -117,17 +117,19 @@ def test_recorder_with_sim_time_logs_the_replayed_clock(ros_session, probe, tmp_
     """A recorder with use_sim_time follows the /clock of a replay: log times are bag times."""
     bag = synthetic_bag(tmp_path / 'syn')
     out = tmp_path / 'simtime'
-    got, _ = timed_collect(probe, Odometry, '/simt/odom')
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics', 100)
     with ros_session.graph('replay-simtime') as graph:
         rec = harness.node(graph, 'rov_control.nodes.recorder_node', name='recorder',
                            namespace='simt', parameters={
                                'output': str(out), 'topics': ['odom'], 'use_sim_time': True,
+                               'status_period': 0.1,
                                'topic_types': ['odom=nav_msgs/msg/Odometry']})
         replay = graph.start('replay', replay_cli(
             str(bag), '--topics', '/syn/odom', '--remap', '/syn/odom:=/simt/odom', '--clock',
-            '1000', '--wait-for-subscribers', '2'))
+            '1000', '--wait-for-subscribers', '1', '--delay', '0.5'))
         assert harness.wait_exit(replay, 30.0) == 0, replay.output()
-        probe.wait_for(lambda: len(got) >= N, 10.0, 'the replay')
+        probe.wait_for(lambda: _count(diagnostics, '/simt/recorder', '/simt/odom') >= N, 20.0,
+                       'the replay recorded')
         rec.process.send_signal(signal.SIGINT)
         assert harness.wait_exit(rec, 20.0) == 0, rec.output()
     with AnyReader([out]) as reader:
@@ -143,7 +145,7 @@ def test_loop_until_interrupted(ros_session, probe, tmp_path):
     with ros_session.graph('replay-loop') as graph:
         replay = graph.start('replay', replay_cli(
             str(bag), '--loop', '--rate', '10', '--topics', '/syn/odom', '--remap',
-            '/syn/odom:=/looped/odom', '--wait-for-subscribers', '1'))
+            '/syn/odom:=/looped/odom', '--wait-for-subscribers', '1', '--delay', '0.5'))
         probe.wait_for(lambda: len(got) >= 2 * N + 10 or replay.returncode() is not None, 20.0,
                        'more than two passes')
         replay.process.send_signal(signal.SIGINT)
@@ -224,7 +226,7 @@ def test_controller_driven_by_a_replay_matches_the_original(ros_session, probe, 
                      namespace='again', parameters=params['controller'])
         replay = graph.start('replay', replay_cli(
             str(bag_a), '--topics', '/orig/odom', '/orig/reference', '--remap',
-            '/orig/:=/again/', '--wait-for-subscribers', '2'))
+            '/orig/:=/again/', '--wait-for-subscribers', '2', '--delay', '0.5'))
         assert harness.wait_exit(replay, 60.0) == 0, replay.output()
         probe.wait_for(lambda: _count(diagnostics, '/again/recorder', '/again/controller/error')
                        >= len(original), 20.0, 'the replayed run recorded')
