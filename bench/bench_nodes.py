@@ -66,6 +66,7 @@ def realtime_run(session: harness.Session, probe: harness.Probe, ns: str, bare: 
                                    parameters={'control_period': 0.001})]
             harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
                          namespace=ns, params_files=[CONFIG / 'reference.yaml'])
+        probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
         plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
                              params_files=[CONFIG / 'jhu_rov.yaml'],
                              parameters={'mode': 'realtime', 'rate': 1000.0})

@@ -20,8 +20,8 @@ Per (run, DOF) and sample k, in this order:
 
 With every option off each step performs exactly the paper kernel's floating-point operations
 (the option branches are skipped), so records and metrics are bit-identical to
-:func:`rov_control.sampled_data.simulate_kernel`. Accumulators live in scalars (registers), not
-in an array, which is most of why this kernel is faster than the paper kernel.
+:func:`rov_control.sampled_data.simulate_kernel` (test_robustness). The kernel is separate from
+the paper's so that the latter stays untouched; both call the same law_step and RK4.
 """
 
 from __future__ import annotations

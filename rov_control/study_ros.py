@@ -18,9 +18,11 @@ simulated time from ``plant/status`` for the progress lines and, once the plant 
 the recorder's per-topic counts on ``/diagnostics``: the recorder is stopped (SIGINT: the bag
 is closed and indexed) only when it has written every step. Publishers and recorder keep a
 history of 10000 messages (a recorder starved of CPU lags, and a reliable keep-last link loses
-what falls out of the history); if the counts still stop short, that law runs again, once. A child that fails, a graph that
-makes no progress, and SIGINT/SIGTERM to this process end every graph (SIGINT, SIGTERM, SIGKILL
-by PID) and remove the Fast DDS shared-memory files they leave.
+what falls out of the history); if the counts still stop short, that law runs again, once.
+
+A child that fails, a graph that makes no progress, and SIGINT/SIGTERM to this process end
+every graph (SIGINT, SIGTERM, SIGKILL by PID) and remove the Fast DDS shared-memory files
+they leave.
 """
 
 from __future__ import annotations
@@ -146,8 +148,9 @@ class Monitor:
         ns = self.ns
         pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
                 'controller/estimates': 1}
-        subs = {'odom': 2, 'cmd_wrench': 1, 'controller/error': 1, 'controller/estimates': 1,
-                'reference': 2}
+        subs = {topic: 1 for topic in RECORDED if not topic.startswith('/')}   # recorder
+        for topic in ('odom', 'reference'):                                      # controller
+            subs[topic] = subs.get(topic, 0) + 1
         return (all(n.count_publishers(f'{ns}/{t}') >= k for t, k in pubs.items())
                 and all(n.count_subscribers(f'{ns}/{t}') >= k for t, k in subs.items()))
 
@@ -280,7 +283,7 @@ class LawGraph:
         assert self.monitor is not None
         counts = self.monitor.recorded
         return {t: counts.get(f'/{self.ns}/{t}', 0) for t in
-                ('controller/error', 'controller/estimates', 'cmd_wrench')}
+                ('controller/error', 'controller/estimates', 'cmd_wrench') if t in RECORDED}
 
     def _missing(self) -> str:
         return ', '.join(f'{t} {c}' for t, c in self._counts().items())

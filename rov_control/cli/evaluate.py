@@ -86,7 +86,7 @@ def write_csv(metrics: Sequence[RunMetrics], path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rov_control.cli.main import CliError
+    from rov_control.cli.errors import CliError
     from rov_control.evaluation import evaluate_run, load_runs, TopicNames
     from rov_control.evaluation.loading import DOF_NAMES
 

@@ -81,7 +81,7 @@ def format_results(results: Sequence[IdentificationResult], truth: np.ndarray | 
 
 
 def run(args: argparse.Namespace) -> int:
-    from rov_control.cli.main import CliError
+    from rov_control.cli.errors import CliError
     from rov_control import identification as ident
 
     if args.experiment is not None:

@@ -14,11 +14,10 @@ import importlib
 import sys
 from typing import Sequence
 
+from rov_control.cli.errors import CliError
+
 SUBCOMMANDS = ('simulate', 'run', 'bag', 'replay', 'evaluate', 'identify', 'study', 'robustness')
-
-
-class CliError(Exception):
-    """A user error: printed as one line, exit status 2."""
+__all__ = ['CliError', 'main']
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def parse_levels(items: list[str], defaults) -> tuple[list[str], dict[str, tuple[float, ...]]]:
     """``['noise=0,0.01', 'saturation']`` -> (families, levels per family)."""
-    from rov_control.cli.main import CliError
+    from rov_control.cli.errors import CliError
 
     families, levels = [], dict(defaults)
     for item in items:
@@ -54,7 +54,7 @@ def parse_levels(items: list[str], defaults) -> tuple[list[str], dict[str, tuple
 
 
 def run(args: argparse.Namespace) -> int:
-    from rov_control.cli.main import CliError
+    from rov_control.cli.errors import CliError
     from rov_control.robustness import load_study, Progress, run_study
     from rov_control.robustness_report import format_table, write_outputs
 

@@ -16,7 +16,7 @@ import sys
 from typing import Any
 
 from rov_control import bringup
-from rov_control.cli.main import CliError
+from rov_control.cli.errors import CliError
 from rov_control.paths import config_file
 from rov_control.scenario import ros_parameters
 from rov_control.yaml_io import load_yaml_file

@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from rov_control.cli.main import CliError
+from rov_control.cli.errors import CliError
 from rov_control.laws import LAW_KEYS
 from rov_control.paths import config_file
 from rov_sim.params import DOF_NAMES

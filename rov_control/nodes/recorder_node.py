@@ -35,6 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import GetParameters, ListParameters
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -164,7 +165,9 @@ class RecorderNode(Node):
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._with_info = self.cfg.executor == 'single'
         self._params = rec.ParameterStore(self.cfg.nodes)
+        self.parameter_records = 0
         self._pending_nodes: set[str] = set()
+        self._stale: set[str] = set()
         self._param_clients: dict[str, tuple[Any, Any]] = {}
         self.create_subscription(ParameterEvent, '/parameter_events', self._on_parameter_event,
                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
@@ -172,9 +175,10 @@ class RecorderNode(Node):
         for topic, msgtype in sorted(self.cfg.topic_types.items()):
             if topic in self.cfg.topics:
                 self._subscribe(topic, msgtype, [])
-        self.create_timer(self.cfg.discovery_period, self._discover)
-        self.create_timer(min(self.cfg.flush_period, 0.1), self._flush)
-        self.create_timer(self.cfg.status_period, self._status)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)   # not the sim clock: it may stop
+        self.create_timer(self.cfg.discovery_period, self._discover, clock=steady)
+        self.create_timer(min(self.cfg.flush_period, 0.1), self._flush, clock=steady)
+        self.create_timer(self.cfg.status_period, self._status, clock=steady)
         self.get_logger().info(f'recording {list(self.cfg.topics)} to {self._writer.path}')
         self._discover()
 
@@ -253,7 +257,8 @@ class RecorderNode(Node):
         names = {(ns.rstrip('/') + '/' + name) if ns != '/' else '/' + name
                  for name, ns in self.get_node_names_and_namespaces()}
         for node in self.cfg.nodes:
-            if node in self._params.values or node in self._pending_nodes or node not in names:
+            fetched = node in self._params.values and node not in self._stale
+            if fetched or node in self._pending_nodes or node not in names:
                 continue
             if node not in self._param_clients:
                 self._param_clients[node] = (
@@ -263,6 +268,7 @@ class RecorderNode(Node):
             if not (lister.service_is_ready() and getter.service_is_ready()):
                 continue
             self._pending_nodes.add(node)
+            self._stale.discard(node)
             future = lister.call_async(ListParameters.Request(depth=0))
             future.add_done_callback(lambda f, node=node: self._on_list(node, f))
 
@@ -291,10 +297,14 @@ class RecorderNode(Node):
         changed = {p.name: _value(p.value)
                    for p in list(event.new_parameters) + list(event.changed_parameters)}
         deleted = [p.name for p in event.deleted_parameters]
-        self._params.update(event.node, changed, deleted)
+        if event.node in self.cfg.nodes and (event.new_parameters or deleted):
+            self._stale.add(event.node)         # declared or deleted: fetch the whole set again
+        if self._params.update(event.node, changed, deleted):
+            self.get_logger().info(f'parameters of {event.node} changed: '
+                                   f'{sorted(changed) + sorted(deleted)}')
 
-    def _store_parameters(self) -> None:
-        if self.done:
+    def _store_parameters(self, force: bool = False) -> None:
+        if self.done and not force:
             return
         record = self._params.record()
         if not record:
@@ -303,6 +313,8 @@ class RecorderNode(Node):
             self._writer.set_metadata(rec.PARAMETERS_RECORD, record)
         except OSError as error:
             self._write_failed(error)
+            return
+        self.parameter_records += 1
 
     # -- status, errors, closing -----------------------------------------------------------
 
@@ -314,7 +326,8 @@ class RecorderNode(Node):
             message='write error' if self.exit_status else 'recording',
             hardware_id=str(self._writer.path),
             values=[KeyValue(key=topic, value=str(count)) for topic, count in counts.items()]
-            + [KeyValue(key='flushed_messages', value=str(self._writer.flushed_messages))])
+            + [KeyValue(key='flushed_messages', value=str(self._writer.flushed_messages)),
+               KeyValue(key='parameter_records', value=str(self.parameter_records))])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._status_pub.publish(msg)
@@ -350,6 +363,10 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         """Close the bag (idempotent); on a failure keep the valid prefix for recovery."""
+        if self._writer.closed:
+            return
+        if self._params.dirty and not self.exit_status:
+            self._store_parameters(force=True)  # the latest values, even if just changed
         self.done = True
         self._release_reserve()
         if self._writer.closed:

@@ -24,6 +24,7 @@ from typing import Any, Iterator, Sequence
 
 import rclpy
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -36,6 +37,7 @@ from rov_sim.validation import ConfigError
 EXIT_CONFIG = 2
 NS_PER_S = 1_000_000_000
 MAX_SLEEP = 0.05
+ACK_TIMEOUT = 2.0   # [s] at the end, for reliable subscribers to acknowledge
 
 
 def parameter_specs() -> list[Spec]:
@@ -197,6 +199,9 @@ class ReplayNode(Node):
             passes += 1
             if not opts.loop:
                 break
+        if not self.done:                       # reliable readers get the last messages too
+            for pub in self._pubs.values():
+                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         self.get_logger().info(f'replay {"interrupted" if self.done else "done"}: '
                                f'{self.published} messages published in {passes} pass(es)')
 

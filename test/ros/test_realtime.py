@@ -35,12 +35,16 @@ def test_realtime_el_tracks_sinusoid(ros_session, probe, scenario_path):
     ns = 'realtime'
     errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
     with ros_session.graph('realtime') as graph:
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
-                             parameters=params['plant'])
         harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
                      namespace=ns, parameters=params['reference'])
         harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
                      namespace=ns, parameters=params['controller'])
+        # the plant runs RUN seconds of wall-clock time from its start: start it once the
+        # controller (and the reference) are up, so that the loop is closed all along
+        probe.wait_for_publishers(f'/{ns}/reference', timeout=60.0)
+        probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
+        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+                             parameters=params['plant'])
         assert probe.wait_exit(plant, RUN + 30.0) == 0, plant.output()
         probe.wait_for(lambda: len(errors) > 0, 5.0, 'controller/error')
     t = np.array([stamp_to_ns(m.header.stamp) for m in errors]) * 1e-9

@@ -113,6 +113,7 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
         wait_output(probe, rec, f'parameters of /{ns}/reference', 20.0)
         result = probe.set_parameters(f'/{ns}/controller', {'kp': [321.0]})
         assert result[0].successful, result[0].reason
+        wait_output(probe, rec, f"parameters of /{ns}/controller changed: ['kp']", 30.0)
         probe.wait_for(lambda: recorded(diagnostics, f'/{ns}/recorder', f'/{ns}/odom') >= 50,
                        30.0, '50 odometry messages recorded')
         rec.process.send_signal(signal.SIGTERM)

@@ -99,9 +99,12 @@ def test_start_topics_remap_and_clock(ros_session, probe, tmp_path):
     clock, _ = timed_collect(probe, Clock, '/clock')
     run_replay(ros_session, probe, 'replay-start', replay_cli(
         str(bag), '--start', '1.0', '--rate', '4', '--topics', '/syn/odom2', '/clock',
-        '--remap', '/syn/:=/moved/', '--clock', '200', '--wait-for-subscribers', '1', '--delay', '0.5'),
+        '--remap', '/syn/:=/moved/', '--clock', '200', '--wait-for-subscribers', '1',
+        '--delay', '0.5'),
         lambda: len(odom) >= N // 2)
-    probe.wait_for(lambda: len(odom) >= N // 2, 10.0, 'the second half')
+    probe.wait_for(lambda: len(odom) >= N // 2 and any(
+        c.clock.sec == 6 and c.clock.nanosec >= 900_000_000 for c in clock), 10.0,
+        'the second half and its clock')
     assert len(odom) == N // 2 and not other                  # start 1 s in; odom not chosen
     assert stamps(odom)[0] == 6_000_000_000
     # /clock is global: another session sharing the domain id may publish one too; keep the
@@ -220,13 +223,27 @@ def test_controller_driven_by_a_replay_matches_the_original(ros_session, probe, 
         assert harness.wait_exit(rec, 20.0) == 0, rec.output()
     original = _errors(bag_a, '/orig/controller/error')
     assert len(original) >= n
+    with AnyReader([bag_a]) as reader:
+        first_odom = min(log for conn, log, _ in reader.messages() if conn.topic == '/orig/odom')
+        odom_start = (first_odom - reader.start_time) / 1e9 - 0.001
     with ros_session.graph('replay-again') as graph:
         rec = _recorder(graph, 'again', bag_b)
-        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
-                     namespace='again', parameters=params['controller'])
-        replay = graph.start('replay', replay_cli(
-            str(bag_a), '--topics', '/orig/odom', '/orig/reference', '--remap',
-            '/orig/:=/again/', '--wait-for-subscribers', '2', '--delay', '0.5'))
+        controller = harness.node(graph, 'rov_control.nodes.controller_node',
+                                  name='controller', namespace='again',
+                                  parameters=params['controller'])
+        # the reference first; then the odometry from just before its first message, at a
+        # quarter of the recorded pace (the controller's odom queue is 10 deep: a loaded
+        # machine must not make it drop any)
+        replay = graph.start('replay-reference', replay_cli(
+            str(bag_a), '--topics', '/orig/reference', '--remap', '/orig/:=/again/',
+            '--wait-for-subscribers', '2', '--delay', '0.5'))
+        assert harness.wait_exit(replay, 60.0) == 0, replay.output()
+        probe.wait_for(lambda: 'reference: ' in controller.output(), 30.0,
+                       'the controller to hold the reference')
+        replay = graph.start('replay-odom', replay_cli(
+            str(bag_a), '--topics', '/orig/odom', '--start', f'{odom_start:.6f}', '--rate',
+            '0.25', '--remap', '/orig/:=/again/', '--wait-for-subscribers', '2', '--delay',
+            '0.5'))
         assert harness.wait_exit(replay, 60.0) == 0, replay.output()
         probe.wait_for(lambda: _count(diagnostics, '/again/recorder', '/again/controller/error')
                        >= len(original), 20.0, 'the replayed run recorded')
