@@ -29,6 +29,7 @@ class Responder(Node):
         super().__init__('bare_responder', context=context)
         self._cmd = WrenchStamped()
         self._cmd.wrench.force.x = 1.0
+        self._cmd.header.frame_id = 'base_link_fsd'   # the plant checks the frame
         self._pub = self.create_publisher(WrenchStamped, 'cmd_wrench', 10)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
 
@@ -43,6 +44,8 @@ class BarePlant(Node):
         self.done = False
         self._steps, self._period_ns, self._k = steps, period_ns, 0
         self._odom = Odometry()
+        self._odom.header.frame_id, self._odom.child_frame_id = 'odom_ned', 'base_link_fsd'
+        self._odom.pose.pose.orientation.w = 1.0       # the controller checks both
         self._pub = self.create_publisher(Odometry, 'odom', 10)
         self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_cmd, 10)
         self.create_timer(0.05, self._retry)
@@ -68,8 +71,9 @@ class BarePlant(Node):
         self._k += 1
         if self._k >= self._steps:
             self.done = True
-            print(json.dumps({'steps': self._k - 1, 'wall_s': time.monotonic() - self._t0}),
-                  flush=True)
+            end = time.monotonic()
+            print(json.dumps({'steps': self._k - 1, 'wall_s': end - self._t0,
+                              'end_monotonic': end}), flush=True)
             return
         self._publish()
 

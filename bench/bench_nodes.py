@@ -18,6 +18,7 @@ import os
 from pathlib import Path
 import sys
 import tempfile
+import threading
 import time
 from typing import Any
 
@@ -39,6 +40,40 @@ def cpu_seconds(pid: int) -> float:
     with open(f'/proc/{pid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+class CpuPoller:
+    """Samples (monotonic time, CPU s) of some processes every ``period`` s in a thread, so
+    that CPU over a window [t0, t1] is known even for a process that has exited since."""
+
+    def __init__(self, period: float = 0.01) -> None:
+        self.samples: dict[str, list[tuple[float, float]]] = {}
+        self._pids: dict[str, int] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(period,), daemon=True)
+        self._thread.start()
+
+    def watch(self, name: str, pid: int) -> None:
+        self.samples[name] = []
+        self._pids[name] = pid
+
+    def _run(self, period: float) -> None:
+        while not self._stop.wait(period):
+            for name, pid in list(self._pids.items()):
+                try:
+                    cpu = cpu_seconds(pid)
+                except (OSError, ValueError, IndexError):
+                    continue
+                self.samples[name].append((time.monotonic(), cpu))
+
+    def at(self, name: str, t: float) -> float:
+        """CPU s of ``name`` at monotonic ``t`` (the last sample at or before it)."""
+        rows = [c for (ts, c) in self.samples[name] if ts <= t]
+        return rows[-1] if rows else self.samples[name][0][1]
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def status_values(msg: DiagnosticArray) -> dict[str, str]:
@@ -97,38 +132,59 @@ def realtime_run(session: harness.Session, probe: harness.Probe, ns: str, bare: 
 
 
 def lockstep_run(session: harness.Session, probe: harness.Probe, ns: str, kind: str,
-                 steps: int) -> dict[str, Any]:
+                 steps: int, source: Path | None = None) -> dict[str, Any]:
+    """One lockstep run; ``source``: run our nodes from that source tree (a baseline)."""
     period = 0.01
+    poller = CpuPoller()
     with session.graph(ns) as graph:
+        if source is not None:
+            graph.cwd = source                   # python -m finds the modules there first
         if kind == 'bare-pair':
-            bare_responder(graph, ns)
+            answer = bare_responder(graph, ns)
             plant = graph.start(f'{ns}-bare-plant', BARE + [
                 'plant', '--steps', str(steps), '--ros-args', '-r', f'__ns:=/{ns}'])
+            poller.watch('plant', plant.pid)
+            poller.watch('answer', answer.pid)
             probe.wait_exit(plant, 120.0)
             result = json.loads(plant.output().strip().splitlines()[-1])
             wall, done = result['wall_s'], result['steps']
+            t1 = result.get('end_monotonic', time.monotonic())
         else:
-            statuses = probe.collect(DiagnosticArray, f'/{ns}/plant/status', 100)
+            done_at: list[float] = []
+
+            def on_status(msg: DiagnosticArray) -> None:
+                if status_values(msg)['done'] == 'True' and not done_at:
+                    done_at.append(time.monotonic())
+            statuses = probe.collect(DiagnosticArray, f'/{ns}/plant/status', 100, on_status)
             if kind == 'ours':
-                harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
-                             namespace=ns, params_files=[CONFIG / 'controller.yaml'],
-                             parameters={'wait_for_reference': True})
+                answer = harness.node(graph, 'rov_control.nodes.controller_node',
+                                      name='controller', namespace=ns,
+                                      params_files=[CONFIG / 'controller.yaml'],
+                                      parameters={'wait_for_reference': True})
                 harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
                              namespace=ns, params_files=[CONFIG / 'reference.yaml'])
             else:
-                bare_responder(graph, ns)
+                answer = bare_responder(graph, ns)
             plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
                                  params_files=[CONFIG / 'jhu_rov.yaml'],
                                  parameters={'mode': 'lockstep', 'duration': steps * period})
+            poller.watch('plant', plant.pid)
+            poller.watch('answer', answer.pid)
             probe.wait_exit(plant, 120.0)
-            probe.wait_for(lambda: any(status_values(s)['done'] == 'True' for s in statuses),
-                           5.0, 'the final plant status')
+            probe.wait_for(lambda: bool(done_at), 5.0, 'the final plant status')
             final = next(status_values(s) for s in statuses if status_values(s)['done'] ==
                          'True')
             wall, done = float(final['wall_s']), int(final['commands']) - 1
+            t1 = done_at[0]
             assert final['misses'] == '0', final
+        poller.stop()
+    t0 = t1 - wall
+    cpu = {name: (poller.at(name, t1) - poller.at(name, t0)) / done * 1e6
+           for name in ('plant', 'answer')}
     return {'steps': done, 'wall_s': wall, 'steps_per_s': done / wall,
-            'real_time_factor': done * period / wall}
+            'real_time_factor': done * period / wall, 'cpu_us_per_step_plant': cpu['plant'],
+            'cpu_us_per_step_answer': cpu['answer'],
+            'cpu_us_per_step': cpu['plant'] + cpu['answer']}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -137,6 +193,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seconds', type=float, default=10.0, help='realtime window [s]')
     parser.add_argument('--steps', type=int, default=10000, help='lockstep steps per run')
     parser.add_argument('--quick', action='store_true', help='3 s window, 3000 steps')
+    parser.add_argument('--lockstep-only', action='store_true', help='skip the realtime runs')
+    parser.add_argument('--baseline', type=Path, default=None, metavar='SRC',
+                        help='also run our nodes from this source tree (e.g. a checkout of an '
+                        'older commit), interleaved with ours, for before/after figures')
+    parser.add_argument('--repeat', type=int, default=1, help='lockstep rounds (interleaved)')
     args = parser.parse_args(argv)
     if args.quick:
         args.seconds, args.steps = 3.0, 3000
@@ -147,38 +208,57 @@ def main(argv: list[str] | None = None) -> int:
                                            'load_avg': os.getloadavg()}}
     try:
         with harness.Probe('bench') as probe:
-            results['realtime_controller'] = realtime_run(session, probe, 'rt_ours', False,
-                                                          args.seconds)
-            results['realtime_bare'] = realtime_run(session, probe, 'rt_bare', True,
-                                                    args.seconds)
-            results['lockstep_controller'] = lockstep_run(session, probe, 'ls_ours', 'ours',
-                                                          args.steps)
-            results['lockstep_plant_bare'] = lockstep_run(session, probe, 'ls_pb', 'plant',
-                                                          args.steps)
-            results['lockstep_bare_pair'] = lockstep_run(session, probe, 'ls_bb', 'bare-pair',
-                                                         args.steps)
+            if not args.lockstep_only:
+                results['realtime_controller'] = realtime_run(session, probe, 'rt_ours', False,
+                                                              args.seconds)
+                results['realtime_bare'] = realtime_run(session, probe, 'rt_bare', True,
+                                                        args.seconds)
+            rounds: dict[str, list[dict[str, Any]]] = {}
+            plan = [('lockstep_controller', 'ours', None), ('lockstep_plant_bare', 'plant', None),
+                    ('lockstep_bare_pair', 'bare-pair', None)]
+            if args.baseline is not None:
+                plan.insert(1, ('lockstep_baseline', 'ours', args.baseline))
+            for i in range(args.repeat):
+                for key, kind, source in plan:
+                    rounds.setdefault(key, []).append(lockstep_run(
+                        session, probe, f'ls{i}_{kind.replace("-", "")}{"_b" * bool(source)}',
+                        kind, args.steps, source))
+            for key, runs in rounds.items():     # the median round by steps/s
+                results[key] = sorted(runs, key=lambda r: r['steps_per_s'])[len(runs) // 2]
+                results[key]['rounds_steps_per_s'] = [r['steps_per_s'] for r in runs]
     finally:
         session.cleanup()
-    rc, rb = results['realtime_controller'], results['realtime_bare']
     lc, lp, lb = (results['lockstep_controller'], results['lockstep_plant_bare'],
                   results['lockstep_bare_pair'])
     results['ratios'] = {
-        'realtime_p99_latency_controller_over_bare': rc['latency_p99_us'] / rb['latency_p99_us'],
         'lockstep_controller_over_plant_with_bare_responder':
             lc['steps_per_s'] / lp['steps_per_s'],
         'lockstep_controller_over_bare_pair': lc['steps_per_s'] / lb['steps_per_s'],
     }
     print(f'machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}')
-    print('realtime 1 kHz          rate[Hz] dropped overrun  p50[us]  p99[us]  max[us] '
-          'cpu plant% cpu answer%')
-    for label, r in (('plant+controller', rc), ('plant+bare responder', rb)):
-        print(f'{label:<22} {r["rate_hz"]:9.1f} {r["dropped"]:7d} {r["overruns"]:7d} '
-              f'{r["latency_p50_us"]:8.0f} {r["latency_p99_us"]:8.0f} {r["latency_max_us"]:8.0f}'
-              f' {r["cpu_plant_pct"]:10.1f} {r["cpu_answer_pct"]:11.1f}')
-    print('lockstep 10 ms step        steps/s   real-time factor')
-    for label, r in (('plant+controller', lc), ('plant+bare responder', lp),
-                     ('bare plant+bare resp.', lb)):
-        print(f'{label:<22} {r["steps_per_s"]:11.0f} {r["real_time_factor"]:14.1f}')
+    if not args.lockstep_only:
+        rc, rb = results['realtime_controller'], results['realtime_bare']
+        results['ratios']['realtime_p99_latency_controller_over_bare'] = (
+            rc['latency_p99_us'] / rb['latency_p99_us'])
+        print('realtime 1 kHz          rate[Hz] dropped overrun  p50[us]  p99[us]  max[us] '
+              'cpu plant% cpu answer%')
+        for label, r in (('plant+controller', rc), ('plant+bare responder', rb)):
+            print(f'{label:<22} {r["rate_hz"]:9.1f} {r["dropped"]:7d} {r["overruns"]:7d} '
+                  f'{r["latency_p50_us"]:8.0f} {r["latency_p99_us"]:8.0f} '
+                  f'{r["latency_max_us"]:8.0f} {r["cpu_plant_pct"]:10.1f} '
+                  f'{r["cpu_answer_pct"]:11.1f}')
+    print('lockstep 10 ms step        steps/s   real-time factor   CPU us/step: plant  answer')
+    rows = [('plant+controller', lc), ('plant+bare responder', lp),
+            ('bare plant+bare resp.', lb)]
+    if 'lockstep_baseline' in results:
+        rows.insert(1, ('baseline plant+ctrl', results['lockstep_baseline']))
+        results['ratios']['lockstep_cpu_per_step_controller_over_baseline'] = (
+            lc['cpu_us_per_step'] / results['lockstep_baseline']['cpu_us_per_step'])
+    results['ratios']['lockstep_cpu_per_step_controller_over_bare_pair'] = (
+        lc['cpu_us_per_step'] / lb['cpu_us_per_step'])
+    for label, r in rows:
+        print(f'{label:<22} {r["steps_per_s"]:11.0f} {r["real_time_factor"]:14.1f} '
+              f'{r["cpu_us_per_step_plant"]:19.1f} {r["cpu_us_per_step_answer"]:7.1f}')
     for key, value in results['ratios'].items():
         print(f'{key}: {value:.2f}')
     if args.json is not None:

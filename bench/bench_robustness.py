@@ -1,11 +1,11 @@
-"""Benchmark of the robustness study's kernel (rov_control.extended_kernel).
+"""Benchmark of the robustness study's kernel (rov_control.batch_kernel).
 
 Target (issue 6): 10,000 runs of 300 s at 100 Hz on four DOFs -- 1.2e9 DOF-steps -- in at most
 2 minutes on the 2-core machine. A *DOF-step* is one control period of one DOF of one run.
 
 In one invocation this script
 
-1. times the extended kernel per option family (options off, sensor noise, saturation, lag,
+1. times the kernel per option family (options off, sensor noise, saturation, lag,
    Gauss-Markov current, all options with safeguards) on a batch of 600 runs x 4 DOFs x 300 s,
    1 RK4 sub-step, metrics only (best of ``--repeat``), and the paper's kernel on the same
    option-free batch;
@@ -31,8 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / 'config' / 'scenarios'
 
 CASES: dict[str, dict[str, Any]] = {
-    'options off (paper kernel)': {},
-    'options off (extended kernel)': {},
+    'options off': {},
     'sensor noise': {'sensing': {'position_noise': [0.01] * 4, 'velocity_noise': [0.003] * 4}},
     'saturation': {'thrusters': {'limit': [150.0, 250.0, 300.0, 15.0]}},
     'lag 0.1 s': {'thrusters': {'time_constant': [0.1] * 4}},
@@ -72,9 +71,8 @@ def bench_cases(runs: int, duration: float, repeat: int) -> list[dict[str, Any]]
         doc.update(copy.deepcopy(options))
         scenarios = scenarios_from_document(doc, base_dir=SCENARIOS)
         batch = scenarios * (runs // len(scenarios))
-        extended = 'paper' not in name
-        simulate(batch[:6], record=False, extended=extended)   # compile / load the cache
-        wall, cpu, result = timed(lambda: simulate(batch, record=False, extended=extended),
+        simulate(batch[:6], record=False)   # compile / load the cache
+        wall, cpu, result = timed(lambda: simulate(batch, record=False),
                                   repeat)
         steps = float(result.metrics['steps'].sum())
         rows.append({'case': name, 'runs': len(batch), 'dof_steps': steps, 'wall_s': wall,

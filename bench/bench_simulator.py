@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from rov_control.sampled_data import METRICS  # noqa: E402
+from rov_control.batch_kernel import METRICS  # noqa: E402
 from rov_control.scenario import Scenario, scenarios_from_document  # noqa: E402
 from rov_control.simulator import (batch_arrays, DIVERGENCE_LIMIT, sample_references,  # noqa: E402
                                    simulate)

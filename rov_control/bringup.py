@@ -274,6 +274,11 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
     from rov_sim.params import PARAM_NAMES
 
     s = scenario
+    options = getattr(s, 'options', None)
+    if options is not None and options.active:
+        raise ValueError(f'{getattr(s, "label", "scenario")}: thrusters, sensing, disturbance '
+                         'and safeguards run offline only (rov simulate, rov robustness); the '
+                         'nodes do not take them yet')
     names = list(s.dof_names)  # type: ignore[attr-defined]
     plant = s.plant  # type: ignore[attr-defined]
     ctl = s.controller  # type: ignore[attr-defined]
@@ -291,7 +296,9 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
         'kp': [float(v) for v in ctl.kp],
         'kd': [float(v) for v in ctl.kd], 'epsilon': [float(v) for v in ctl.epsilon],
         'control_period': float(s.control_period),  # type: ignore[attr-defined]
-        'wait_for_reference': mode == 'lockstep'}
+        'wait_for_reference': mode == 'lockstep',
+        # lockstep: the plant waits for the controller, so odometry is never stale
+        **({'odom_timeout': 0.0} if mode == 'lockstep' else {})}
     for p, name in enumerate(PARAM_NAMES):
         for key, table in (('model', ctl.model), ('gamma', ctl.gamma),
                            ('psi_hat0', ctl.psi_hat0)):

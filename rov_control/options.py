@@ -26,8 +26,9 @@ seed: 0                          # of the random streams (sensor noise, Gauss-Ma
 ```
 
 Every section is optional and every default is "off"; a scenario without them runs the paper's
-laws on the paper's plant, bit for bit what :func:`rov_control.sampled_data.simulate_kernel`
-computes (test_robustness checks it). Factors in ``model_factor`` multiply the controller's
+laws on the paper's plant, bit for bit what the controller node's
+:func:`rov_control.sampled_data.control_batch` and the plant's advance_batch compute
+(test_robustness checks it). Factors in ``model_factor`` multiply the controller's
 ``model`` (by default the plant); missing parameters keep factor 1.
 """
 
@@ -121,7 +122,7 @@ def options_from_mapping(doc: Mapping[str, Any], n: int, *, period: float,
 
 
 def option_arrays(options: Sequence[ScenarioOptions], period: float) -> dict[str, np.ndarray]:
-    """The extended kernel's arrays: (B, D) unless noted, contiguous."""
+    """The kernel's option arrays: (B, D) unless noted, contiguous."""
     th = [o.thrusters for o in options]
     se = [o.sensing for o in options]
     di = [o.disturbance for o in options]

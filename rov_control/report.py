@@ -9,6 +9,7 @@ DOF: errors for PD/EL/NL, estimates and errors for AEL/ANL/εANL; and a comparis
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import multiprocessing
@@ -46,6 +47,16 @@ def figure_jobs(result: StudyResult, out: Path) -> list[tuple[str, str, int, Pat
     return jobs
 
 
+def one_dof(run: RunData, j: int) -> RunData:
+    """``run`` reduced to its DOF ``j`` (a quarter of the data to send to a worker)."""
+    psi = run.psi_hat[:, j:j + 1] if run.psi_hat is not None else None
+    plant = run.plant_psi[j:j + 1] if run.plant_psi is not None else None
+    return dataclasses.replace(run, laws=run.laws[j:j + 1], dof_names=run.dof_names[j:j + 1],
+                               dx=run.dx[:, j:j + 1], dv=run.dv[:, j:j + 1],
+                               tau=run.tau[:, j:j + 1], psi_hat=psi, plant_psi=plant,
+                               metadata={})
+
+
 def _draw(kind: str, runs: Sequence[RunData], j: int, path: Path) -> Path:
     from rov_control.evaluation import plots
     if kind == 'comparison':
@@ -69,8 +80,8 @@ def write_figures(result: StudyResult, out: Path, *, progress: Callable[..., Non
     jobs = figure_jobs(result, out)
     workers = workers or max(1, min(2, os.cpu_count() or 1))
     ordered = list(result.runs.values())
-    args = [(kind, ordered if kind == 'comparison' else [result.runs[law]], j, path)
-            for kind, law, j, path in jobs]
+    args = [(kind, ordered, j, path) if kind == 'comparison' else
+            (kind, [one_dof(result.runs[law], j)], 0, path) for kind, law, j, path in jobs]
     if workers == 1:
         return [_draw_job(a) for a in args]
     pool = multiprocessing.get_context('spawn').Pool(workers)

@@ -8,7 +8,7 @@ A study file (config/scenarios/robustness.yaml) names a base scenario (section4.
 of disturbance levels per family (noise, saturation, model_error; one family off nominal at a
 time), the number of Monte Carlo samples and the safeguarded configuration. For every family,
 level and safeguard setting the N samples x 6 laws x 4 DOFs run as one vectorised batch of the
-extended kernel (metrics only). Sample r of every batch shares its random background (current,
+compiled kernel (metrics only). Sample r of every batch shares its random background (current,
 initial error, noise streams: stream index r), so the laws are compared on common random
 numbers. Loops that diverge (true |x_d - x| above ``divergence_factor`` x the amplitude, or
 non-finite) are counted per law and level and left out of every median and percentile.
@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 
 import numpy as np
 
-from rov_control.extended_kernel import run_arrays, scenario_arrays
+from rov_control.batch_kernel import run_arrays, scenario_arrays
 from rov_control.laws import LAW_KEYS
 from rov_control.scenario import _resolve, Scenario, scenarios_from_document
 from rov_control.simulator import DIVERGENCE_LIMIT

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import Sequence
 
 import numpy as np
 
 from rov_control.control_config import stack_controllers
-from rov_control.sampled_data import METRICS, simulate_kernel
+from rov_control.batch_kernel import run_arrays, scenario_arrays
 from rov_control.scenario import Scenario, ScenarioError
 
 DIVERGENCE_LIMIT = 1.0e6
@@ -16,9 +17,11 @@ DIVERGENCE_LIMIT = 1.0e6
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Records (M, B, D[, 4]) at times ``t`` (M,) and metrics (B, D) per name in METRICS.
+    """Records (M, B, D[, 4]) at times ``t`` (M,) and metrics (B, D) per name in
+    :data:`rov_control.batch_kernel.ALL_METRICS` (plus ``final_steps``).
 
-    ``tau[k]`` is the thrust held over [t_k, t_k + T); ``psi_hat[k]`` the estimates used for it.
+    ``tau[k]`` is the commanded thrust of sample k and ``tau_applied[k]`` what the thrusters
+    apply at t_k (equal without a thruster model); ``psi_hat[k]`` the estimates used for tau_k.
     """
 
     scenarios: tuple[Scenario, ...]
@@ -31,7 +34,7 @@ class SimulationResult:
     psi_hat: np.ndarray
     reference: np.ndarray
     metrics: dict[str, np.ndarray]
-    tau_applied: np.ndarray | None = None   # thrust after the thruster model (extended kernel)
+    tau_applied: np.ndarray
 
     @property
     def diverged(self) -> np.ndarray:
@@ -78,47 +81,34 @@ def _same(a: object, b: object) -> bool:
 
 def simulate(scenarios: Sequence[Scenario] | Scenario, *, record: bool = True,
              stride: int = 1, final_window: float | None = None,
-             extended: bool | None = None) -> SimulationResult:
-    """Simulate every scenario over its duration. ``final_window`` [s] defaults to the last 10%.
+             error_limit: float = math.inf,
+             divergence: float = DIVERGENCE_LIMIT) -> SimulationResult:
+    """Simulate every scenario over its duration as one batch of the compiled kernel.
 
-    Scenarios with options (thrusters, sensing, ...) run on the extended kernel of
-    :mod:`rov_control.extended_kernel` (``extended=True`` forces it, ``False`` refuses options).
+    ``final_window`` [s] defaults to the last 10%; a loop whose |x| or |v| exceeds
+    ``divergence``, or whose true position error exceeds ``error_limit``, stops and is marked
+    diverged (``metrics['diverged_at']``).
     """
     if isinstance(scenarios, Scenario):
         scenarios = [scenarios]
     scenarios = tuple(scenarios)
     check_batch(scenarios)
-    with_options = any(s.options is not None and s.options.active for s in scenarios)
-    if extended is False and with_options:
-        raise ScenarioError('these scenarios use options only the extended kernel runs')
-    if extended or with_options:
-        from rov_control.extended_kernel import simulate_extended
-        return simulate_extended(scenarios, record=record, stride=stride,
-                                 final_window=final_window)
     first = scenarios[0]
     n_steps = first.n_steps
     period = first.control_period
     t = np.arange(n_steps) * period
-    arrays = batch_arrays(scenarios)
     ref = sample_references(scenarios, t)
-    n_b, n_d = arrays['law'].shape
-    n_rec = (n_steps + stride - 1) // stride if record else 0
-    rec = {name: np.full((n_rec, n_b, n_d), np.nan) for name in ('x', 'v', 'tau', 'dx', 'dv')}
-    rec_psi = np.full((n_rec, n_b, n_d, 4), np.nan)
-    metrics = np.zeros((n_b, n_d, len(METRICS)))
     window = 0.1 * first.duration if final_window is None else final_window
     final_steps = int(min(n_steps, max(1, round(window / period))))
-    simulate_kernel(arrays['law'], arrays['kp'], arrays['kd'], arrays['epsilon'],
-                    arrays['gamma'], arrays['model'], arrays['psi_hat0'], arrays['mass'],
-                    arrays['d_q'], arrays['d_l'], arrays['buoyancy'], arrays['x0'],
-                    arrays['v0'], np.ascontiguousarray(first.is_angle), ref, period,
-                    first.plant_substeps, stride, final_steps, DIVERGENCE_LIMIT,
-                    rec['x'], rec['v'], rec['tau'], rec['dx'], rec['dv'], rec_psi, metrics)
-    named = {name: metrics[..., c] for c, name in enumerate(METRICS)}
-    named['final_steps'] = np.minimum(named['steps'], final_steps)
+    rec, metrics = run_arrays(
+        scenario_arrays(scenarios, error_limit=error_limit), ref, first.is_angle,
+        period=period, substeps=first.plant_substeps, final_steps=final_steps,
+        divergence=divergence, record=record, stride=stride)
+    n_rec = rec['x'].shape[0]
     return SimulationResult(scenarios, t[::stride][:n_rec], rec['x'], rec['v'], rec['tau'],
-                            rec['dx'], rec['dv'], rec_psi,
-                            ref[::stride][:n_rec] if record else ref[:0], named)
+                            rec['dx'], rec['dv'], rec['psi_hat'],
+                            ref[::stride][:n_rec] if record else ref[:0], metrics,
+                            rec['tau_applied'])
 
 
 def sample_references(scenarios: Sequence[Scenario], t: np.ndarray) -> np.ndarray:

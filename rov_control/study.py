@@ -60,6 +60,7 @@ class StudyOptions:
     overwrite: bool = False
     jobs: int = 2
     window: float = WINDOW
+    all_topics: bool = False
 
 
 @dataclass(frozen=True)
@@ -310,7 +311,7 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
         t0 = time.monotonic()
         try:
             ros_runs = study_ros.run_graphs(scenarios, out, jobs=options.jobs,
-                                            progress=progress)
+                                            progress=progress, all_topics=options.all_topics)
         except study_ros.GraphError as error:
             raise StudyError(str(error)) from None
         timing['ros_s'] = time.monotonic() - t0

@@ -39,10 +39,14 @@ import yaml
 from rov_control import bringup
 from rov_control.scenario import Scenario
 
-RECORDED = {'odom': 'nav_msgs/msg/Odometry', 'cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
-            'reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+# What the evaluation reads: dx, dv and tau per step (error), Psi^ per step (estimates) and the
+# reference (x = x_d - dx, v = v_d - dv). odom and cmd_wrench repeat them (and a reader more on
+# each costs the lockstep loop ~25% of its speed), so they are recorded on request only.
+RECORDED = {'reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
             'controller/error': 'sensor_msgs/msg/JointState',
             'controller/estimates': 'std_msgs/msg/Float64MultiArray'}
+ALSO_RECORDED = {'odom': 'nav_msgs/msg/Odometry',
+                 'cmd_wrench': 'geometry_msgs/msg/WrenchStamped'}
 MODULES = {'recorder': 'rov_control.nodes.recorder_node',
            'controller': 'rov_control.nodes.controller_node',
            'plant': 'rov_sim.plant_node', 'reference': 'rov_control.nodes.reference_node'}
@@ -85,14 +89,14 @@ def write_params(path: Path, node: str, params: Mapping[str, object]) -> Path:
     return path
 
 
-def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path
-                     ) -> dict[str, dict[str, object]]:
-    """Parameters of the four nodes of one law's graph."""
+def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path,
+                     topics: Mapping[str, str] = RECORDED) -> dict[str, dict[str, object]]:
+    """Parameters of the four nodes of one law's graph; the recorder records ``topics``."""
     params = bringup.scenario_node_parameters(scenario, mode='lockstep')
     params['plant']['lockstep_on_timeout'] = 'wait'
     params['recorder'] = {
-        'output': str(bag), 'topics': list(RECORDED),
-        'topic_types': [f'{name}={msgtype}' for name, msgtype in RECORDED.items()],
+        'output': str(bag), 'topics': list(topics),
+        'topic_types': [f'{name}={msgtype}' for name, msgtype in topics.items()],
         'overwrite': True, 'scenario': str(scenario_file), 'status_period': 0.2,
         'compression': 'zstd', 'qos_depth': QOS_DEPTH}
     return params
@@ -101,7 +105,8 @@ def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path
 class Monitor:
     """A node in this process on the graph's domain: graph queries and the status topics."""
 
-    def __init__(self, namespace: str, domain_id: int) -> None:
+    def __init__(self, namespace: str, domain_id: int,
+                 recorded: Mapping[str, str] = RECORDED) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -110,6 +115,7 @@ class Monitor:
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.ns = '/' + namespace.strip('/')
+        self.topics = list(recorded)
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -148,7 +154,7 @@ class Monitor:
         ns = self.ns
         pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
                 'controller/estimates': 1}
-        subs = {topic: 1 for topic in RECORDED if not topic.startswith('/')}   # recorder
+        subs = {topic: 1 for topic in self.topics if not topic.startswith('/')}  # recorder
         for topic in ('odom', 'reference'):                                      # controller
             subs[topic] = subs.get(topic, 0) + 1
         return (all(n.count_publishers(f'{ns}/{t}') >= k for t, k in pubs.items())
@@ -167,8 +173,10 @@ class LawGraph:
     """One law's graph and its state: starting -> running -> draining -> done."""
 
     def __init__(self, scenario: Scenario, out: Path, domain_id: int, ros_tmp: Path,
-                 progress: Callable[..., None]) -> None:
+                 progress: Callable[..., None], *, topics: Mapping[str, str] = RECORDED
+                 ) -> None:
         self.scenario = scenario
+        self.topics = dict(topics)
         self.law = scenario.label
         self.ns = scenario.label
         self.out = out
@@ -197,10 +205,10 @@ class LawGraph:
         scenario_file = params_dir / 'scenario.yaml'
         scenario_file.write_text(self.scenario.to_yaml(), encoding='utf-8')
         self.bag.parent.mkdir(parents=True, exist_ok=True)
-        params = graph_parameters(self.scenario, self.bag, scenario_file)
+        params = graph_parameters(self.scenario, self.bag, scenario_file, self.topics)
         self.files = {name: write_params(params_dir / f'{name}.yaml', f'/{self.ns}/{name}',
                                          values) for name, values in params.items()}
-        self.monitor = Monitor(self.ns, self.domain_id)
+        self.monitor = Monitor(self.ns, self.domain_id, self.topics)
         for name in ('recorder', 'controller', 'reference'):
             self._start(name)
         self.state = 'discovering'
@@ -214,28 +222,46 @@ class LawGraph:
         self.progress(f'ros {self.law}: started {name} (pid {child.pid}, domain '
                       f'{self.domain_id})')
 
-    def poll(self) -> bool:
-        """Advance the state machine; True once the bag is closed. Raises GraphError."""
+    @property
+    def holds_slot(self) -> bool:
+        """Running the lockstep loop (or writing its last steps): counts against ``jobs``."""
+        return self.state in ('running', 'draining')
+
+    def poll(self, may_run: bool = True) -> bool:
+        """Advance the state machine; True once every process has exited. Raises GraphError.
+
+        new -> discovering -> ready -> (``may_run``) running -> draining -> closing ->
+        stopping -> done: the plant starts once the rest is up and a slot is free; when it
+        has finished and the recorder holds every step, the recorder is stopped (it closes the
+        bag), then controller and reference.
+        """
         assert self.monitor is not None
         self.monitor.spin(0.01)
         now = time.monotonic()
         for name, child in self.children.items():
             code = child.returncode()
-            if code is not None and (code != 0 or name != 'plant'):
-                if not (self.state == 'closing' and name == 'recorder' and code == 0):
-                    self._fail(f'{name} exited with status {code}', child)
+            expected = (name == 'plant' and code == 0) or (
+                name == 'recorder' and code == 0 and self.state in ('closing', 'stopping')) or (
+                self.state == 'stopping')
+            if code is not None and not expected:
+                self._fail(f'{name} exited with status {code}', child)
         if self.state == 'discovering':
             if self.monitor.discovered():
-                self._start('plant')
-                self.state, self.since = 'running', now
-                self.started_wall = now
+                self.state = 'ready'
             elif now - self.since > DISCOVERY_TIMEOUT:
                 self._fail(f'the graph did not come up within {DISCOVERY_TIMEOUT:g} s')
+        if self.state == 'ready' and may_run:
+            self._start('plant')
+            self.state, self.since = 'running', now
+            self.started_wall = now
         elif self.state == 'running':
             self._progress(now)
             if self.children['plant'].returncode() == 0:
                 self.stats['wall_s'] = float(self.monitor.plant.get('wall_s', 'nan'))
                 self.state, self.since = 'draining', now
+                self.progress(f'ros {self.law} [{", ".join(self.scenario.dof_names)}]: t = '
+                              f'{self.scenario.duration:6.1f} / {self.scenario.duration:g} s '
+                              'simulated; recording the last steps', key=self.law)
             elif now - self.since > STALL_TIMEOUT:
                 self._fail(f'no simulated progress for {STALL_TIMEOUT:g} s (t = '
                            f'{self.sim_time:g} s)')
@@ -253,12 +279,14 @@ class LawGraph:
                 self._fail(f'the recorder did not write every step within {DRAIN_TIMEOUT:g} s '
                            f'(counts {self.monitor.recorded})', self.children['recorder'])
         elif self.state == 'closing':
-            code = self.children['recorder'].returncode()
-            if code == 0:
-                self.finish()
-                return True
-            if now - self.since > DRAIN_TIMEOUT:
+            if self.children['recorder'].returncode() == 0:
+                self.graph.send_signal(signal.SIGINT)
+                self.state, self.since = 'stopping', now
+            elif now - self.since > DRAIN_TIMEOUT:
                 self._fail('the recorder did not close the bag', self.children['recorder'])
+        elif self.state == 'stopping':
+            if not self.graph.running() or now - self.since > 5.0:
+                self.finish()
         return self.state == 'done'
 
     def _progress(self, now: float) -> None:
@@ -274,8 +302,8 @@ class LawGraph:
                       'simulated', key=self.law, force=False)
 
     def _recorded_all(self) -> bool:
-        """Every step of what the controller publishes is in the bag (odom is recorded too,
-        but its first message may precede the recorder's match with the plant)."""
+        """Every step of what the controller publishes is in the bag (odom, when recorded,
+        is not counted: its first message may precede the recorder's match with the plant)."""
         n = self.scenario.n_steps
         return all(count >= n for count in self._counts().values())
 
@@ -283,12 +311,13 @@ class LawGraph:
         assert self.monitor is not None
         counts = self.monitor.recorded
         return {t: counts.get(f'/{self.ns}/{t}', 0) for t in
-                ('controller/error', 'controller/estimates', 'cmd_wrench') if t in RECORDED}
+                ('controller/error', 'controller/estimates', 'cmd_wrench') if t in self.topics}
 
     def _missing(self) -> str:
         return ', '.join(f'{t} {c}' for t, c in self._counts().items())
 
     def finish(self) -> None:
+        """Statistics, then stop what still runs (SIGTERM, SIGKILL after timeouts)."""
         n = self.scenario.n_steps
         wall = self.stats.get('wall_s', float('nan'))
         self.stats.update(steps=float(n), steps_per_s=n / wall if wall == wall and wall > 0
@@ -321,8 +350,13 @@ def pick_domain_base(count: int) -> int:
 
 
 def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
-               progress: Callable[..., None]) -> dict[str, dict[str, float]]:
-    """Run every scenario's graph (``jobs`` at a time); bags in ``out/bags/<law>``."""
+               progress: Callable[..., None], all_topics: bool = False
+               ) -> dict[str, dict[str, float]]:
+    """Run every scenario's graph (``jobs`` at a time); bags in ``out/bags/<law>``.
+
+    The bags hold RECORDED (with ``all_topics`` also ALSO_RECORDED).
+    """
+    topics = dict(RECORDED, **(ALSO_RECORDED if all_topics else {}))
     shm_before = bringup.shm_files()
     base = pick_domain_base(len(scenarios))
     saved = {k: os.environ.get(k) for k in ENV_KEYS}
@@ -341,15 +375,19 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
         try:
             pending = [(i, s, 1) for i, s in enumerate(scenarios)]
             while pending or active:
-                while pending and len(active) < jobs:
+                # ``jobs`` graphs run the loop; one more starts its processes meanwhile, so
+                # its start-up overlaps their run.
+                while pending and len(active) < jobs + 1:
                     i, scenario, attempt = pending.pop(0)
-                    graph = LawGraph(scenario, out, base + i, Path(tmp), progress)
+                    graph = LawGraph(scenario, out, base + i, Path(tmp), progress,
+                                     topics=topics)
                     graph.index, graph.attempt = i, attempt
                     active.append(graph)
                     graph.start()
                 for graph in list(active):
+                    running = sum(g.holds_slot for g in active)
                     try:
-                        done = graph.poll()
+                        done = graph.poll(may_run=running < jobs)
                     except LostMessages as error:
                         if graph.attempt >= ATTEMPTS:
                             raise
@@ -383,5 +421,5 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
     return stats
 
 
-__all__ = ['GraphError', 'LawGraph', 'Monitor', 'graph_parameters', 'nested', 'run_graphs',
-           'write_params']
+__all__ = ['ALSO_RECORDED', 'GraphError', 'LawGraph', 'LostMessages', 'Monitor', 'RECORDED',
+           'graph_parameters', 'nested', 'run_graphs', 'write_params']

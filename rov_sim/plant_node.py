@@ -19,11 +19,18 @@ The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``subs
   held command (``hold``). Waiting for the very first command is not a miss.
 - ``duration`` [s] > 0 ends the run after that much simulated time (the process exits 0).
 - ``~/reset`` (std_srvs/Trigger) puts the vehicle back to its initial state (time goes on).
+- Bad commands (:func:`rov_control.nodes.validation.check_wrench`): non-finite, beyond
+  ``max_thrust`` per DOF, a frame other than the body frame, an out-of-order stamp or (realtime)
+  one farther than ``max_clock_skew`` from the node clock: rejected with a throttled warning and
+  a counter; the last good command stays (lockstep: the step advances with it). Whatever
+  happens, the integrator only ever sees a finite tau within +-``max_thrust``.
+- ``/diagnostics``: status (command timeout, misses), rates, rejections per reason (1 Hz).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import struct
 import time
 from typing import Any, Mapping, Sequence
 
@@ -37,6 +44,8 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from rov_control.nodes import conversions as conv
+from rov_control.nodes import diagnostics as diag
+from rov_control.nodes import validation as val
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
 from rov_sim.dynamics import advance_batch
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
@@ -63,6 +72,8 @@ class PlantConfig:
     lockstep_retry: float
     lockstep_on_timeout: str
     duration: float
+    max_thrust: np.ndarray | None = None
+    max_clock_skew: float = 1.0
 
     @property
     def period_ns(self) -> int:
@@ -92,6 +103,10 @@ def parameter_specs(n: int) -> list[Spec]:
              '(advance with the held command)'),
         Spec('duration', 0.0, 'simulated time after which the node exits [s]; 0: run forever',
              minimum=0.0, maximum=1e9),
+        Spec('max_thrust', [1.0e5] * n, 'cmd_wrench beyond +-max_thrust per DOF is rejected '
+             '[N | N m], > 0'),
+        Spec('max_clock_skew', 1.0, 'realtime: cmd_wrench stamped farther than this from the '
+             'node clock is rejected [s]; 0: off', minimum=0.0, maximum=1e9),
     ]
 
 
@@ -113,7 +128,9 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
         as_float(tree['command_timeout'], 'command_timeout', minimum=0.0),
         as_float(tree['lockstep_timeout'], 'lockstep_timeout', strictly_positive=True),
         as_float(tree['lockstep_retry'], 'lockstep_retry', strictly_positive=True), on_timeout,
-        as_float(tree['duration'], 'duration', minimum=0.0))
+        as_float(tree['duration'], 'duration', minimum=0.0),
+        float_list(tree['max_thrust'], 'max_thrust', n, strictly_positive=True),
+        as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0))
 
 
 class PlantNode(Node):
@@ -147,14 +164,21 @@ class PlantNode(Node):
         self._latency = np.zeros(LATENCY_CAPACITY)
         self._n_latency = 0
         self._misses = self._dropped = self._overruns = self._commands = 0
-        self._odom = conv.odometry_message(cfg.world_frame, cfg.body_frame)
-        self._clock_msg = Clock()
+        self._last_cmd_ns = -1
+        self._status = diag.NodeStatus(self.get_fully_qualified_name())
+        # hot path in CDR: commands taken raw into a reused view, odometry and /clock published
+        # as bytes (rclpy's message conversions cost more than the whole step otherwise)
+        self._cmd_view = conv.WrenchView()
+        self._odom_cdr = conv.OdometryCdr(cfg.world_frame, cfg.body_frame)
+        self._clock_cdr = conv.ClockCdr()
+        self._odom_bytes = b''
         self._odom_pub = self.create_publisher(Odometry, odom_topic, 10)
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
-        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd, 10)
+        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr, 10, raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/reset_stats', self._on_reset_stats)
         self.create_timer(1.0, self._publish_status)
+        self.publish_diagnostics = diag.attach(self, self._status, before=self._status_values)
         if self._lockstep:
             self._clock_pub = self.create_publisher(Clock, '/clock', 10)
             self._started = False
@@ -175,6 +199,7 @@ class PlantNode(Node):
         self._m, self._dq = psi[..., 0].copy(), psi[..., 1].copy()
         self._dl, self._b = psi[..., 2].copy(), psi[..., 3].copy()
         self._substeps = cfg.substeps
+        self._max_tau = cfg.max_thrust[None]
         self._cfg = cfg
         if changed:
             self.get_logger().info(f'parameters {list(changed)} applied')
@@ -183,6 +208,8 @@ class PlantNode(Node):
         if not np.isfinite(self._tau).all():
             self.get_logger().warn('non-finite cmd_wrench: zero thrust', throttle_duration_sec=5)
             self._tau[:] = 0.0
+        if (np.abs(self._tau) > self._max_tau).any():    # a limit lowered after acceptance
+            self._tau = np.clip(self._tau, -self._max_tau, self._max_tau)
         self._x, self._v = advance_batch(self._x, self._v, self._tau, self._m, self._dq,
                                          self._dl, self._b, self._period_ns / conv.NS_PER_S,
                                          self._substeps)
@@ -200,10 +227,10 @@ class PlantNode(Node):
 
     # --- lockstep -----------------------------------------------------------------------------
     def _publish_step(self) -> None:
-        conv.write_odometry(self._odom, self._t_ns, self._slots, self._x[0], self._v[0])
-        self._odom_pub.publish(self._odom)          # first: the controller is waiting for it
-        conv.set_stamp(self._clock_msg.clock, self._t_ns)
-        self._clock_pub.publish(self._clock_msg)
+        self._odom_bytes = self._odom_cdr.encode(self._t_ns, self._slots, self._x[0],
+                                                 self._v[0])
+        self._odom_pub.publish(self._odom_bytes)    # first: the controller is waiting for it
+        self._clock_pub.publish(self._clock_cdr.encode(self._t_ns))
         self._sent_wall = self._step_wall = time.monotonic()
 
     def _on_retry(self) -> None:
@@ -211,7 +238,7 @@ class PlantNode(Node):
             return
         now = time.monotonic()
         if now - self._sent_wall >= self._cfg.lockstep_retry:
-            self._odom_pub.publish(self._odom)
+            self._odom_pub.publish(self._odom_bytes)
             self._sent_wall = now
         if self._started and now - self._step_wall > self._cfg.lockstep_timeout:
             self._misses += 1
@@ -224,7 +251,17 @@ class PlantNode(Node):
                 if not self.done:
                     self._publish_step()
 
-    def _on_cmd(self, msg: WrenchStamped) -> None:
+    def _on_cmd_cdr(self, data: bytes) -> None:
+        """Serialized cmd_wrench: decoded into the reused view, then :meth:`_on_cmd`."""
+        try:
+            view = self._cmd_view.decode(data)
+        except (struct.error, UnicodeDecodeError) as error:
+            diag.reject(self, self._status, 'cmd_wrench',
+                        val.Rejection(val.DECODE, f'cannot decode: {error}'))
+            return
+        self._on_cmd(view)
+
+    def _on_cmd(self, msg: WrenchStamped | conv.WrenchView) -> None:
         ns = conv.stamp_to_ns(msg.header.stamp)
         if self._lockstep:
             if ns != self._t_ns or self.done:
@@ -232,12 +269,17 @@ class PlantNode(Node):
             if not self._started:
                 self._started, self._first_wall = True, time.monotonic()
             self._commands += 1
-            conv.read_wrench(msg, self._slots, self._tau[0])
-            self._advance()
+            if self._accept(msg, None, None):
+                conv.read_wrench(msg, self._slots, self._tau[0])
+            self._advance()                 # rejected: the step advances with the held tau
             if not self.done:
                 self._publish_step()
             return
-        self._record_latency(self.get_clock().now().nanoseconds - ns)
+        now_ns = self.get_clock().now().nanoseconds
+        if not self._accept(msg, self._last_cmd_ns, now_ns):
+            return
+        self._last_cmd_ns = ns
+        self._record_latency(now_ns - ns)
         if ns == self._sent_ns:
             self._answered_ns = ns
         conv.read_wrench(msg, self._slots, self._tau[0])
@@ -245,6 +287,7 @@ class PlantNode(Node):
         self._last_cmd_wall = time.monotonic()
         if self._timed_out:
             self._timed_out = False
+            self._status.set_flag('command_timeout', False)
             self.get_logger().info('cmd_wrench resumed')
 
     # --- realtime -----------------------------------------------------------------------------
@@ -266,6 +309,9 @@ class PlantNode(Node):
             self._timed_out = True
             self.get_logger().warn(f'no cmd_wrench for {self._cfg.command_timeout} s: '
                                    'applying zero thrust')
+            self._status.set_flag('command_timeout', True, message='no valid cmd_wrench for '
+                                  f'{timeout:g} s: zero thrust')
+            self.publish_diagnostics()
         if self._timed_out:
             self._tau[:] = 0.0
         for _ in range(steps):
@@ -274,9 +320,29 @@ class PlantNode(Node):
         if self.done:
             return
         stamp = self.get_clock().now().nanoseconds
-        conv.write_odometry(self._odom, stamp, self._slots, self._x[0], self._v[0])
-        self._odom_pub.publish(self._odom)
+        self._odom_pub.publish(self._odom_cdr.encode(stamp, self._slots, self._x[0],
+                                                     self._v[0]))
         self._sent_ns = stamp
+
+    def _accept(self, msg: WrenchStamped, last_ns: int | None, now_ns: int | None) -> bool:
+        """Validate a command (counted and warned when rejected)."""
+        rejection = val.check_wrench(msg, body_frame=self._cfg.body_frame,
+                                     max_thrust=self._cfg.max_thrust, slots=self._slots,
+                                     last_ns=last_ns, now_ns=now_ns,
+                                     max_skew=self._cfg.max_clock_skew)
+        if rejection is not None:
+            diag.reject(self, self._status, 'cmd_wrench', rejection)
+            return False
+        self._status.count('cmd_wrench')
+        return True
+
+    def _status_values(self, status: diag.NodeStatus) -> None:
+        status.values.update({'mode': self._cfg.mode, 'sim_time': self._t_ns / conv.NS_PER_S,
+                              'steps': self._k, 'misses': self._misses,
+                              'dropped': self._dropped, 'overruns': self._overruns})
+        status.counts['odom'] = self._k
+        if self._misses:
+            status.set_flag('lockstep_misses', True)
 
     def _record_latency(self, ns: int) -> None:
         self._latency[self._n_latency % LATENCY_CAPACITY] = ns * 1e-3

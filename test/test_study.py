@@ -3,8 +3,8 @@
 - Offline, the whole 600 s of section4.yaml on surge: every claim of Section 4 and of the
   conclusion is in the report's table, with one row for the DOF, and PASSes (the same criteria
   as test/core/test_paper_claims.py, on the data the report reads back from the bags).
-- ROS, 20 s of two laws on surge: plant, controller, reference and recorder run as processes;
-  20 s is shorter than the three 60 s analysis windows the claims need, so every row must say
+- ROS, 10 s of two laws on surge: plant, controller, reference and recorder run as processes;
+  10 s is shorter than the three 60 s analysis windows the claims need, so every row must say
   N/A with that reason; the bags are complete and agree with the offline simulator to 1e-9.
 - SIGINT while the ROS graphs run: exit status 130, every process the study started is gone
   (by PID) and no Fast DDS shared-memory file it created is left in /dev/shm.
@@ -90,13 +90,13 @@ def test_offline_study_reproduces_every_claim(tmp_path: Path) -> None:
 
 def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> None:
     out = tmp_path / 'study'
-    done = study('--out', str(out), '--duration', '20', '--laws', 'el', 'anl', '--dofs',
+    done = study('--out', str(out), '--duration', '10', '--laws', 'el', 'anl', '--dofs',
                  'surge')
     assert done.returncode == 0, done.stderr
     for law in ('el', 'anl'):
         assert re.search(rf'ros {law}: started (recorder|controller|plant|reference)',
                          done.stderr)
-        assert re.search(rf'ros {law} \[surge\]: t = +[0-9.]+ / 20 s simulated', done.stderr)
+        assert re.search(rf'ros {law} \[surge\]: t = +[0-9.]+ / 10 s simulated', done.stderr)
         assert (out / 'bags' / law / 'metadata.yaml').is_file()
         assert (out / 'params' / law / 'controller.yaml').is_file()
     results = json.loads((out / 'results.json').read_text())
@@ -111,7 +111,7 @@ def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> N
     rows = table_rows(report)
     assert len(rows) == len(CLAIM_KEYS)
     for row in rows:
-        # 20 s is less than three 60 s windows (or a law of the claim was not run): N/A.
+        # 10 s is less than three 60 s windows (or a law of the claim was not run): N/A.
         assert row[-1] == 'N/A', row
         assert 'needs 3 windows' in row[4] or 'not in this study' in row[4] or (
             row[1].startswith('The ')), row

@@ -161,6 +161,7 @@ class TrajectoryPoints(NamedTuple):
     linear_acceleration: NDArray[np.float64]
     angular_acceleration: NDArray[np.float64]
     time_from_start_ns: NDArray[np.int64]
+    counts: NDArray[np.int64] | None = None  # (P, 3) transforms, velocities, accelerations
 
 
 class CdrBatch(NamedTuple):
@@ -1015,14 +1016,16 @@ def decode_multidof_trajectory(cdr: bytes) -> TrajectoryPoints:
     p = inp.count()
     table = np.full((p, 19), np.nan)
     tfs = np.zeros(p, dtype=np.int64)
+    counts = np.zeros((p, 3), dtype=np.int64)
     for i in range(p):
-        for first, fmt in ((0, '7d'), (7, '6d'), (13, '6d')):
-            for j in range(inp.count()):
+        for c, (first, fmt) in enumerate(((0, '7d'), (7, '6d'), (13, '6d'))):
+            counts[i, c] = n = inp.count()
+            for j in range(n):
                 values = inp.unpack(fmt)
                 if j == 0:
                     table[i, first:first + len(values)] = values
         tfs[i] = inp.time()
     return TrajectoryPoints(
         stamp, frame_id, names, table[:, 0:3], table[:, 3:7], table[:, 7:10],
-        table[:, 10:13], table[:, 13:16], table[:, 16:19], tfs,
+        table[:, 10:13], table[:, 13:16], table[:, 16:19], tfs, counts,
     )

@@ -85,6 +85,9 @@ def run(args: argparse.Namespace) -> int:
         files['recorder'] = args.recorder_params
         overrides['recorder'] = {'output': str(Path(args.record).resolve())} if args.record \
             else {}
+    from rov_control.nodes.param_files import check_parameter_file
+    for name in ('plant', 'controller', 'reference'):   # one line and status 2, not a dead node
+        check_parameter_file(name, files[name], overrides[name])
     env = bringup.ros_environment(domain_id=args.domain_id)
     graph = bringup.NodeGraph(env=env, cwd=Path.cwd())
     graph.forward_signals()

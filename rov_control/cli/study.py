@@ -36,6 +36,9 @@ def register(subparsers: Any) -> None:
                         help='DOFs to run (default: the scenario\'s)')
     parser.add_argument('--jobs', type=int, default=None,
                         help='ROS graphs run at the same time (default: min(2, CPUs))')
+    parser.add_argument('--all-topics', action='store_true',
+                        help='record odom and cmd_wrench too (the bags always hold '
+                        'controller/error, controller/estimates and reference; ~25%% slower)')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace the outputs of an earlier study in --out')
     parser.set_defaults(func=run)
@@ -51,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
                            laws=tuple(dict.fromkeys(args.laws)) if args.laws else None,
                            dofs=tuple(dict.fromkeys(args.dofs)) if args.dofs else None,
                            offline=args.offline, overwrite=args.overwrite,
-                           jobs=args.jobs or default_jobs())
+                           jobs=args.jobs or default_jobs(), all_topics=args.all_topics)
     try:
         result = run_study(options)
     except StudyError as error:

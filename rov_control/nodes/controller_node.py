@@ -16,16 +16,31 @@ clock, so a lockstep run is deterministic.
 - tau is never non-finite: a non-finite result is replaced by zero thrust with a warning.
 - A repeated odometry stamp (the lockstep plant retransmits while it waits) is answered with
   the command already computed for it; the estimates do not advance twice.
+- Bad input (:mod:`rov_control.nodes.validation`): an odometry or reference that is non-finite,
+  beyond ``max_position``/``max_velocity``, has a non-unit quaternion, a wrong frame, an
+  out-of-order stamp (or one farther than ``max_clock_skew`` from the node clock, if set), or a
+  reference without points, with non-increasing times or wrong array lengths, is rejected: a
+  throttled warning, a counter per reason on ``/diagnostics``, and the state (Psi^, reference,
+  held pose) stays as it was; a rejected odometry is answered with zero wrench.
+- tau is clipped to +-``max_thrust`` per DOF (counted), so no out-of-limit command leaves.
+- Stale odometry: none received for ``odom_timeout`` [s] (steady clock; 0: off) -> zero wrench
+  is commanded every 0.1 s, the ``odom_stale`` flag raised (ERROR) and logged once; the next
+  valid odometry clears it. A restarted plant may restart its stamps: after a stale period any
+  stamp is accepted, and a reference that started on receipt restarts with it when time went
+  backwards (lockstep); a realtime plant's wall-clock stamps just continue.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import struct
+import time
 from typing import Any, Mapping, Sequence
 
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -35,13 +50,17 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.control_config import controller_from_mapping, ControllerConfig
 from rov_control.laws import LAW_KEYS
+from rov_control.bag.cdr import decode_multidof_trajectory
+from rov_control.bag.errors import BagFormatError
 from rov_control.nodes import conversions as conv
+from rov_control.nodes import diagnostics as diag
+from rov_control.nodes import validation as val
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
 from rov_control.reference import Knots, quintic_coefficients
 from rov_control.sampled_data import control_batch
 from rov_sim.jit import jit
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
-from rov_sim.validation import as_float, ConfigError
+from rov_sim.validation import as_float, ConfigError, float_list
 
 # Table 3 of the paper: the default model of EL/NL [m, d_Q, d_L, b] per DOF.
 TABLE3 = {'mass': (266.3, 424.6, 1603.3, 98.04), 'quadratic_drag': (1173.4, 2120.9, 1766.84,
@@ -64,6 +83,10 @@ class ControllerNodeConfig:
     control_period: float
     wait_for_reference: bool
     body_frame: str
+    world_frame: str = 'odom_ned'
+    odom_timeout: float = 0.5
+    max_thrust: np.ndarray | None = None
+    limits: val.Limits = val.Limits()
 
     @property
     def slots(self) -> np.ndarray:
@@ -88,6 +111,17 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
         Spec('wait_for_reference', False, 'answer no odometry before a reference arrived '
              '(lockstep: the plant waits, so the run starts on the reference)'),
         Spec('body_frame', 'base_link_fsd', 'frame_id of cmd_wrench', read_only=True),
+        Spec('world_frame', 'odom_ned', 'expected frame_id of odom and reference',
+             read_only=True),
+        Spec('odom_timeout', 0.5, 'stale odometry: zero wrench after this long without one '
+             '[s]; 0: off', minimum=0.0, maximum=3600.0),
+        Spec('max_thrust', [1.0e5] * n, 'tau is clipped to +-max_thrust per DOF [N | N m], > 0'),
+        Spec('max_position', 1.0e4, 'odom/reference |position| above this is rejected [m]',
+             minimum=1e-3, maximum=1e9),
+        Spec('max_velocity', 50.0, 'odom/reference |velocity| above this is rejected '
+             '[m/s | rad/s]', minimum=1e-3, maximum=1e9),
+        Spec('max_clock_skew', 0.0, 'odom stamps farther than this from the node clock are '
+             'rejected [s]; 0: off (time comes from the stamps)', minimum=0.0, maximum=1e9),
     ]
     for name in PARAM_NAMES:
         specs.append(Spec(f'model.{name}', [TABLE3[name][i] for i in idx],
@@ -109,8 +143,16 @@ def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> Control
         mapping['law_per_dof'] = list(per_dof)
     controller = controller_from_mapping(mapping, None, len(dof_names), prefix='')
     period = as_float(tree['control_period'], 'control_period', strictly_positive=True)
-    return ControllerNodeConfig(tuple(dof_names), controller, period,
-                                bool(tree['wait_for_reference']), str(tree['body_frame']))
+    limits = val.Limits(
+        max_position=as_float(tree['max_position'], 'max_position', strictly_positive=True),
+        max_velocity=as_float(tree['max_velocity'], 'max_velocity', strictly_positive=True),
+        max_clock_skew=as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0))
+    return ControllerNodeConfig(
+        tuple(dof_names), controller, period, bool(tree['wait_for_reference']),
+        str(tree['body_frame']), str(tree['world_frame']),
+        as_float(tree['odom_timeout'], 'odom_timeout', minimum=0.0),
+        float_list(tree['max_thrust'], 'max_thrust', len(dof_names), strictly_positive=True),
+        limits)
 
 
 @jit
@@ -196,19 +238,35 @@ class ControllerNode(Node):
         self._hold: np.ndarray | None = None
         self._sampler: ReferenceSampler | None = None
         self._pending: Knots | None = None       # a zero-stamp reference awaiting its start
+        self._on_receipt: Knots | None = None    # the zero-stamp reference once started
         self._last_ns = -1
+        self._prev_ns = -1                       # last accepted stamp, kept across staleness
+        self._last_odom_wall: float | None = None
+        self._status = diag.NodeStatus(self.get_fully_qualified_name())
         self._apply(cfg, ())
         self._warm_up()
         self._cmd = conv.wrench_message(cfg.body_frame)
+        self._zero_cmd = conv.wrench_message(cfg.body_frame)
+        self._zeros = np.zeros(n)
         self._error = conv.error_message(names)
         self._estimates = conv.estimates_message(n)
+        # hot path in CDR: odometry taken raw into a reused view, outputs published as bytes
+        # (rclpy's conversion of an Odometry to Python alone costs ~50 us per message)
+        self._odom_view = conv.OdometryView()
+        self._cmd_cdr = conv.WrenchCdr(cfg.body_frame)
+        self._error_cdr = conv.ErrorCdr(names)
+        self._estimates_cdr = conv.EstimatesCdr(n)
         self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, OUTPUT_DEPTH)
         self._error_pub = self.create_publisher(JointState, error_topic, OUTPUT_DEPTH)
         self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic,
                                                     OUTPUT_DEPTH)
         self.create_subscription(MultiDOFJointTrajectory, reference_topic, self._on_reference,
                                  REFERENCE_QOS, raw=True)
-        self.create_subscription(Odometry, odom_topic, self._on_odom, 10)
+        self.create_subscription(Odometry, odom_topic, self._on_odom_cdr, 10, raw=True)
+        self._odom_topic, self._reference_topic = odom_topic, reference_topic
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.1, self._watchdog, clock=self._steady)
+        self.publish_status = diag.attach(self, self._status, before=self._status_values)
         self.get_logger().info(f'controller: laws {[law.key for law in cfg.controller.laws]} '
                                f'on {list(names)}')
 
@@ -219,6 +277,8 @@ class ControllerNode(Node):
         self._eps, self._gamma, self._model = c.epsilon[None], c.gamma[None], c.model[None]
         self._period = cfg.control_period
         self._wait = cfg.wait_for_reference
+        self._cfg = cfg
+        self._max_tau = cfg.max_thrust[None]
         if any(name.startswith('psi_hat0.') for name in changed):
             self._psi_hat = c.psi_hat0[None].copy()
         if changed:
@@ -235,24 +295,64 @@ class ControllerNode(Node):
                                np.zeros((2, n))), 0).at(1)
 
     def _on_reference(self, data: bytes) -> None:
-        """A new reference (raw CDR: decoded in one pass) replaces the current one."""
+        """A valid new reference (raw CDR: decoded in one pass) replaces the current one."""
         try:
-            start, knots = conv.knots_from_trajectory_cdr(data, self._slots)
-        except ConfigError as error:
-            self.get_logger().warn(f'reference refused: {error}')
+            points = decode_multidof_trajectory(data)
+        except BagFormatError as error:
+            rejection: val.Rejection | None = val.Rejection(val.DECODE, str(error))
+        else:
+            rejection = val.check_trajectory(points, world_frame=self._cfg.world_frame,
+                                             limits=self._cfg.limits)
+        if rejection is None:
+            try:
+                start, knots = conv.knots_from_points(points, self._slots)
+            except ConfigError as error:
+                rejection = val.Rejection(val.ARRAY_LENGTH, str(error))
+        if rejection is not None:
+            diag.reject(self, self._status, self._reference_topic, rejection)
             return
+        self._status.count('reference')
         if start == 0:
-            self._pending, self._sampler = knots, None
+            self._pending, self._sampler, self._on_receipt = knots, None, knots
         else:
             self._pending, self._sampler = None, ReferenceSampler(knots, start)
+            self._on_receipt = None
         self.get_logger().info(f'reference: {len(knots.times)} points over '
                                f'{knots.times[-1] - knots.times[0]:.3f} s')
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom_cdr(self, data: bytes) -> None:
+        """Serialized odometry: decoded into the reused view, then :meth:`_on_odom`."""
+        try:
+            view = self._odom_view.decode(data)
+        except (struct.error, UnicodeDecodeError) as error:
+            diag.reject(self, self._status, self._odom_topic,
+                        val.Rejection(val.DECODE, f'cannot decode: {error}'))
+            return
+        self._on_odom(view)
+
+    def _on_odom(self, msg: Odometry | conv.OdometryView) -> None:
         ns = conv.stamp_to_ns(msg.header.stamp)
         if ns == self._last_ns:                     # retransmission: same answer, no new step
             self._cmd_pub.publish(self._cmd)
             return
+        cfg = self._cfg
+        rejection = val.check_odometry(
+            msg, world_frame=cfg.world_frame, body_frame=cfg.body_frame, limits=cfg.limits,
+            last_ns=self._last_ns,
+            now_ns=self.get_clock().now().nanoseconds if cfg.limits.max_clock_skew else None)
+        if rejection is not None:
+            diag.reject(self, self._status, self._odom_topic, rejection)
+            conv.write_wrench(self._zero_cmd, ns, self._slots, self._zeros)
+            self._cmd_pub.publish(self._zero_cmd)
+            return
+        self._status.count('odom')
+        self._last_odom_wall = time.monotonic()
+        if self._status.flag('odom_stale'):
+            self._status.set_flag('odom_stale', False)
+            self.get_logger().info('odometry resumed')
+            if ns < self._prev_ns and self._on_receipt is not None:   # the plant restarted
+                self._pending, self._sampler = self._on_receipt, None
+        self._prev_ns = ns
         if self._wait and self._sampler is None and self._pending is None:
             return
         conv.read_odometry(msg, self._slots, self._x[0], self._v[0])
@@ -274,14 +374,43 @@ class ControllerNode(Node):
             psi_next = self._psi_hat
             self.get_logger().warn('non-finite state, reference or thrust: publishing zero '
                                    'wrench', throttle_duration_sec=5.0)
+        if (np.abs(tau) > self._max_tau).any():
+            tau = np.clip(tau, -self._max_tau, self._max_tau)
+            self._status.count('tau_clipped')
         self._last_ns = ns
+        self._status.count('cmd_wrench')
+        self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau[0]))   # plant steps
+        self._error_pub.publish(self._error_cdr.encode(ns, dx[0], dv[0], tau[0]))
+        self._estimates_pub.publish(self._estimates_cdr.encode(self._psi_hat[0]))
+        # the same as message objects (retransmission, introspection)
         conv.write_wrench(self._cmd, ns, self._slots, tau[0])
-        self._cmd_pub.publish(self._cmd)
         conv.write_error(self._error, ns, dx[0], dv[0], tau[0])
-        self._error_pub.publish(self._error)
         conv.write_estimates(self._estimates, self._psi_hat[0])
-        self._estimates_pub.publish(self._estimates)
         self._psi_hat = psi_next
+
+    def _watchdog(self) -> None:
+        """Stale odometry -> zero wrench (every tick while stale), flagged and logged once."""
+        timeout = self._cfg.odom_timeout
+        if timeout <= 0 or self._last_odom_wall is None:
+            return
+        age = time.monotonic() - self._last_odom_wall
+        if age <= timeout:
+            return
+        if self._status.set_flag('odom_stale', True, level=diag.ERROR,
+                                 message=f'no valid odometry for more than {timeout:g} s'):
+            self.get_logger().warn(f'no valid odometry for {age:.2f} s (odom_timeout '
+                                   f'{timeout:g} s): commanding zero wrench')
+            self._last_ns = -1                  # a restarted plant may restart its stamps
+            self.publish_status()
+        conv.write_wrench(self._zero_cmd, self.get_clock().now().nanoseconds, self._slots,
+                          self._zeros)
+        self._cmd_pub.publish(self._zero_cmd)
+        self._status.count('zero_wrench_stale')
+
+    def _status_values(self, status: diag.NodeStatus) -> None:
+        status.values['law'] = ','.join(law.key for law in self._cfg.controller.laws)
+        status.values['reference'] = ('active' if self._sampler is not None else 'pending'
+                                      if self._pending is not None else 'holding pose')
 
 
 def main(args: Sequence[str] | None = None) -> int:

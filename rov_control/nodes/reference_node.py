@@ -25,6 +25,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.nodes import conversions as conv
+from rov_control.nodes import diagnostics as diag
 from rov_control.nodes.controller_node import REFERENCE_QOS
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
 from rov_control.reference import (Knots, Reference, reference_from_mapping, REFERENCE_TYPES,
@@ -116,6 +117,8 @@ class ReferenceNode(Node):
         self._slots = conv.dof_slots(names)
         values = declare(self, parameter_specs(len(names)))
         self._pub = self.create_publisher(MultiDOFJointTrajectory, topic, REFERENCE_QOS)
+        self._status = diag.NodeStatus(self.get_fully_qualified_name())
+        diag.attach(self, self._status)
         self._params = Validated(self, values, lambda v: parse_config(v, names), self._publish)
         self._publish(self._params.config, ())
 
@@ -124,6 +127,8 @@ class ReferenceNode(Node):
                                    start_ns=conv.seconds_to_ns(cfg.start_time),
                                    frame_id=cfg.frame_id)
         self._pub.publish(data)              # serialized CDR: fast for long trajectories
+        self._status.count('reference')
+        self._status.values['points'] = len(cfg.knots.times)
         self.get_logger().info(f'reference: published {len(cfg.knots.times)} points'
                                + (f' after {list(changed)} changed' if changed else ''))
 

@@ -26,7 +26,7 @@ CHILD = r'''
 import json, sys
 import numpy as np
 from rov_control.laws import LAW_KEYS
-from rov_control.sampled_data import METRICS
+from rov_control.batch_kernel import METRICS
 from rov_control.scenario import scenarios_from_document
 from rov_control.simulator import simulate
 from rov_sim.jit import JIT_AVAILABLE

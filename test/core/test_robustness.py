@@ -1,12 +1,13 @@
-"""The extended kernel and the robustness study.
+"""The simulator's options and the robustness study.
 
-- With every option off the extended kernel is the paper's kernel, bit for bit (Section 4).
+- With every option off the simulator is the controller node's path (control_batch, then
+  advance_batch), bit for bit, on Section 4.
 - PD under a constant current d at a setpoint rests at dx = (b - d) / kp exactly: at rest
   (10) reads kp dx + d - b = 0 (dv = 0, v = 0; the zero-order hold changes nothing at rest).
 - The Gauss-Markov current has the stationary std sigma and the lag-1 correlation exp(-T/T_c).
 - Model error scales what EL/NL believe and Psi^(0).
 - Divergence is detected and a diverged loop is counted, never part of a median.
-- The compiled and the pure-Python extended kernel agree with every option on.
+- The compiled and the pure-Python kernel agree with every option on.
 - The study is reproducible from its seed.
 """
 
@@ -25,7 +26,6 @@ import pytest
 import yaml
 
 from rov_control.disturbance import gauss_markov_step
-from rov_control.extended_kernel import simulate_extended
 from rov_control.robustness import load_study, run_study, summarise, Scales
 from rov_control.scenario import scenarios_from_document
 from rov_control.sensing import normals
@@ -47,16 +47,45 @@ def section4(duration: float = 60.0, **options) -> dict:
     return doc
 
 
-def test_options_off_is_the_paper_kernel_bit_for_bit() -> None:
-    scenarios = scenarios_from_document(section4(), base_dir=SCENARIOS)
-    paper = simulate(scenarios)
-    extended = simulate(scenarios, extended=True)
+def node_path(scenarios: list, n_steps: int) -> dict[str, np.ndarray]:
+    """The paper's sampled-data loop as the ROS nodes run it: the controller's control_batch,
+    then the plant's advance_batch (tau held, RK4), one control period at a time."""
+    from rov_control.control_config import stack_controllers
+    from rov_control.sampled_data import control_batch
+    from rov_sim.dynamics import advance_batch
+
+    c = stack_controllers([s.controller for s in scenarios])
+    plant = np.stack([s.plant.psi for s in scenarios])
+    m, d_q, d_l, b = (np.ascontiguousarray(plant[..., i]) for i in range(4))
+    x = np.stack([s.initial_position for s in scenarios])
+    v = np.stack([s.initial_velocity for s in scenarios])
+    psi = c['psi_hat0'].copy()
+    first = scenarios[0]
+    t = np.arange(n_steps) * first.control_period
+    ref = first.reference.sample(t)
+    out: dict[str, list] = {name: [] for name in RECORDS}
+    for k in range(n_steps):
+        xd, vd, ad = (np.broadcast_to(ref[k, :, i], x.shape).copy() for i in range(3))
+        tau, dx, dv, psi_next = control_batch(c['law'], x, v, xd, vd, ad, first.is_angle,
+                                              c['kp'], c['kd'], c['epsilon'], c['gamma'],
+                                              c['model'], psi, first.control_period)
+        for name, value in zip(RECORDS, (x, v, tau, dx, dv, psi)):
+            out[name].append(value)
+        psi = psi_next
+        x, v = advance_batch(x, v, tau, m, d_q, d_l, b, first.control_period,
+                             first.plant_substeps)
+    return {name: np.array(values) for name, values in out.items()}
+
+
+def test_simulator_matches_node_path() -> None:
+    """Options off: the batch kernel is the paper's laws exactly as the nodes compute them."""
+    scenarios = scenarios_from_document(section4(3.0), base_dir=SCENARIOS)
+    result = simulate(scenarios)
+    expected = node_path(scenarios, scenarios[0].n_steps)
     for name in RECORDS:
-        np.testing.assert_array_equal(getattr(paper, name), getattr(extended, name), name)
-    for name, values in paper.metrics.items():
-        np.testing.assert_array_equal(values, extended.metrics[name], name)
-    np.testing.assert_array_equal(extended.tau_applied, extended.tau)
-    np.testing.assert_array_equal(extended.metrics['sum_true_dx2'], paper.metrics['sum_dx2'])
+        np.testing.assert_array_equal(getattr(result, name), expected[name], name)
+    np.testing.assert_array_equal(result.tau_applied, result.tau)
+    np.testing.assert_array_equal(result.metrics['sum_true_dx2'], result.metrics['sum_dx2'])
 
 
 def test_sections_that_change_nothing_keep_the_paper_kernel() -> None:
@@ -67,7 +96,7 @@ def test_sections_that_change_nothing_keep_the_paper_kernel() -> None:
     assert not any(s.options.active for s in scenarios)
     plain = simulate(scenarios_from_document(section4(10.0), base_dir=SCENARIOS))
     result = simulate(scenarios)
-    assert result.tau_applied is None
+    np.testing.assert_array_equal(result.tau_applied, result.tau)
     np.testing.assert_array_equal(result.x, plain.x)
 
 
@@ -127,7 +156,7 @@ def test_divergence_is_detected_and_not_averaged() -> None:
                    disturbance={'current': [30.0, 0.0, 0.0, 0.0]})
     doc['sweep'] = {'controller.law': ['pd', 'el']}
     scenarios = scenarios_from_document(doc, base_dir=SCENARIOS)
-    result = simulate_extended(scenarios, record=False, error_limit=5.0)
+    result = simulate(scenarios, record=False, error_limit=5.0)
     diverged = result.metrics['diverged_at'] > 0
     assert np.all(diverged[:, 0]) and not np.any(diverged[:, 1:]), 'surge is swept away'
     assert np.all(result.metrics['steps'][:, 0] < 6000)
@@ -182,7 +211,7 @@ def run_child(no_jit: bool, doc_path: Path) -> dict:
     return json.loads(proc.stdout)
 
 
-def test_compiled_and_python_extended_kernels_agree_with_every_option_on(tmp_path) -> None:
+def test_compiled_and_python_kernels_agree_with_every_option_on(tmp_path) -> None:
     doc = load_yaml_file(SCENARIOS / 'section4.yaml')
     doc['plant'] = str(ROOT / 'config' / 'jhu_rov.yaml')
     path = tmp_path / 'all_options.yaml'
@@ -238,3 +267,18 @@ def test_the_cli_writes_tables_plots_and_summary(tmp_path, tiny_study, monkeypat
     assert {r['family'] for r in data['table']} == {'noise', 'saturation'}
     assert sorted({r['level'] for r in data['table'] if r['family'] == 'noise'}) == [0.0, 0.05]
     assert 'Findings' in (tmp_path / 'summary.md').read_text()
+
+
+def test_the_ros_bring_up_refuses_options_the_nodes_do_not_run() -> None:
+    from rov_control.bringup import scenario_node_parameters
+
+    plain = scenarios_from_document(section4(5.0), base_dir=SCENARIOS)[0]
+    assert scenario_node_parameters(plain)['plant']['dof_names']
+    model_only = scenarios_from_document(section4(5.0, model_error={
+        'model_factor': {'mass': [0.5] * 4}}), base_dir=SCENARIOS)[1]
+    params = scenario_node_parameters(model_only)     # model error is controller parameters
+    assert params['controller']['model.mass'] == list(0.5 * model_only.plant.mass)
+    noisy = scenarios_from_document(section4(5.0, sensing={'position_noise': [0.01] * 4}),
+                                    base_dir=SCENARIOS)[0]
+    with pytest.raises(ValueError, match='offline only'):
+        scenario_node_parameters(noisy)

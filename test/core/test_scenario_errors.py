@@ -180,9 +180,9 @@ def kernel_calls(monkeypatch) -> list:
 
     def refuse(*args: Any, **kwargs: Any) -> None:
         calls.append(args)
-        raise AssertionError('simulate_kernel called for a refused scenario')
+        raise AssertionError('the simulation kernel was called for a refused scenario')
 
-    monkeypatch.setattr(simulator, 'simulate_kernel', refuse)
+    monkeypatch.setattr(simulator, 'run_arrays', refuse)
     return calls
 
 

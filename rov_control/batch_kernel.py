@@ -1,27 +1,27 @@
-"""The sampled-data closed loop of :mod:`rov_control.sampled_data` with the options of
-:mod:`rov_control.options`: thrusters, sensing, disturbance and adaptive safeguards.
+"""The offline simulator's compiled kernel: B x D independent sampled-data loops of DESIGN.md,
+with the options of :mod:`rov_control.options` (thrusters, sensing, disturbance, safeguards).
 
 Per (run, DOF) and sample k, in this order:
 
 1. the sensor reads x~_k, v~_k (noise), the controller gets the reading of sample k - delay
    and, position-only, replaces v~ by the filtered difference v^ (:mod:`rov_control.sensing`);
-2. dx, dv (9) and the law's tau_k and Psi^+ by the very same :func:`law_step` as the paper's
-   kernel; tau_k is recorded as the *commanded* thrust;
+2. dx, dv (9) and the law's tau_k and Psi^+ by :func:`rov_control.sampled_data.law_step`, the
+   very step the controller node runs; tau_k is recorded as the *commanded* thrust;
 3. the thruster set value u_k = saturate(rate_limit(dead_band(tau_k))) and whether it clipped
    (:mod:`rov_sim.thrusters`); the safeguards turn Psi^+ into Psi^_{k+1}
    (:mod:`rov_control.safeguards`);
-4. the plant integrates over [t_k, t_k + T) with u_k and the disturbance d_k held; with a lag
-   the applied thrust tau_a is a plant state of the RK4 sub-steps; the applied thrust at t_k is
-   recorded beside the commanded one;
-5. metrics: those of the paper kernel over the errors the controller sees, plus the sums of
-   squares of the true errors (``sum_true_dx2``, ``sum_true_dv2``: x_d - x, v_d - v);
+4. the plant integrates over [t_k, t_k + T) with u_k and the disturbance d_k held (RK4,
+   ``substeps`` per period); with a lag the applied thrust tau_a is a plant state of the RK4
+   sub-steps; the applied thrust at t_k is recorded beside the commanded one;
+5. metrics (:data:`METRICS`) over the errors the controller sees, plus (:data:`OPTION_METRICS`)
+   the applied thrust, saturated steps and the sums of squares of the true errors;
 6. divergence: |x| or |v| above ``divergence``, non-finite, or the true position error
    |x_d - x| (not wrapped) above ``error_limit`` stops the loop and records ``diverged_at``.
 
-With every option off each step performs exactly the paper kernel's floating-point operations
-(the option branches are skipped), so records and metrics are bit-identical to
-:func:`rov_control.sampled_data.simulate_kernel` (test_robustness). The kernel is separate from
-the paper's so that the latter stays untouched; both call the same law_step and RK4.
+With every option off (the default) the option branches are skipped and each step performs
+exactly the floating-point operations of the paper's laws: the records equal, bit for bit, the
+controller node's path (:func:`rov_control.sampled_data.control_batch` followed by
+:func:`rov_sim.dynamics.advance_batch`), as test_simulator_matches_node_path shows.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 from rov_control.disturbance import gauss_markov_step
 from rov_control.laws import Law, position_error
 from rov_control.safeguards import guard_update
-from rov_control.sampled_data import law_step, METRICS
+from rov_control.sampled_data import law_step
 from rov_control.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, normal_pair, stream_key,
                                  velocity_estimate)
 from rov_sim.dynamics import hold_and_integrate
@@ -42,8 +42,12 @@ from rov_sim.jit import jit_parallel, prange
 from rov_sim.thrusters import actuator_output, dead_band, hold_and_integrate_lag
 
 AEL, EANL = int(Law.AEL), int(Law.EANL)
-EXTENDED_METRICS = METRICS + ('sum_abs_tau_applied', 'saturated_steps', 'sum_true_dx2',
-                              'sum_true_dv2')
+# Columns of the per-(run, DOF) metrics array filled by simulate_kernel.
+METRICS = ('sum_dx2', 'sum_dv2', 'max_abs_dx', 'max_abs_dv', 'sum_abs_tau', 'sum_tau2',
+           'final_sum_dx2', 'final_sum_dv2', 'final_max_abs_dx', 'final_max_abs_dv',
+           'max_abs_tau', 'diverged_at', 'steps')
+OPTION_METRICS = ('sum_abs_tau_applied', 'saturated_steps', 'sum_true_dx2', 'sum_true_dv2')
+ALL_METRICS = METRICS + OPTION_METRICS
 OPTION_ARRAYS = ('limit', 'rate_step', 'lag', 'band', 'sigma_x', 'sigma_v', 'delay',
                  'vel_gain', 'current', 'gm_sigma', 'gm_decay', 'psi_lo', 'psi_hi',
                  'dead_zone', 'leak', 'freeze', 'seed', 'stream', 'error_limit')
@@ -52,16 +56,19 @@ PLANT_ARRAYS = ('law', 'kp', 'kd', 'epsilon', 'gamma', 'model', 'psi_hat0', 'mas
 
 
 @jit_parallel
-def options_kernel(law, kp, kd, eps, gamma, model, psi_hat0, mass, d_q, d_l, buoyancy,
+def simulate_kernel(law, kp, kd, eps, gamma, model, psi_hat0, mass, d_q, d_l, buoyancy,
                    x0, v0, is_angle, ref, period, substeps, stride, final_steps, divergence,
                    limit, rate_step, lag, band, sigma_x, sigma_v, delay, vel_gain,
                    current, gm_sigma, gm_decay, psi_lo, psi_hi, dead_zone, leak, freeze,
                    seed, stream, error_limit,
                    rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi, metrics):
-    """Run B x D loops for ref.shape[0] samples; arguments as :func:`simulate_kernel` plus the
-    option arrays (B, D) ((B,) for delay, freeze, seed, stream; (B, D, 4) for psi_lo/hi).
+    """Run B x D loops for ref.shape[0] samples.
 
-    metrics (B, D, len(EXTENDED_METRICS)) is filled; records (M, B, D[, 4]) when M > 0.
+    Per-(run, DOF) arrays (B, D) of the laws and plant ((B, D, 4) for gamma, model, psi_hat0),
+    ``ref`` (N, R, D, 3) with R = 1 (shared) or B, and the option arrays (B, D) ((B,) for delay,
+    freeze, seed, stream; (B, D, 4) for psi_lo/hi).
+
+    metrics (B, D, len(ALL_METRICS)) is filled; records (M, B, D[, 4]) when M > 0.
     """
     n_b, n_d = law.shape
     n_steps = ref.shape[0]
@@ -244,9 +251,9 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
     rec = {name: np.full((n_rec, n_b, n_d), np.nan)
            for name in ('x', 'v', 'tau', 'tau_applied', 'dx', 'dv')}
     rec['psi_hat'] = np.full((n_rec, n_b, n_d, 4), np.nan)
-    metrics = np.zeros((n_b, n_d, len(EXTENDED_METRICS)))
+    metrics = np.zeros((n_b, n_d, len(ALL_METRICS)))
     a = {k: np.ascontiguousarray(arrays[k]) for k in PLANT_ARRAYS + OPTION_ARRAYS}
-    options_kernel(a['law'], a['kp'], a['kd'], a['epsilon'], a['gamma'], a['model'],
+    simulate_kernel(a['law'], a['kp'], a['kd'], a['epsilon'], a['gamma'], a['model'],
                    a['psi_hat0'], a['mass'], a['d_q'], a['d_l'], a['buoyancy'], a['x0'],
                    a['v0'], np.ascontiguousarray(is_angle), np.ascontiguousarray(ref), period,
                    substeps, stride, final_steps, divergence,
@@ -256,7 +263,7 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
                    a['seed'], a['stream'], a['error_limit'],
                    rec['x'], rec['v'], rec['tau'], rec['tau_applied'], rec['dx'], rec['dv'],
                    rec['psi_hat'], metrics)
-    named = {name: metrics[..., c] for c, name in enumerate(EXTENDED_METRICS)}
+    named = {name: metrics[..., c] for c, name in enumerate(ALL_METRICS)}
     named['final_steps'] = np.minimum(named['steps'], final_steps)
     return rec, named
 
@@ -275,32 +282,3 @@ def scenario_arrays(scenarios: Sequence, *, error_limit: float = math.inf
     arrays.update(option_arrays(options, first.control_period))
     arrays['error_limit'] = np.full(arrays['law'].shape, float(error_limit))
     return arrays
-
-
-def simulate_extended(scenarios: Sequence, *, record: bool = True, stride: int = 1,
-                      final_window: float | None = None, error_limit: float = math.inf,
-                      divergence: float | None = None):
-    """:func:`rov_control.simulator.simulate` on the extended kernel (same result type, with
-    ``tau_applied`` and the extra metrics)."""
-    from rov_control.simulator import (check_batch, DIVERGENCE_LIMIT, sample_references,
-                                       SimulationResult)
-
-    scenarios = tuple(scenarios)
-    check_batch(scenarios)
-    first = scenarios[0]
-    n_steps = first.n_steps
-    period = first.control_period
-    t = np.arange(n_steps) * period
-    ref = sample_references(scenarios, t)
-    window = 0.1 * first.duration if final_window is None else final_window
-    final_steps = int(min(n_steps, max(1, round(window / period))))
-    rec, metrics = run_arrays(
-        scenario_arrays(scenarios, error_limit=error_limit), ref, first.is_angle,
-        period=period, substeps=first.plant_substeps, final_steps=final_steps,
-        divergence=DIVERGENCE_LIMIT if divergence is None else divergence, record=record,
-        stride=stride)
-    n_rec = rec['x'].shape[0]
-    return SimulationResult(scenarios, t[::stride][:n_rec], rec['x'], rec['v'], rec['tau'],
-                            rec['dx'], rec['dv'], rec['psi_hat'],
-                            ref[::stride][:n_rec] if record else ref[:0], metrics,
-                            rec['tau_applied'])
