@@ -218,7 +218,7 @@ class NodeGraph:
                 return None
             time.sleep(0.05)
 
-    def shutdown(self, *, timeout: float = 5.0, kill_timeout: float = 2.0,
+    def shutdown(self, *, timeout: float = 10.0, kill_timeout: float = 3.0,
                  first: int = signal.SIGINT) -> dict[str, int]:
         """``first`` (SIGINT), then SIGTERM after ``timeout`` [s], then SIGKILL after
         ``kill_timeout``; close the logs, clean /dev/shm; return the exit codes by name."""

@@ -115,8 +115,7 @@ def run(args: argparse.Namespace) -> int:
         status = 130
     finally:
         graph.restore_signals()
-        codes = graph.shutdown(timeout=5.0, kill_timeout=2.0,
-                               first=graph.received_signal or 2)
+        codes = graph.shutdown(first=graph.received_signal or 2)
         print('rov run: exit status ' + ', '.join(f'{k}={v}' for k, v in codes.items()),
               file=sys.stderr)
     return status
