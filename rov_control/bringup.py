@@ -275,10 +275,6 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
 
     s = scenario
     options = getattr(s, 'options', None)
-    if options is not None and options.active:
-        raise ValueError(f'{getattr(s, "label", "scenario")}: thrusters, sensing, disturbance '
-                         'and safeguards run offline only (rov simulate, rov robustness); the '
-                         'nodes do not take them yet')
     names = list(s.dof_names)  # type: ignore[attr-defined]
     plant = s.plant  # type: ignore[attr-defined]
     ctl = s.controller  # type: ignore[attr-defined]
@@ -303,6 +299,11 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
         for key, table in (('model', ctl.model), ('gamma', ctl.gamma),
                            ('psi_hat0', ctl.psi_hat0)):
             controller[f'{key}.{name}'] = [float(v) for v in table[:, p]]
+    if options is not None and options.active:   # thrusters, sensing, current, safeguards
+        from rov_control.nodes.controller_options import options_parameters as controller_options
+        from rov_sim.plant_options import options_parameters as plant_options
+        plant_params.update(plant_options(options))
+        controller.update(controller_options(options))
     ref = s.reference  # type: ignore[attr-defined]
     reference: dict[str, object] = {'dof_names': names}
     if isinstance(ref, Sinusoid):

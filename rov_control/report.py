@@ -36,17 +36,6 @@ def unit(kind: str, dof: str) -> str:
 
 # --- figures ---------------------------------------------------------------------------------
 
-def figure_jobs(result: StudyResult, out: Path) -> list[tuple[str, str, int, Path]]:
-    """(kind, law, DOF index, path) of every figure: one paper figure per law and DOF."""
-    jobs = []
-    for law, run in result.runs.items():
-        kind = 'estimates' if law in ADAPTIVE and run.psi_hat is not None else 'errors'
-        for j, dof in enumerate(run.dof_names):
-            jobs.append((kind, law, j, out / f'{law}_{dof}_{kind}.png'))
-    jobs.append(('comparison', '', -1, out / 'comparison.png'))
-    return jobs
-
-
 def one_dof(run: RunData, j: int) -> RunData:
     """``run`` reduced to its DOF ``j`` (a quarter of the data to send to a worker)."""
     psi = run.psi_hat[:, j:j + 1] if run.psi_hat is not None else None
@@ -70,35 +59,64 @@ def _draw_job(job: tuple[str, Sequence[RunData], int, Path]) -> Path:
     return _draw(*job)
 
 
-def write_figures(result: StudyResult, out: Path, *, progress: Callable[..., None] | None = None,
-                  workers: int | None = None) -> list[Path]:
-    """Draw every figure of :func:`figure_jobs` (in ``workers`` processes); returns paths.
+def figure_kind(run: RunData) -> str:
+    """``estimates`` (Figs. 4-6) for an adaptive law with estimates, else ``errors`` (1-3)."""
+    return 'estimates' if run.law in ADAPTIVE and run.psi_hat is not None else 'errors'
 
-    The worker processes are this process's children: an exception (Ctrl-C) terminates them.
+
+class FigureWriter:
+    """Draws the figures in worker processes as the runs become available.
+
+    One paper figure per law and DOF (:meth:`add_run`, while other runs are still being
+    recorded), then the comparison figure (:meth:`finish`). Use as a context manager: the
+    workers are this process's children, and an exception (Ctrl-C) terminates them.
     """
-    out.mkdir(parents=True, exist_ok=True)
-    jobs = figure_jobs(result, out)
-    workers = workers or max(1, min(2, os.cpu_count() or 1))
-    ordered = list(result.runs.values())
-    args = [(kind, ordered, j, path) if kind == 'comparison' else
-            (kind, [one_dof(result.runs[law], j)], 0, path) for kind, law, j, path in jobs]
-    if workers == 1:
-        return [_draw_job(a) for a in args]
-    pool = multiprocessing.get_context('spawn').Pool(workers)
-    try:
+
+    def __init__(self, out: Path, *, workers: int | None = None,
+                 progress: Callable[..., None] | None = None) -> None:
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.progress = progress
+        self.pool = multiprocessing.get_context('spawn').Pool(
+            workers or max(1, min(2, os.cpu_count() or 1)))
+        self.pending: list[tuple[str, Any]] = []
+
+    def add_run(self, run: RunData) -> None:
+        kind = figure_kind(run)
+        for j, dof in enumerate(run.dof_names):
+            path = self.out / f'{run.label}_{dof}_{kind}.png'
+            job = (kind, [one_dof(run, j)], 0, path)
+            self.pending.append((f'{run.label} {dof} ({kind})',
+                                 self.pool.apply_async(_draw_job, (job,))))
+
+    def finish(self, runs: Sequence[RunData]) -> list[Path]:
+        """Draw the comparison of ``runs``, wait for every figure; the paths in order."""
+        job = ('comparison', list(runs), -1, self.out / 'comparison.png')
+        self.pending.append(('comparison', self.pool.apply_async(_draw_job, (job,))))
         paths = []
-        for (kind, law, j, _), path in zip(jobs, pool.imap(_draw_job, args)):
-            paths.append(path)
-            if progress is not None and kind != 'comparison':
-                dof = result.runs[law].dof_names[j]
-                progress(f'figures: {law} {dof} ({kind})', key='figures', force=False)
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
-    return paths
+        for name, pending in self.pending:
+            paths.append(pending.get())
+            if self.progress is not None:
+                self.progress(f'figures: {name}', key='figures', force=False)
+        self.pool.close()
+        return paths
+
+    def __enter__(self) -> FigureWriter:
+        return self
+
+    def __exit__(self, kind: object, *rest: object) -> None:
+        if kind is not None:
+            self.pool.terminate()
+        self.pool.join()
+
+
+def write_figures(runs: Sequence[RunData], out: Path, *,
+                  progress: Callable[..., None] | None = None) -> list[Path]:
+    """Every figure of ``runs`` (see :class:`FigureWriter`)."""
+    with FigureWriter(out, progress=progress) as writer:
+        for run in runs:
+            writer.add_run(run)
+        return writer.finish(runs)
 
 
 # --- tables ----------------------------------------------------------------------------------
@@ -279,6 +297,8 @@ def write_report(result: StudyResult, path: Path) -> Path:
     lines += _comparison_section(result)
     lines += ['## Timing', '', '| Phase | Wall time [s] |', '|---|---|']
     lines += [f'| {k.removesuffix("_s").replace("_", " ")} | {v:.1f} |' for k, v in t.items()]
+    lines += ['', f'CPU time of the study and every process it started: {result.cpu_s:.0f} s '
+              f'on {os.cpu_count()} CPUs.']
     if result.ros_runs:
         lines += ['', '| Law | ROS wall [s] | steps | steps/s |', '|---|---|---|---|']
         for law, row in result.ros_runs.items():
@@ -307,7 +327,7 @@ def results_document(result: StudyResult) -> dict[str, Any]:
                     'window_s': o.window},
         'laws': list(result.scenarios),
         'dof_names': list(next(iter(result.scenarios.values())).dof_names),
-        'timing_s': result.timing, 'ros_runs': result.ros_runs,
+        'timing_s': result.timing, 'cpu_s': result.cpu_s, 'ros_runs': result.ros_runs,
         'claims': [{'key': c.key, 'statement': c.statement, 'source': c.source,
                     'verdict': c.verdict, 'justification': c.justification,
                     'checks': [{'dof': k.dof, 'verdict': k.verdict, 'measured': dict(k.measured),

@@ -91,6 +91,7 @@ class StudyResult:
     timing: dict[str, float] = field(default_factory=dict)
     ros_runs: dict[str, dict[str, float]] = field(default_factory=dict)
     scenario_text: str = ''
+    cpu_s: float = 0.0                           # CPU time of the study and its processes
 
 
 class Progress:
@@ -233,9 +234,9 @@ def load_ros_bag(path: Path, scenario: Scenario) -> RunData:
 def prepare_out(options: StudyOptions) -> None:
     """Refuse to overwrite what this study would write, unless ``overwrite``."""
     out = Path(options.out)
-    mine = ['report.md', 'results.json', 'figures', 'offline', 'params', 'logs']
-    if not options.offline:
-        mine.append('bags')
+    mine = ['report.md', 'results.json', 'figures', 'offline']
+    if not options.offline:                     # an offline study keeps the ROS run's files
+        mine += ['bags', 'params', 'logs']
     existing = [name for name in mine if (out / name).exists()]
     if existing and not options.overwrite:
         raise StudyError(f'{out}: {", ".join(existing)} already exist (use --overwrite)')
@@ -290,68 +291,87 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
     progress(f'offline: done in {time.monotonic() - t_start:.1f} s')
 
     by_law = {s.label: s for s in scenarios}
-    ros_runs: dict[str, dict[str, float]] = {}
-    ros_data: dict[str, RunData] = {}
-    ros_bags: dict[str, Path] = {}
-    if options.offline:
-        ros_bags = {law: out / 'bags' / law for law in laws
-                    if (out / 'bags' / law / 'metadata.yaml').is_file()}
-        for law, path in list(ros_bags.items()):
-            try:
-                run = load_ros_bag(path, by_law[law])
-                check_complete(run, by_law[law])
-                if _stored_scenario(run) != by_law[law].to_yaml():
-                    raise StudyError('another scenario')
-                ros_data[law] = run
-            except (StudyError, ValueError, OSError) as error:
-                progress(f'{path}: not comparable with this study ({error}); ignored')
-                del ros_bags[law]
-    else:
-        from rov_control import study_ros
-        t0 = time.monotonic()
-        try:
-            ros_runs = study_ros.run_graphs(scenarios, out, jobs=options.jobs,
-                                            progress=progress, all_topics=options.all_topics)
-        except study_ros.GraphError as error:
-            raise StudyError(str(error)) from None
-        timing['ros_s'] = time.monotonic() - t0
-        for law in laws:
-            path = out / 'bags' / law
-            run = load_ros_bag(path, by_law[law])
-            check_complete(run, by_law[law])
-            ros_data[law] = run
-            ros_bags[law] = path
-
-    t0 = time.monotonic()
-    if options.offline:
-        runs = {law: load_run(offline_bags[law], label=law) for law in laws}
-        bags = offline_bags
-    else:
-        runs, bags = ros_data, ros_bags
-    for law in laws:
-        check_complete(runs[law], by_law[law])
-    comparison = Comparison(compare(ros_data, offline), ros_bags) if ros_data else None
-    evidence = Evidence({law: law_run_from_bag(runs[law], by_law[law]) for law in laws},
-                        {s.label: law_run_from_simulation(half, b)
-                         for b, s in enumerate(half.scenarios)}, options.window)
-    claims = evaluate_claims(evidence)
-    metrics = {law: evaluate_run(runs[law], final_window=options.window) for law in laws}
-    timing['evaluation_s'] = time.monotonic() - t0
-    result = StudyResult(options, 'offline' if options.offline else 'ros', by_law, runs,
-                         metrics, claims, comparison, bags, timing=timing, ros_runs=ros_runs,
-                         scenario_text=Path(options.scenario).read_text(encoding='utf-8'))
     from rov_control import report
-    t0 = time.monotonic()
-    progress(f'figures: {len(laws)} laws x {len(first.dof_names)} DOFs + comparison')
-    result.figures = report.write_figures(result, out / 'figures', progress=progress)
-    timing['figures_s'] = time.monotonic() - t0
+    with report.FigureWriter(out / 'figures', progress=progress) as figures:
+        ros_runs, ros_data, ros_bags = _ros_runs(options, scenarios, out, progress, figures,
+                                                 timing)
+        t0 = time.monotonic()
+        if options.offline:
+            runs = {law: load_run(offline_bags[law], label=law) for law in laws}
+            bags = offline_bags
+            for law in laws:
+                figures.add_run(runs[law])
+        else:
+            runs, bags = ros_data, ros_bags
+        for law in laws:
+            check_complete(runs[law], by_law[law])
+        comparison = Comparison(compare(ros_data, offline), ros_bags) if ros_data else None
+        evidence = Evidence({law: law_run_from_bag(runs[law], by_law[law]) for law in laws},
+                            {s.label: law_run_from_simulation(half, b)
+                             for b, s in enumerate(half.scenarios)}, options.window)
+        claims = evaluate_claims(evidence)
+        metrics = {law: evaluate_run(runs[law], final_window=options.window) for law in laws}
+        timing['evaluation_s'] = time.monotonic() - t0
+        result = StudyResult(options, 'offline' if options.offline else 'ros', by_law, runs,
+                             metrics, claims, comparison, bags, timing=timing,
+                             ros_runs=ros_runs,
+                             scenario_text=Path(options.scenario).read_text(encoding='utf-8'))
+        t0 = time.monotonic()
+        progress(f'figures: {len(laws)} laws x {len(first.dof_names)} DOFs + comparison')
+        result.figures = figures.finish([runs[law] for law in laws])
+        timing['figures_s'] = time.monotonic() - t0
     timing['total_s'] = time.monotonic() - t_start
+    cpu = os.times()
+    result.cpu_s = cpu.user + cpu.system + cpu.children_user + cpu.children_system
     report.write_report(result, out / 'report.md')
     report.write_results(result, out / 'results.json')
     passed = sum(c.verdict == 'PASS' for c in claims)
     progress(f'done in {timing["total_s"]:.1f} s: {passed}/{len(claims)} claims PASS; '
              f'{out / "report.md"}')
     return result
+
+
+def _ros_runs(options: StudyOptions, scenarios: Sequence[Scenario], out: Path,
+              progress: Callable[..., None], figures: Any, timing: dict[str, float]
+              ) -> tuple[dict[str, dict[str, float]], dict[str, RunData], dict[str, Path]]:
+    """The ROS runs: recorded now (ROS path; each law's figures are started as soon as its
+    bag is closed), or, for an offline study, those an earlier ROS study left in ``out``."""
+    by_law = {s.label: s for s in scenarios}
+    ros_data: dict[str, RunData] = {}
+    ros_bags: dict[str, Path] = {}
+    if options.offline:
+        for law in by_law:
+            path = out / 'bags' / law
+            if not (path / 'metadata.yaml').is_file():
+                continue
+            try:
+                run = load_ros_bag(path, by_law[law])
+                check_complete(run, by_law[law])
+                if _stored_scenario(run) != by_law[law].to_yaml():
+                    raise StudyError('recorded from another scenario')
+            except (StudyError, ValueError, OSError) as error:
+                progress(f'{path}: not comparable with this study ({error}); ignored')
+                continue
+            ros_data[law], ros_bags[law] = run, path
+        return {}, ros_data, ros_bags
+
+    def recorded(law: str) -> None:
+        path = out / 'bags' / law
+        run = load_ros_bag(path, by_law[law])
+        check_complete(run, by_law[law])
+        ros_data[law], ros_bags[law] = run, path
+        figures.add_run(run)
+
+    from rov_control import study_ros
+    t0 = time.monotonic()
+    try:
+        ros_runs = study_ros.run_graphs(scenarios, out, jobs=options.jobs, progress=progress,
+                                        all_topics=options.all_topics, on_done=recorded)
+    except study_ros.GraphError as error:
+        raise StudyError(str(error)) from None
+    timing['ros_s'] = time.monotonic() - t0
+    return ros_runs, {law: ros_data[law] for law in by_law}, {law: ros_bags[law]
+                                                              for law in by_law}
 
 
 def _stored_scenario(run: RunData) -> str:

@@ -350,11 +350,12 @@ def pick_domain_base(count: int) -> int:
 
 
 def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
-               progress: Callable[..., None], all_topics: bool = False
-               ) -> dict[str, dict[str, float]]:
+               progress: Callable[..., None], all_topics: bool = False,
+               on_done: Callable[[str], None] | None = None) -> dict[str, dict[str, float]]:
     """Run every scenario's graph (``jobs`` at a time); bags in ``out/bags/<law>``.
 
-    The bags hold RECORDED (with ``all_topics`` also ALSO_RECORDED).
+    The bags hold RECORDED (with ``all_topics`` also ALSO_RECORDED); ``on_done(law)`` is
+    called as soon as a law's bag is closed and its processes have exited.
     """
     topics = dict(RECORDED, **(ALSO_RECORDED if all_topics else {}))
     shm_before = bringup.shm_files()
@@ -400,6 +401,8 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
                         graph.stats['attempts'] = float(graph.attempt)
                         stats[graph.law] = graph.stats
                         active.remove(graph)
+                        if on_done is not None:
+                            on_done(graph.law)
         except KeyboardInterrupt:
             progress('interrupted: stopping every node')
             raise

@@ -47,6 +47,7 @@ from rov_control.nodes import conversions as conv
 from rov_control.nodes import diagnostics as diag
 from rov_control.nodes import validation as val
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
+from rov_sim import plant_options
 from rov_sim.dynamics import advance_batch
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
 from rov_sim.validation import as_float, as_int, ConfigError, float_list
@@ -144,10 +145,17 @@ class PlantNode(Node):
             'dof_names', list(DOF_NAMES), 'simulated DOFs', read_only=True).descriptor()).value
         self._slots = conv.dof_slots(names)
         values = declare(self, parameter_specs(len(names)))
+        option_values = declare(self, [Spec(*row) for row in plant_options.parameter_rows(
+            len(names))])                    # thrusters, sensing, current: rov_sim.plant_options
         self._params = Validated(self, values, lambda v: parse_config(v, names), self._apply)
         cfg = self._params.config
         self._cfg = cfg
         self._apply(cfg, ())
+        self._opts: plant_options.PlantOptionState | None = None
+        self._options = Validated(self, {**values, **option_values},
+                                  lambda v: plant_options.parse_node_options(v, len(names)),
+                                  self._apply_options)
+        self._apply_options(self._options.config, ())
         self._x = cfg.initial_position[None].copy()
         self._v = cfg.initial_velocity[None].copy()
         self._tau = np.zeros((1, len(names)))
@@ -204,15 +212,35 @@ class PlantNode(Node):
         if changed:
             self.get_logger().info(f'parameters {list(changed)} applied')
 
+    def _apply_options(self, options: plant_options.PlantOptions, changed: Sequence[str]
+                       ) -> None:
+        """Post-set of the option parameters (:mod:`rov_sim.plant_options`)."""
+        self._opts = plant_options.PlantOptionState.install(
+            self._opts, options, self._cfg.period_ns / conv.NS_PER_S)
+        changed = [name for name in changed if name in plant_options.PARAMETER_NAMES]
+        if changed:
+            self.get_logger().info(f'options {changed} applied')
+
+    def _reading(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, v) published as odom: the true state, or the noisy, delayed reading."""
+        if self._opts is None:
+            return self._x[0], self._v[0]
+        return self._opts.measure(self._k, self._x[0], self._v[0])
+
     def _advance(self) -> None:
         if not np.isfinite(self._tau).all():
             self.get_logger().warn('non-finite cmd_wrench: zero thrust', throttle_duration_sec=5)
             self._tau[:] = 0.0
         if (np.abs(self._tau) > self._max_tau).any():    # a limit lowered after acceptance
             self._tau = np.clip(self._tau, -self._max_tau, self._max_tau)
-        self._x, self._v = advance_batch(self._x, self._v, self._tau, self._m, self._dq,
-                                         self._dl, self._b, self._period_ns / conv.NS_PER_S,
-                                         self._substeps)
+        if self._opts is not None:          # thrusters and current (rov_sim.plant_options)
+            self._x, self._v = self._opts.advance(
+                self._k, self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b,
+                self._period_ns / conv.NS_PER_S, self._substeps)
+        else:
+            self._x, self._v = advance_batch(self._x, self._v, self._tau, self._m, self._dq,
+                                             self._dl, self._b, self._period_ns / conv.NS_PER_S,
+                                             self._substeps)
         self._t_ns += self._period_ns
         self._k += 1
         if self._end_ns is not None and self._t_ns >= self._end_ns:
@@ -227,8 +255,7 @@ class PlantNode(Node):
 
     # --- lockstep -----------------------------------------------------------------------------
     def _publish_step(self) -> None:
-        self._odom_bytes = self._odom_cdr.encode(self._t_ns, self._slots, self._x[0],
-                                                 self._v[0])
+        self._odom_bytes = self._odom_cdr.encode(self._t_ns, self._slots, *self._reading())
         self._odom_pub.publish(self._odom_bytes)    # first: the controller is waiting for it
         self._clock_pub.publish(self._clock_cdr.encode(self._t_ns))
         self._sent_wall = self._step_wall = time.monotonic()
@@ -320,8 +347,7 @@ class PlantNode(Node):
         if self.done:
             return
         stamp = self.get_clock().now().nanoseconds
-        self._odom_pub.publish(self._odom_cdr.encode(stamp, self._slots, self._x[0],
-                                                     self._v[0]))
+        self._odom_pub.publish(self._odom_cdr.encode(stamp, self._slots, *self._reading()))
         self._sent_ns = stamp
 
     def _accept(self, msg: WrenchStamped, last_ns: int | None, now_ns: int | None) -> bool:
@@ -354,6 +380,8 @@ class PlantNode(Node):
         self._x = self._cfg.initial_position[None].copy()
         self._v = self._cfg.initial_velocity[None].copy()
         self._tau[:] = 0.0
+        if self._opts is not None:
+            self._opts.reset()
         response.success, response.message = True, 'state reset to the initial state'
         return response
 

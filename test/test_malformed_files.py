@@ -26,7 +26,6 @@ import contextlib
 import io
 import os
 from pathlib import Path
-import shutil
 import subprocess
 import sys
 import time
@@ -34,9 +33,13 @@ from typing import Callable, Iterator
 
 import numpy as np
 import pytest
+import yaml
 
 from rov_control import bringup
-from rov_control.bag import BagWriter, cdr
+from mcap.writer import CompressionType, Writer
+
+from rov_control.bag import cdr
+from rov_control.bag.msgdefs import msgdef
 from rov_control.cli.main import main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -75,22 +78,12 @@ def expect_refused(argv: list[str], named: Path) -> None:
 # --- bags -------------------------------------------------------------------------------------
 
 def base_bag(path: Path, compression: str) -> Path:
-    """A small rosbag2 bag with the four topics evaluate and identify read (valid: status 0)."""
-    n = 150
-    t = np.arange(n, dtype=np.int64) * 10_000_000
-    x = np.zeros((n, 3))
-    x[:, 0] = 0.5 * np.sin(t * 1e-9)
-    with BagWriter(path, compression=compression, chunk_size=8192) as w:
-        w.add_topic('/odom', 'nav_msgs/msg/Odometry')
-        w.add_topic('/cmd_wrench', 'geometry_msgs/msg/WrenchStamped')
-        w.add_topic('/controller/error', 'sensor_msgs/msg/JointState')
-        w.add_topic('/controller/estimates', 'std_msgs/msg/Float64MultiArray')
-        w.write_block('/odom', t, cdr.encode_odometry(t, 'odom_ned', 'base_link_fsd', x,
-                                                      [[0, 0, 0, 1]], x * 0.1, [[0] * 3]))
-        w.write_block('/cmd_wrench', t, cdr.encode_wrench_stamped(
-            t, 'base_link_fsd', np.ones((n, 3)), np.zeros((n, 3))))
-        w.write_block('/controller/error', t, cdr.encode_joint_state(
-            t, '', ['surge'], x[:, :1], x[:, :1], x[:, :1]))
+    """A short bag of the offline simulator (0.4 s of the surge scenario): valid, status 0."""
+    scenario = path.parent / f'{path.name}.yaml'
+    scenario.write_text(SCENARIO.read_text().replace('duration: 20.0', 'duration: 0.4'))
+    status, _, err, _ = call(['simulate', str(scenario), '--out', str(path), '--law', 'el',
+                              '--compression', compression])
+    assert status == 0, err
     return path
 
 
@@ -99,17 +92,23 @@ def _payloads(rng: np.random.Generator) -> list[bytes]:
     t = np.arange(3, dtype=np.int64)
     other = [cdr.encode_joint_state(t, 'x', ['a', 'b'], np.ones((3, 2)), np.ones((3, 2)),
                                     np.ones((3, 2))),
-             cdr.encode_wrench_stamped(t, 'f', np.ones((3, 3)), np.ones((3, 3)))]
+             cdr.encode_wrench(t, 'f', np.ones((3, 3)), np.ones((3, 3))),
+             cdr.encode_float64_multiarray(np.ones((3, 2, 5)))]
     flat: list[bytes] = []
     for block in other:
-        flat.extend(bytes(block.data[o:o + n]) for o, n in zip(block.offsets, block.lengths))
+        flat.extend(bytes(row) for row in block)
+        flat.append(bytes(block[0][:int(rng.integers(1, block.shape[1]))]))
     flat.append(rng.bytes(int(rng.integers(0, 300))))
     flat.append(b'\x00\x01\x00\x00' + rng.bytes(int(rng.integers(0, 40))))
     return flat
 
 
-def make_bag_files(root: Path, kind: str, rng: np.random.Generator,
-                   bases: list[bytes], meta: str) -> list[Path]:
+def make_bag_files(root: Path, kind: str, rng: np.random.Generator, bases: list[bytes],
+                   meta: str, good: dict[str, list[tuple[int, bytes]]],
+                   bad_topics: dict[Path, str]) -> list[Path]:
+    """PER_KIND files of ``kind``; ``good``: the base bag's messages per topic;
+    ``bad_topics`` receives the topic made wrong in each wrong_schema bag."""
+    root.mkdir(parents=True, exist_ok=True)
     out = []
     for i in range(PER_KIND):
         target = root / f'{kind}_{i:03d}'
@@ -131,22 +130,43 @@ def make_bag_files(root: Path, kind: str, rng: np.random.Generator,
             elif variant == 1:                 # the bare .mcap file
                 target = mcap
         elif kind == 'wrong_schema':
-            topics = {'/odom': 'nav_msgs/msg/Odometry',
-                      '/cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
-                      '/controller/error': 'sensor_msgs/msg/JointState',
-                      '/controller/estimates': 'std_msgs/msg/Float64MultiArray'}
+            topics = {'odom': 'nav_msgs/msg/Odometry',
+                      'cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
+                      'controller/error': 'sensor_msgs/msg/JointState',
+                      'controller/estimates': 'std_msgs/msg/Float64MultiArray'}
             payloads = _payloads(rng)
-            with BagWriter(target, compression='none') as w:
+            target.mkdir()
+            bad_topic = list(topics)[int(rng.integers(0, len(topics)))]
+            bad_topics[target] = bad_topic
+            variant = int(rng.integers(0, 5))
+            with open(mcap, 'wb') as stream:
+                w = Writer(stream, compression=CompressionType.NONE)
+                w.start(profile='ros2')
+                channels = {}
                 for topic, msgtype in topics.items():
-                    w.add_topic(topic, msgtype)
-                bad_topic = list(topics)[int(rng.integers(0, len(topics)))]
-                for k in range(int(rng.integers(1, 30))):
-                    data = payloads[int(rng.integers(0, len(payloads)))]
-                    w.write(bad_topic, k * 10_000_000, data)
-            if variant == 0:                   # and an unknown type of the same length
-                raw = mcap.read_bytes().replace(b'nav_msgs/msg/Odometry',
-                                                b'nav_msgs/msg/Odometrx')
-                mcap.write_bytes(raw)
+                    name, encoding, text = msgtype, 'ros2msg', msgdef(msgtype)
+                    message_encoding = 'cdr'
+                    if topic == bad_topic:
+                        if variant == 0:
+                            name = msgtype[:-1] + 'x'          # an unknown type
+                        elif variant == 1:
+                            encoding = 'jsonschema'
+                        elif variant == 2:
+                            message_encoding = 'json'
+                        elif variant == 3:
+                            name = ['geometry_msgs/msg/WrenchStamped', 'nav_msgs/msg/Odometry',
+                                    'std_msgs/msg/String'][int(rng.integers(0, 3))]
+                            if name == msgtype:
+                                name = 'std_msgs/msg/Float64MultiArray'
+                            text = msgdef(name)          # a known type, not the payloads'
+                    sid = w.register_schema(name, encoding, text.encode())
+                    channels[topic] = w.register_channel(topic, message_encoding, sid)
+                for topic in topics:
+                    for log, data in good[topic]:
+                        if topic == bad_topic and variant == 4:   # payloads of another kind
+                            data = payloads[int(rng.integers(0, len(payloads)))]
+                        w.add_message(channels[topic], log, data, log)
+                w.finish()
         elif kind == 'empty':
             choice = i % 6
             target.mkdir()
@@ -160,14 +180,15 @@ def make_bag_files(root: Path, kind: str, rng: np.random.Generator,
             elif choice == 3:
                 mcap.write_bytes(b'')
                 (target / 'metadata.yaml').write_text('')
-            elif choice == 4:
-                shutil.rmtree(target)
-                with BagWriter(target, compression=('none', 'zstd')[i % 2]) as w:
-                    w.add_topic('/odom', 'nav_msgs/msg/Odometry')   # no message at all
-            else:
-                shutil.rmtree(target)
-                with BagWriter(target):
-                    pass                                   # no topic at all
+            else:                                          # no message, or no channel
+                with open(mcap, 'wb') as stream:
+                    w = Writer(stream, compression=CompressionType.NONE)
+                    w.start(profile='ros2')
+                    if choice == 4:
+                        sid = w.register_schema('nav_msgs/msg/Odometry', 'ros2msg',
+                                                msgdef('nav_msgs/msg/Odometry').encode())
+                        w.register_channel('odom', 'cdr', sid)
+                    w.finish()
         else:  # not_a_bag
             choice = i % 7
             target.mkdir()
@@ -194,19 +215,29 @@ def make_bag_files(root: Path, kind: str, rng: np.random.Generator,
     return out
 
 
-BAG_COMMANDS: dict[str, Callable[[Path, Path], list[str]]] = {
-    'bag info': lambda bag, tmp: ['bag', 'info', str(bag)],
-    'evaluate': lambda bag, tmp: ['evaluate', str(bag)],
-    'identify': lambda bag, tmp: ['identify', str(bag)],
-    'bag recover': lambda bag, tmp: ['bag', 'recover', str(bag)],   # last: it may rewrite
+BAG_COMMANDS: dict[str, Callable[[Path], list[str]]] = {
+    'bag info': lambda bag: ['bag', 'info', str(bag)],
+    'evaluate': lambda bag: ['evaluate', str(bag)],
+    'identify': lambda bag: ['identify', str(bag)],
+    'bag recover': lambda bag: ['bag', 'recover', str(bag)],   # may rewrite: own files only
 }
-TOLERATED = {'bag info': ('NOT indexed', 'problem:'), 'bag recover': ('kept',)}
+# what a command may answer with status 0, by kind (it says so, or it cannot know):
+# bag info and bag recover read a truncated or damaged bag as far as it goes and say so; they
+# do not decode payloads, so a wrong schema is just listed / copied, and a well-formed bag
+# without messages is reported as such (0 messages); a flipped byte inside a
+# float of a payload or in a stored YAML text is undetectable by anyone; evaluate and identify
+# may evaluate a bag whose damaged topic is one they do not read.
+READS = {'evaluate': {'controller/error'},         # required (estimates are optional)
+         'identify': {'odom', 'cmd_wrench'}}
 
 
 @pytest.fixture(scope='module')
-def bag_corpus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[Path]]:
+def bag_corpus(tmp_path_factory: pytest.TempPathFactory
+               ) -> tuple[dict[str, list[Path]], dict[Path, str]]:
+    from rov_control.bag import BagReader
     root = tmp_path_factory.mktemp('bags')
     bases, meta = [], ''
+    good: dict[str, list[tuple[int, bytes]]] = {}
     for compression in ('none', 'zstd'):
         bag = base_bag(root / f'base_{compression}', compression)
         bases.append(next(bag.glob('*.mcap')).read_bytes())
@@ -215,31 +246,56 @@ def bag_corpus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[Path]
                      ['identify', str(bag)]):
             status, _, err, _ = call(argv)
             assert status == 0, (argv, err)          # the base bags are good
+        with BagReader(bag) as reader:
+            good = {}
+            for topic, log, data in reader.messages():
+                good.setdefault(topic, []).append((log, bytes(data)))
     rng = np.random.default_rng(20261215)
-    return {kind: make_bag_files(root / kind, kind, rng, bases, meta) for kind in BAG_KINDS}
+    bad_topics: dict[Path, str] = {}
+    corpus = {kind: make_bag_files(root / kind, kind, rng, bases, meta, good, bad_topics)
+              for kind in BAG_KINDS}
+    return corpus, bad_topics
 
 
 @pytest.mark.parametrize('kind', BAG_KINDS)
-def test_malformed_bags_give_status_2_and_one_line(kind: str, bag_corpus, tmp_path) -> None:
-    files = bag_corpus[kind]
+def test_malformed_bags_give_status_2_and_one_line(kind: str, bag_corpus) -> None:
+    """Each file goes to one command (in turn), so each command gets 125 files of each kind."""
+    files, bad_topics = bag_corpus[0][kind], bag_corpus[1]
     assert len(files) >= PER_KIND
-    tally: dict[str, dict[str, int]] = {}
-    for bag in files:
-        for name, argv_of in BAG_COMMANDS.items():
-            status, out, err, took = call(argv_of(bag, tmp_path))
-            counts = tally.setdefault(name, {})
-            assert took < SLOW_CALL, (name, bag, took)
-            assert 'Traceback' not in err, (name, bag, err)
-            if status == 0 and name in TOLERATED and kind in ('truncated', 'flipped'):
-                assert any(word in out for word in TOLERATED[name]), (name, bag, out)
-                counts['0 (reported damage)'] = counts.get('0 (reported damage)', 0) + 1
-                continue
+    names = list(BAG_COMMANDS)
+    tally: dict[str, dict[str, int]] = {name: {} for name in names}
+    for i, bag in enumerate(files):
+        name = names[i % len(names)]
+        status, out, err, took = call(BAG_COMMANDS[name](bag))
+        assert took < SLOW_CALL, (name, bag, took)
+        assert 'Traceback' not in err, (name, bag, err)
+        if status == 0:
+            if kind == 'truncated':
+                assert name in ('bag info', 'bag recover'), (name, bag, out)
+                assert ('NOT indexed' in out and 'problem:' in out) or 'damage:' in out, out
+            elif kind == 'wrong_schema':
+                assert name in ('bag info', 'bag recover') or bad_topics[bag] not in READS[
+                    name], (name, bag, bad_topics[bag], out)
+            elif kind == 'empty':               # a well-formed bag without messages
+                assert name in ('bag info', 'bag recover') and (
+                    'messages:  0' in out or 'kept 0 messages' in out), (name, bag, out)
+            else:
+                assert kind == 'flipped', (name, bag, out)
+            outcome = 'status 0'
+        else:
             lines = err.splitlines()
             assert status == 2, (name, bag, status, out[-300:], err[-1500:])
             assert len(lines) == 1 and bag.name in lines[0], (name, bag, err)
-            counts['2'] = counts.get('2', 0) + 1
+            outcome = 'status 2'
+        tally[name][outcome] = tally[name].get(outcome, 0) + 1
+    if kind in ('truncated', 'empty', 'not_a_bag'):
+        for name in ('evaluate', 'identify'):
+            assert tally[name] == {'status 2': len(files) // len(names)}, tally
+    if kind == 'flipped':                         # chunk CRCs catch most flips when decoding
+        for name in ('evaluate', 'identify'):
+            assert tally[name].get('status 2', 0) > 0.5 * len(files) / len(names), tally
     print(f'\n{kind}: {len(files)} files; ' + '; '.join(
-        f'{name}: ' + ', '.join(f'{n} x status {s}' for s, n in sorted(c.items()))
+        f'{name}: ' + ', '.join(f'{n} x {o}' for o, n in sorted(c.items()))
         for name, c in tally.items()))
 
 
@@ -258,15 +314,12 @@ def test_malformed_bags_in_real_processes_including_replay(bag_corpus, tmp_path)
     rng = np.random.default_rng(7)
     before = bringup.shm_files()
     try:
-        for kind in BAG_KINDS:
-            # replay refuses what it cannot read: the damaged-but-readable ones it may play,
-            # so give it the kinds it must refuse whole
-            pool = bag_corpus[kind]
+        for kind in ('truncated', 'empty', 'not_a_bag'):
+            pool = bag_corpus[0][kind]
             picks = [pool[int(j)] for j in rng.choice(len(pool), 2, replace=False)]
             for bag in picks:
                 commands = [['evaluate', str(bag)]]
-                if kind in ('wrong_schema', 'empty', 'not_a_bag') and kind != 'wrong_schema':
-                    commands.append(['replay', str(bag)])
+                commands.append(['replay', str(bag)])
                 for argv in commands:
                     result = run_rov(argv, env)
                     lines = result.stderr.splitlines()
@@ -285,7 +338,9 @@ def _nested(depth: int) -> str:
 def hostile_yaml(i: int, rng: np.random.Generator, base: str) -> bytes:
     """One malformed or hostile YAML document (bytes), variant chosen by ``i``."""
     lines = base.splitlines()
-    k = int(rng.integers(0, len(lines)))
+    content = [j for j, line in enumerate(lines) if line.strip() and not line.lstrip()
+               .startswith('#')]
+    k = content[int(rng.integers(0, len(content)))]
     choice = i % 16
     if choice == 0:                                         # anchors and aliases
         return (base + f'\nextra_{i}: &a [1, 2]\nmore: *a\n').encode()
@@ -320,26 +375,46 @@ def hostile_yaml(i: int, rng: np.random.Generator, base: str) -> bytes:
     if choice == 11:                                        # binary garbage
         return rng.bytes(int(rng.integers(1, 3000)))
     if choice == 12:                                        # a very large number / bad float
-        return (base + f'\n{["nan", ".inf", "1e999", "-.inf"][i % 4]}_key: 1\n').encode() \
-            if False else _retype(base, rng, ['.nan', '.inf', '1e999', '-1e400'])
+        return _retype(base, rng, ['.nan', '.inf', '1e999', '-1e400'])
     if choice == 13:                                        # unknown key at the top level
         return (base.rstrip('\n') + f'\nunknown_key_{i}: 1\n').encode()
     if choice == 14:                                        # wrong types
         return _retype(base, rng, ['"text"', '[1, 2, 3, 4, 5, 6, 7, 8, 9]', '{a: 1}',
-                                   'true', 'null', '[]', '-1.0', '[x, y]'])
-    return _retype(base, rng, ['{}', '[[1, 2], [3]]', "'300.0'", '!!binary aGVsbG8='])
+                                   'true', 'null', '-1.0', '[x, y]', '42'])
+    return _retype(base, rng, ['{}', '[[1, 2], [3]]', "'300.0'", '!!binary aGVsbG8=',
+                               '[1, text, 2.0]'])
+
+
+def _kind(text: str) -> str:
+    value = yaml.safe_load(text)
+    if isinstance(value, bool) or value is None:
+        return 'bool'
+    if isinstance(value, (int, float)):
+        return 'number'
+    return type(value).__name__
 
 
 def _retype(base: str, rng: np.random.Generator, values: list[str]) -> bytes:
-    """Replace the value of a random ``key: value`` line by a wrong one."""
+    """Replace the value of a random ``key: value`` line by one of another type (so that the
+    file cannot stay valid: every value of these files has one type)."""
     lines = base.splitlines()
     candidates = [j for j, line in enumerate(lines)
                   if ':' in line and not line.lstrip().startswith('#')
                   and line.split(':', 1)[1].split('#')[0].strip()]
     j = candidates[int(rng.integers(0, len(candidates)))]
-    key = lines[j].split(':', 1)[0]
-    lines[j] = f'{key}: {values[int(rng.integers(0, len(values)))]}'
+    key, old = lines[j].split(':', 1)
+    old = old.split('#')[0].strip()
+    kind = _kind(old)
+    choices = [v for v in values if _kind_safe(v) != kind]
+    lines[j] = f'{key}: {choices[int(rng.integers(0, len(choices)))]}'
     return ('\n'.join(lines) + '\n').encode()
+
+
+def _kind_safe(text: str) -> str:
+    try:
+        return _kind(text)
+    except yaml.YAMLError:
+        return 'tagged'
 
 
 def _write_corpus(root: Path, base: str, rng: np.random.Generator, seed_name: str

@@ -116,6 +116,14 @@ def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> N
         assert 'needs 3 windows' in row[4] or 'not in this study' in row[4] or (
             row[1].startswith('The ')), row
     check_figures(out, ['el', 'anl'], ['surge'])
+    # --offline in the same directory keeps the ROS bags and compares with them.
+    offline = study('--offline', '--overwrite', '--out', str(out), '--duration', '10',
+                    '--laws', 'el', 'anl', '--dofs', 'surge')
+    assert offline.returncode == 0, offline.stderr
+    results = json.loads((out / 'results.json').read_text())
+    assert results['source'] == 'offline'
+    assert set(results['ros_vs_offline']['per_law']) == {'el', 'anl'}
+    assert results['ros_vs_offline']['max_difference'] < 1e-9
 
 
 def _alive(pid: int) -> bool:

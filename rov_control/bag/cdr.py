@@ -676,7 +676,11 @@ def _text(col: np.ndarray) -> NDArray[np.str_]:
 
 def _string(arr: np.ndarray, layout: _Layout, name: str) -> NDArray[np.str_]:
     if name in layout.names:
-        return _text(arr[name])
+        col = arr[name]
+        if col.shape[0] > 1 and bool(np.all(col == col[0])):   # the usual case: one value,
+            first = _text(col[:1])                              # decoded once
+            return np.full(col.shape[0], first[0], dtype=first.dtype)
+        return _text(col)
     return np.full(arr.shape[0], '', dtype=np.str_)
 
 
@@ -693,15 +697,18 @@ def _assemble(
     if len(parts) == 1 and np.array_equal(parts[0][0], np.arange(n)):
         return {key: np.ascontiguousarray(col) for key, col in parts[0][1].items()}
     order = np.concatenate([idx for idx, _ in parts])
-    inverse = np.empty(n, dtype=np.int64)
-    inverse[order] = np.arange(n, dtype=np.int64)
+    inverse: np.ndarray | None = None            # None: the parts are already in order
+    if not np.array_equal(order, np.arange(n)):
+        inverse = np.empty(n, dtype=np.int64)
+        inverse[order] = np.arange(n, dtype=np.int64)
     out: dict[str, np.ndarray] = {}
     for key in parts[0][1]:
         cols = [cols[key] for _, cols in parts]
         shapes = {c.shape[1:] for c in cols}
         if len(shapes) > 1:
             raise BagFormatError(f'{key}: messages disagree in size {sorted(shapes)}')
-        out[key] = np.concatenate(cols)[inverse]
+        column = np.concatenate(cols)
+        out[key] = column if inverse is None else column[inverse]
     return out
 
 

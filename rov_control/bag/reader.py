@@ -34,6 +34,8 @@ if TYPE_CHECKING:
     from types import TracebackType
 
 _MAX_CHUNK = 4 << 30
+# libyaml's safe loader when PyYAML has it (the same documents, ~10x faster than pure Python)
+_SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 _OP_NAMES = {
     0x01: 'Header', 0x02: 'Footer', 0x03: 'Schema', 0x04: 'Channel', 0x05: 'Message',
     0x06: 'Chunk', 0x07: 'MessageIndex', 0x08: 'ChunkIndex', 0x09: 'Attachment',
@@ -346,7 +348,7 @@ def _resolve(path: Path) -> tuple[Path, Path | None]:
 
 def _load_metadata_yaml(meta: Path) -> dict[str, object]:
     try:
-        doc = yaml.safe_load(meta.read_text(encoding='utf-8'))
+        doc = yaml.load(meta.read_text(encoding='utf-8'), Loader=_SAFE_LOADER)
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise BagFormatError(f'{meta}: not valid YAML ({first})') from None
@@ -550,7 +552,7 @@ class BagReader:
         for name, data in records:
             if name == ROSBAG2_RECORD and 'serialized_metadata' in data:
                 try:
-                    info = yaml.safe_load(data['serialized_metadata'])
+                    info = yaml.load(data['serialized_metadata'], Loader=_SAFE_LOADER)
                 except yaml.YAMLError:
                     break
                 custom = info.get('custom_data') if isinstance(info, dict) else None
@@ -584,16 +586,33 @@ class BagReader:
             raise BagFormatError(f'{self.path}: chunk at offset {chunk.ref.offset}: {exc}') \
                 from None
 
+    def _encoding_problem(self, cid: int) -> str | None:
+        """Why the payloads of channel ``cid`` are not ROS 2 CDR of a ros2msg schema, or None."""
+        channel = self._channels[cid]
+        if channel.message_encoding != 'cdr':
+            return f'message encoding {channel.message_encoding!r} is not cdr'
+        schema = self._schemas.get(channel.schema_id)
+        if schema is not None and schema.encoding not in ('ros2msg', 'ros2idl'):
+            return f'schema encoding {schema.encoding!r} is not ros2msg'
+        return None
+
     def _channel_ids(self, topics: Iterable[str] | None) -> dict[int, str]:
+        """Channel ids of ``topics`` (all CDR topics if None); BagFormatError for a requested
+        topic whose payloads are not CDR."""
         if topics is None:
-            return {cid: name for name, cid in self._by_topic.items()}
+            return {cid: name for name, cid in self._by_topic.items()
+                    if self._encoding_problem(cid) is None}
         if isinstance(topics, str):
             topics = [topics]
         out = {}
         for name in topics:
             if name not in self._by_topic:
                 raise BagError(f'{self.path}: no topic {name!r}')
-            out[self._by_topic[name]] = name
+            cid = self._by_topic[name]
+            problem = self._encoding_problem(cid)
+            if problem is not None:
+                raise BagFormatError(f'{self.path}: {name}: {problem}')
+            out[cid] = name
         return out
 
     def _locate(
@@ -726,7 +745,7 @@ class BagReader:
         if decoder is None:
             raise BagFormatError(f'{self.path}: no array decoder for {msgtype} ({topic}); '
                                  f'known: {", ".join(sorted(DECODERS))}')
-        cid = self._by_topic[topic]
+        cid = next(iter(self._channel_ids([topic])))
         times: list[np.ndarray] = []
         parts: list[CdrBatch] = []
         for chunk in self._chunks:
@@ -737,6 +756,8 @@ class BagReader:
             offs, sizes = self._locate(raw, entries, cid)
             times.append(entries[:, 0].astype(np.int64))
             parts.append(CdrBatch(np.frombuffer(raw, dtype=np.uint8), offs, sizes))
+        order = sorted(range(len(times)), key=lambda i: int(times[i][0]))  # see below
+        times, parts = [times[i] for i in order], [parts[i] for i in order]
         t = np.concatenate(times) if times else np.zeros(0, dtype=np.int64)
         payloads: CdrBatch | CdrSegments = CdrSegments(tuple(parts))
         if self._loose.get(cid) or (t.shape[0] > 1 and np.any(np.diff(t) < 0)):
@@ -760,7 +781,7 @@ class BagReader:
                 raise BagError(f'{self.path}: no topic {topic!r}')
             if self.topics[topic].msgtype not in DECODERS:
                 return {name: self.read_topic_arrays(name) for name in names}
-        wanted = {self._by_topic[name]: name for name in names}
+        wanted = self._channel_ids(names)
         times: dict[str, list[np.ndarray]] = {name: [] for name in names}
         parts: dict[str, list[CdrBatch]] = {name: [] for name in names}
         for chunk in self._chunks:
@@ -776,6 +797,12 @@ class BagReader:
                 parts[wanted[cid]].append(CdrBatch(buf, offs, sizes))
         out: dict[str, TopicArrays] = {}
         for name in names:
+            # chunks are listed by their start time, the earliest message of any topic in
+            # them: one topic's messages can come in a later-listed chunk first, so order the
+            # parts by their own first log time
+            order = sorted(range(len(times[name])), key=lambda i: int(times[name][i][0]))
+            times[name] = [times[name][i] for i in order]
+            parts[name] = [parts[name][i] for i in order]
             t = np.concatenate(times[name]) if times[name] else np.zeros(0, dtype=np.int64)
             if self._loose.get(self._by_topic[name]) or (
                     t.shape[0] > 1 and np.any(np.diff(t) < 0)):

@@ -32,6 +32,7 @@ from .writer import (
     custom_data_from_records,
     dump_bag_information,
     McapFileWriter,
+    parse_qos_yaml,
     ROSBAG2_RECORD,
     TopicRecord,
     write_metadata_yaml,
@@ -113,7 +114,7 @@ def recover_bag(path: str | os.PathLike[str], *, compression: str = 'zstd') -> R
             with BagReader(mcap, strict=True) as reader:
                 usable = reader.problem is None
                 topics = [
-                    TopicRecord(name, info.msgtype, reader.qos_profiles[name],
+                    TopicRecord(name, info.msgtype, _usable_qos(reader.qos_profiles[name]),
                                 _type_hash(info.msgtype, {}), info.count)
                     for name, info in reader.topics.items()
                 ]
@@ -196,7 +197,7 @@ def _rewrite(mcap: Path, scan: ScanResult, size: int, compression: str) -> Recov
         old = channels[reverse[new]]
         msgtype = schemas[old.schema_id].name if old.schema_id in schemas else ''
         topics.append(TopicRecord(
-            channel.topic, msgtype, channel.metadata.get('offered_qos_profiles', ''),
+            channel.topic, msgtype, _usable_qos(channel.metadata.get('offered_qos_profiles', '')),
             _type_hash(msgtype, channel.metadata), counts[new]))
     out.finish_chunk()
     info = bag_information(mcap.name, topics, out.start_ns, out.end_ns,
@@ -241,3 +242,12 @@ def _walk_chunk(
             topic, enc = b.string(), b.string()
             channels.setdefault(cid, ChannelInfo(cid, topic, sid, enc, b.string_map()))
         pos += 9 + length
+
+
+def _usable_qos(text: str) -> str:
+    """The offered QoS YAML of a channel, or '' when it is damaged (the messages are kept)."""
+    try:
+        parse_qos_yaml(text)
+    except ValueError:
+        return ''
+    return text

@@ -81,6 +81,8 @@ def format_results(results: Sequence[IdentificationResult], truth: np.ndarray | 
 
 
 def run(args: argparse.Namespace) -> int:
+    from numpy.linalg import LinAlgError
+
     from rov_control.cli.errors import CliError
     from rov_control import identification as ident
 
@@ -103,7 +105,11 @@ def run(args: argparse.Namespace) -> int:
     results = []
     for method in methods:
         fit = ident.adaptive_identify if method == 'adaptive' else ident.least_squares_identify
-        results.append(fit(data.tau, data.v, data.period, dof_names=data.dof_names))
+        try:
+            results.append(fit(data.tau, data.v, data.period, dof_names=data.dof_names))
+        except LinAlgError as error:        # e.g. constant thrust: singular regressor
+            raise CliError(f'{args.bag}: cannot identify ({method}): the recorded thrust and '
+                           f'velocity do not excite the model ({error})') from None
     if args.json:
         doc = {'bag': str(args.bag), 'samples': int(data.t.size), 'period_s': data.period,
                'results': [r.as_dict() for r in results]}

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+import signal
 from typing import Any
 
 from rov_control.cli.errors import CliError
@@ -55,8 +56,15 @@ def run(args: argparse.Namespace) -> int:
                            dofs=tuple(dict.fromkeys(args.dofs)) if args.dofs else None,
                            offline=args.offline, overwrite=args.overwrite,
                            jobs=args.jobs or default_jobs(), all_topics=args.all_topics)
+
+    def terminate(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt             # SIGTERM stops the study as Ctrl-C does
+
+    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         result = run_study(options)
     except StudyError as error:
         raise CliError(str(error)) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     return 0 if all(c.verdict != 'FAIL' for c in result.claims) else 1

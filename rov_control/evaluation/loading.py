@@ -260,6 +260,9 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
     """
     path = Path(path)
     with BagReader(path) as reader:
+        if reader.problem:                  # read partially: refuse rather than mislead
+            raise BagFormatError(f'{reader.path}: damaged bag ({reader.problem}); '
+                                 f'`rov bag recover {path}` rebuilds what it can')
         metadata = dict(reader.metadata)
         present = reader.topics
 

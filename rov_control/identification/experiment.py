@@ -267,13 +267,16 @@ def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
     samples before the first command are dropped. Raises ValueError (naming the bag) when a
     topic is missing or the odometry is not uniformly sampled.
     """
-    from rov_control.bag import BagReader
+    from rov_control.bag import BagFormatError, BagReader
     from rov_control.evaluation.loading import (dof_names_from_metadata, held_values,
                                                 ODOMETRY, plant_from_metadata, WRENCH)
     from rov_control.frames import join_dofs
 
     path = Path(path)
     with BagReader(path) as reader:
+        if reader.problem:                  # read partially: refuse rather than mislead
+            raise BagFormatError(f'{reader.path}: damaged bag ({reader.problem}); '
+                                 f'`rov bag recover {path}` rebuilds what it can')
         for topic, msgtype in ((odom, ODOMETRY), (cmd_wrench, WRENCH)):
             info = reader.topics.get(topic)
             if info is None or info.msgtype != msgtype or info.count == 0:

@@ -52,6 +52,7 @@ from rov_control.control_config import controller_from_mapping, ControllerConfig
 from rov_control.laws import LAW_KEYS
 from rov_control.bag.cdr import decode_multidof_trajectory
 from rov_control.bag.errors import BagFormatError
+from rov_control.nodes import controller_options
 from rov_control.nodes import conversions as conv
 from rov_control.nodes import diagnostics as diag
 from rov_control.nodes import validation as val
@@ -228,6 +229,8 @@ class ControllerNode(Node):
                                                read_only=True).descriptor()).value
         conv.dof_slots(names)
         values = declare(self, parameter_specs(names))
+        option_values = declare(self, [Spec(*row) for row in controller_options.parameter_rows(
+            len(names))])    # safeguards, velocity from position: nodes.controller_options
         self._params = Validated(self, values, lambda v: parse_config(v, names), self._apply)
         cfg = self._params.config
         n = len(names)
@@ -244,6 +247,11 @@ class ControllerNode(Node):
         self._last_odom_wall: float | None = None
         self._status = diag.NodeStatus(self.get_fully_qualified_name())
         self._apply(cfg, ())
+        self._opts: controller_options.ControllerOptionState | None = None
+        self._options = Validated(
+            self, {**values, **option_values}, lambda v: controller_options.parse_options(
+                v, n, period=float(v['control_period'])), self._apply_options)
+        self._apply_options(self._options.config, ())
         self._warm_up()
         self._cmd = conv.wrench_message(cfg.body_frame)
         self._zero_cmd = conv.wrench_message(cfg.body_frame)
@@ -284,6 +292,19 @@ class ControllerNode(Node):
         if changed:
             self.get_logger().info(f'parameters {list(changed)} applied; laws now '
                                    f'{[law.key for law in c.laws]}')
+
+    def _apply_options(self, options: controller_options.ControllerOptions,
+                       changed: Sequence[str]) -> None:
+        """Post-set of the option parameters; Psi^(0) is projected onto the bounds at start and
+        whenever psi_hat0 is set (after :meth:`_apply` reset Psi^ to it)."""
+        self._opts = controller_options.ControllerOptionState.install(
+            self._opts, options, self._cfg.control_period, self._is_angle)
+        if self._opts is not None and (not changed or any(
+                name.startswith('psi_hat0.') for name in changed)):
+            self._psi_hat = self._opts.project(self._law, self._psi_hat)
+        changed = [name for name in changed if name in controller_options.PARAMETER_NAMES]
+        if changed:
+            self.get_logger().info(f'options {changed} applied')
 
     def _warm_up(self) -> None:
         """Load the compiled kernels now, not in the first control cycle."""
@@ -356,6 +377,8 @@ class ControllerNode(Node):
         if self._wait and self._sampler is None and self._pending is None:
             return
         conv.read_odometry(msg, self._slots, self._x[0], self._v[0])
+        if self._opts is not None:          # position-only sensing: v <- v^ (filtered diff.)
+            self._opts.estimate_velocity(self._x, self._v)
         if self._pending is not None:
             self._sampler, self._pending = ReferenceSampler(self._pending, ns), None
         if self._sampler is not None:
@@ -377,6 +400,10 @@ class ControllerNode(Node):
         if (np.abs(tau) > self._max_tau).any():
             tau = np.clip(tau, -self._max_tau, self._max_tau)
             self._status.count('tau_clipped')
+        if self._opts is not None:          # safeguards of the adaptive update
+            psi_next = self._opts.guard(self._law, self._psi_hat, psi_next,
+                                        self._cfg.controller.psi_hat0[None], tau, dx, dv,
+                                        self._eps)
         self._last_ns = ns
         self._status.count('cmd_wrench')
         self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau[0]))   # plant steps

@@ -269,7 +269,7 @@ def test_the_cli_writes_tables_plots_and_summary(tmp_path, tiny_study, monkeypat
     assert 'Findings' in (tmp_path / 'summary.md').read_text()
 
 
-def test_the_ros_bring_up_refuses_options_the_nodes_do_not_run() -> None:
+def test_the_ros_bring_up_maps_the_options_onto_node_parameters() -> None:
     from rov_control.bringup import scenario_node_parameters
 
     plain = scenarios_from_document(section4(5.0), base_dir=SCENARIOS)[0]
@@ -280,5 +280,7 @@ def test_the_ros_bring_up_refuses_options_the_nodes_do_not_run() -> None:
     assert params['controller']['model.mass'] == list(0.5 * model_only.plant.mass)
     noisy = scenarios_from_document(section4(5.0, sensing={'position_noise': [0.01] * 4}),
                                     base_dir=SCENARIOS)[0]
-    with pytest.raises(ValueError, match='offline only'):
-        scenario_node_parameters(noisy)
+    params = scenario_node_parameters(noisy)          # sensing is plant parameters
+    assert params['plant']['position_noise'] == [0.01] * 4
+    assert params['plant']['noise_seed'] == 0
+    assert 'safeguards.sigma' not in params['controller']
