@@ -89,9 +89,11 @@ def bare_responder(graph: bringup.NodeGraph, ns: str) -> bringup.Child:
 
 
 def realtime_run(session: harness.Session, probe: harness.Probe, ns: str, bare: bool,
-                 seconds: float) -> dict[str, Any]:
+                 seconds: float, source: Path | None = None) -> dict[str, Any]:
     statuses = probe.collect(DiagnosticArray, f'/{ns}/plant/status', 100)
     with session.graph(ns) as graph:
+        if source is not None:
+            graph.cwd = source                   # python -m finds the modules there first
         if bare:
             answer = [bare_responder(graph, ns)]
         else:
@@ -213,6 +215,9 @@ def main(argv: list[str] | None = None) -> int:
                                                               args.seconds)
                 results['realtime_bare'] = realtime_run(session, probe, 'rt_bare', True,
                                                         args.seconds)
+                if args.baseline is not None:
+                    results['realtime_baseline'] = realtime_run(
+                        session, probe, 'rt_base', False, args.seconds, args.baseline)
             rounds: dict[str, list[dict[str, Any]]] = {}
             plan = [('lockstep_controller', 'ours', None), ('lockstep_plant_bare', 'plant', None),
                     ('lockstep_bare_pair', 'bare-pair', None)]
@@ -242,7 +247,10 @@ def main(argv: list[str] | None = None) -> int:
             rc['latency_p99_us'] / rb['latency_p99_us'])
         print('realtime 1 kHz          rate[Hz] dropped overrun  p50[us]  p99[us]  max[us] '
               'cpu plant% cpu answer%')
-        for label, r in (('plant+controller', rc), ('plant+bare responder', rb)):
+        rows = [('plant+controller', rc), ('plant+bare responder', rb)]
+        if 'realtime_baseline' in results:
+            rows.append(('baseline plant+ctrl', results['realtime_baseline']))
+        for label, r in rows:
             print(f'{label:<22} {r["rate_hz"]:9.1f} {r["dropped"]:7d} {r["overruns"]:7d} '
                   f'{r["latency_p50_us"]:8.0f} {r["latency_p99_us"]:8.0f} '
                   f'{r["latency_max_us"]:8.0f} {r["cpu_plant_pct"]:10.1f} '

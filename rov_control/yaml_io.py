@@ -12,6 +12,7 @@ import yaml
 from rov_sim.validation import ConfigError
 
 MAX_YAML_BYTES = 4 * 1024 * 1024
+MAX_DEPTH = 100                 # nesting levels of mappings and sequences
 
 
 class _NoAliasLoader(yaml.SafeLoader):
@@ -32,9 +33,31 @@ _NoAliasLoader.add_implicit_resolver(
     list('-+0123456789'))
 
 
+def _too_deep(text: str) -> bool:
+    """True if collections nest deeper than MAX_DEPTH (found by libyaml's event parser, fast
+    and not recursive; without libyaml the composer's RecursionError still catches it)."""
+    loader = getattr(yaml, 'CSafeLoader', None)
+    if loader is None:
+        return False
+    depth = 0
+    try:
+        for event in yaml.parse(text, Loader=loader):
+            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    return True
+            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                depth -= 1
+    except yaml.YAMLError as error:   # libyaml stops at its own limit (1000 levels)
+        return 'nesting depth' in str(error)   # else reported with its line by the loader
+    return False
+
+
 def load_yaml_text(text: str, source: str = '<string>') -> Any:
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(source, f'file larger than {MAX_YAML_BYTES} bytes')
+    if _too_deep(text):
+        raise ConfigError(source, f'YAML nested too deeply (more than {MAX_DEPTH} levels)')
     try:
         return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 - a SafeLoader subclass
     except ConfigError as error:

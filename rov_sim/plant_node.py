@@ -25,6 +25,9 @@ The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``subs
   a counter; the last good command stays (lockstep: the step advances with it). Whatever
   happens, the integrator only ever sees a finite tau within +-``max_thrust``.
 - ``/diagnostics``: status (command timeout, misses), rates, rejections per reason (1 Hz).
+- Beyond the paper, off by default (:mod:`rov_sim.plant_options`): thrusters (``thrust_*``),
+  noisy and delayed odometry (``position_noise``, ``velocity_noise``, ``noise_seed``,
+  ``measurement_delay_steps``) and a current (``current``, ``current_sigma``, ...).
 """
 
 from __future__ import annotations

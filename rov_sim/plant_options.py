@@ -353,4 +353,3 @@ class PlantOptionState:
         """The vehicle back at rest: no thrust applied (the current and the delay line go on)."""
         self.u_prev[:] = 0.0
         self.tau_a[:] = 0.0
-

@@ -318,8 +318,7 @@ def test_malformed_bags_in_real_processes_including_replay(bag_corpus, tmp_path)
             pool = bag_corpus[0][kind]
             picks = [pool[int(j)] for j in rng.choice(len(pool), 2, replace=False)]
             for bag in picks:
-                commands = [['evaluate', str(bag)]]
-                commands.append(['replay', str(bag)])
+                commands = [['evaluate', str(bag)], ['replay', str(bag)]]
                 for argv in commands:
                     result = run_rov(argv, env)
                     lines = result.stderr.splitlines()
@@ -359,8 +358,9 @@ def hostile_yaml(i: int, rng: np.random.Generator, base: str) -> bytes:
     if choice == 5:                                         # not UTF-8
         return base.encode()[:int(rng.integers(0, len(base)))] + b'\xff\xfe\x80' + \
             rng.bytes(int(rng.integers(0, 50)))
-    if choice == 6:                                         # broken syntax: unclosed flow
-        lines[k] = lines[k] + ' [1, 2'
+    if choice == 6:                                         # broken syntax: unclosed quote
+        indent = lines[k][:len(lines[k]) - len(lines[k].lstrip())]
+        lines.insert(k, f'{indent}broken_{i}: "never closed')
         return '\n'.join(lines).encode()
     if choice == 7:                                         # tab indentation
         lines[k] = '\t' + lines[k]
@@ -485,7 +485,7 @@ def test_malformed_parameter_yaml(tmp_path) -> None:
         total += len(files)
         for path in files:
             argv = ['run', f'--{node}-params', str(path), '--duration', '1.0',
-                    '--domain-id', '0']
+                    '--domain-id', str(150 + os.getpid() % 50)]
             if _refused(argv, path):
                 counts[node] = counts.get(node, 0) + 1
             else:

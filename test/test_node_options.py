@@ -110,7 +110,7 @@ def test_projection_keeps_the_initial_mass_estimate_positive() -> None:
     assert psi[0, 0, 0] == -5.0                   # the input is not modified
 
 
-# --- the node path equals the offline simulator ---------------------------------------------------
+# --- the node path equals the offline simulator ------------------------------------------------
 
 def run_node_path(s) -> dict[str, np.ndarray]:
     """Step the plant and controller option states exactly as the two nodes do."""

@@ -126,16 +126,15 @@ def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> N
     assert results['ros_vs_offline']['max_difference'] < 1e-9
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
+def _start_time(pid: int) -> str | None:
+    """The start time of process ``pid`` (None: no such live process); tells a PID reused by
+    another program apart from the one the study started."""
     try:
         with open(f'/proc/{pid}/stat') as stat:
-            return stat.read().rsplit(')', 1)[1].split()[0] != 'Z'
+            fields = stat.read().rsplit(')', 1)[1].split()
     except OSError:
-        return False
+        return None
+    return None if fields[0] in ('Z', 'X') else fields[19]
 
 
 def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) -> None:
@@ -145,7 +144,7 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
         [sys.executable, '-m', 'rov_control.cli.main', 'study', '--out', str(tmp_path / 's'),
          '--duration', '600', '--laws', 'el', '--dofs', 'surge'],
         cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    pids: set[int] = set()
+    pids: dict[int, str | None] = {}
     lines = []
     try:
         assert process.stderr is not None
@@ -154,13 +153,14 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
             lines.append(line)
             match = re.search(r'started \w+ \(pid (\d+)', line)
             if match:
-                pids.add(int(match.group(1)))
+                pid = int(match.group(1))
+                pids[pid] = _start_time(pid)
             if re.search(r't = +[0-9.]+ / 600 s simulated', line) and len(pids) == 4:
                 break
             assert time.monotonic() < deadline, ''.join(lines)
         else:
             pytest.fail('the study ended before it was interrupted:\n' + ''.join(lines))
-        ours = _shm_used_by(pids | {process.pid})
+        ours = _shm_used_by(set(pids) | {process.pid})
         assert ours                            # Fast DDS does use shared memory here
         process.send_signal(signal.SIGINT)
         rest = process.communicate(timeout=30.0)[1]
@@ -170,7 +170,8 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
             process.wait()
     assert process.returncode == 130, ''.join(lines) + rest
     assert 'interrupted' in rest
-    assert not [pid for pid in pids if _alive(pid)]
+    assert all(started is not None for started in pids.values()), pids
+    assert not [pid for pid, started in pids.items() if _start_time(pid) == started]
     # Of the files the study's processes used, none is left behind (other programs running
     # meanwhile may share a file, e.g. a port lock: those still in use are theirs).
     left = (bringup.shm_files() - shm_before) & ours

@@ -23,6 +23,9 @@ clock, so a lockstep run is deterministic.
   throttled warning, a counter per reason on ``/diagnostics``, and the state (Psi^, reference,
   held pose) stays as it was; a rejected odometry is answered with zero wrench.
 - tau is clipped to +-``max_thrust`` per DOF (counted), so no out-of-limit command leaves.
+- Beyond the paper, off by default (:mod:`rov_control.nodes.controller_options`): the
+  safeguards of the adaptive update (``safeguards.*``) and position-only sensing
+  (``velocity_from_position_cutoff_hz``).
 - Stale odometry: none received for ``odom_timeout`` [s] (steady clock; 0: off) -> zero wrench
   is commanded every 0.1 s, the ``odom_stale`` flag raised (ERROR) and logged once; the next
   valid odometry clears it. A restarted plant may restart its stamps: after a stale period any

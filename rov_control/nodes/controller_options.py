@@ -275,4 +275,3 @@ class ControllerOptionState:
     @property
     def active(self) -> bool:
         return self.guarding or self.options.estimating
-

@@ -27,6 +27,8 @@ def _flatten(tree: Mapping[Any, Any], prefix: str, out: dict[str, Any]) -> None:
             raise ConfigError(f'{prefix}{key!r}', 'parameter names must be non-empty strings')
         name = f'{prefix}{key}'
         if isinstance(value, Mapping):
+            if not value:
+                raise ConfigError(name, 'an empty mapping is not a parameter value')
             _flatten(value, f'{name}.', out)
         else:
             out[name] = value
@@ -39,19 +41,29 @@ def _kind(value: Any) -> type | None:
     return None
 
 
-def read_parameter_file(path: str | Path) -> dict[str, Any]:
-    """Flat ``{name: value}`` of every ros__parameters block in the file (later blocks win)."""
+def _applies(pattern: str, node: str | None) -> bool:
+    """Whether a parameter-file node key (``/**/plant``, ``/ns/plant``, ``/**``) names ``node``."""
+    last = pattern.rstrip('/').rsplit('/', 1)[-1]
+    return node is None or last in (node, '*', '**')
+
+
+def read_parameter_file(path: str | Path, node: str | None = None) -> dict[str, Any]:
+    """Flat ``{name: value}`` of the ros__parameters blocks in the file that apply to ``node``
+    (all if None; later blocks win)."""
     doc = load_yaml_file(path)
     if not isinstance(doc, Mapping) or not doc:
         raise ConfigError('<root>', 'must be a mapping of node names to {ros__parameters: ...}')
     values: dict[str, Any] = {}
-    for node, block in doc.items():
-        if not isinstance(node, str) or not isinstance(block, Mapping) or set(block) != {
+    for pattern, block in doc.items():
+        if not isinstance(pattern, str) or not isinstance(block, Mapping) or set(block) != {
                 'ros__parameters'}:
-            raise ConfigError(str(node), 'must be a mapping with the single key ros__parameters')
+            raise ConfigError(str(pattern), 'must be a mapping with the single key '
+                              'ros__parameters')
+        if not _applies(pattern, node):
+            continue
         params = block['ros__parameters']
         if not isinstance(params, Mapping):
-            raise ConfigError(f'{node}.ros__parameters', 'must be a mapping of parameters')
+            raise ConfigError(f'{pattern}.ros__parameters', 'must be a mapping of parameters')
         _flatten(params, '', values)
     for name, value in values.items():
         if isinstance(value, list):
@@ -86,8 +98,9 @@ def check_parameter_file(node: str, path: str | Path,
     (``plant``, ``controller`` or ``reference``) validly; ``overrides`` as given on the command
     line win over the file."""
     try:
-        values = read_parameter_file(path)
+        values = read_parameter_file(path, node)
         names = values.get('dof_names', list(DOF_NAMES))
+        values.pop('dof_names', None)
         if not isinstance(names, list) or not names or any(
                 not isinstance(n, str) or n not in DOF_NAMES for n in names) or len(
                 set(names)) != len(names):
@@ -112,8 +125,13 @@ def check_parameter_file(node: str, path: str | Path,
                 raise ConfigError(spec.name, f'must be a {expected.__name__} (got '
                                   f'{value!r:.60})')
             merged[spec.name] = value
-        merged.update(overrides or {})
-        parse(merged, names)
+        unknown = sorted(set(values) - set(merged) - {'use_sim_time'})
+        unknown = [n for n in unknown if not n.startswith('qos_overrides.')]
+        if unknown:                          # ROS would ignore it silently: a typo
+            raise ConfigError(unknown[0], f'not a parameter of the {node} node')
+        parse(merged, names)                 # the file alone, then as rov run overrides it
+        if overrides:
+            parse({**merged, **overrides}, names)
     except ConfigError as error:
         text = str(error)
         raise ConfigError(str(path), text[len(str(path)) + 2:] if text.startswith(
