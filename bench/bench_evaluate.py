@@ -139,14 +139,14 @@ def decode_rosbags(raw: dict[str, list[bytes]]) -> tuple[int, float]:
     return count, time.perf_counter() - start
 
 
-def read_rosbags(path: Path, sample: int) -> tuple[int, float]:
+def read_rosbags(path: Path, sample: int) -> tuple[int, float, float]:
     """rosbags' AnyReader + deserialize of the first ~``sample`` messages per topic (read
-    from the bag, as an evaluation with rosbags would); (count, s)."""
+    from the bag, as an evaluation with rosbags would); (count, s, CPU s)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import get_typestore, Stores
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     count = 0
     with AnyReader([path], default_typestore=store) as reader:
         for conn, _, data in reader.messages():
@@ -154,7 +154,7 @@ def read_rosbags(path: Path, sample: int) -> tuple[int, float]:
             count += 1
             if count >= sample * len(TOPICS):
                 break
-    return count, time.perf_counter() - start
+    return count, time.perf_counter() - start, time.process_time() - cpu
 
 
 def evaluate_process(path: Path) -> tuple[float, float]:
@@ -185,7 +185,7 @@ def main() -> int:
         raw = raw_messages(bag, args.sample)
         count, t_only = decode_only_ours(raw)
         _, t_rosbags = decode_rosbags(raw)
-        count_read, t_read_rosbags = read_rosbags(bag, args.sample)
+        count_read, t_read_rosbags, cpu_read_rosbags = read_rosbags(bag, args.sample)
         t_eval, cpu_eval = evaluate_process(bag)
     rows = [
         ('decode only: ours (vectorised)', count, t_only),
@@ -201,6 +201,8 @@ def main() -> int:
                  for name, c, t in rows],
         'speedup_decode': rates[rows[0][0]] / rates[rows[1][0]],
         'speedup_read_decode': rates[rows[2][0]] / rates[rows[3][0]],
+        # CPU time: wall times on a loaded machine include waiting for other processes
+        'speedup_read_decode_cpu': (total / cpu_ours) / (count_read / cpu_read_rosbags),
         'rosbags_whole_bag_s': total / rates[rows[3][0]], 'evaluate_s': t_eval,
         'evaluate_cpu_s': cpu_eval, 'ours_read_decode_cpu_s': cpu_ours,
         'load_average': os.getloadavg(), 'cpus': os.cpu_count(),
@@ -213,7 +215,9 @@ def main() -> int:
     print(f'speedup, decode only: {results["speedup_decode"]:.1f}x; read + decode: '
           f'{results["speedup_read_decode"]:.1f}x (target >= 5x); rosbags would read the whole '
           f'bag in {results["rosbags_whole_bag_s"]:.0f} s')
-    print(f'ours read+decode CPU time: {cpu_ours:.1f} s ({total / cpu_ours:,.0f} msg/s of CPU)')
+    print(f'ours read+decode CPU time: {cpu_ours:.1f} s ({total / cpu_ours:,.0f} msg/s of CPU); '
+          f'rosbags {count_read / cpu_read_rosbags:,.0f} msg/s of CPU: '
+          f'{results["speedup_read_decode_cpu"]:.1f}x by CPU time')
     print(f'rov evaluate of the whole bag (separate process): {t_eval:.1f} s wall, '
           f'{cpu_eval:.1f} s CPU (target <= 30 s)')
     load = os.getloadavg()

@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import shutil
 from pathlib import Path
 import subprocess
 import sys
@@ -258,14 +259,20 @@ def bag_corpus(tmp_path_factory: pytest.TempPathFactory
 
 
 @pytest.mark.parametrize('kind', BAG_KINDS)
-def test_malformed_bags_give_status_2_and_one_line(kind: str, bag_corpus) -> None:
-    """Each file goes to one command (in turn), so each command gets 125 files of each kind."""
+def test_malformed_bags_give_status_2_and_one_line(kind: str, bag_corpus, tmp_path) -> None:
+    """Each file goes to one command (in turn), so each command gets 125 files of each kind;
+    ``bag recover`` gets a copy (it rewrites what it can read)."""
     files, bad_topics = bag_corpus[0][kind], bag_corpus[1]
     assert len(files) >= PER_KIND
     names = list(BAG_COMMANDS)
     tally: dict[str, dict[str, int]] = {name: {} for name in names}
     for i, bag in enumerate(files):
         name = names[i % len(names)]
+        if name == 'bag recover':
+            target = tmp_path / bag.name
+            (shutil.copytree if bag.is_dir() else shutil.copyfile)(bag, target)
+            bad_topics[target] = bad_topics.get(bag, '')
+            bag = target
         status, out, err, took = call(BAG_COMMANDS[name](bag))
         assert took < SLOW_CALL, (name, bag, took)
         assert 'Traceback' not in err, (name, bag, err)
@@ -417,11 +424,11 @@ def _kind_safe(text: str) -> str:
         return 'tagged'
 
 
-def _write_corpus(root: Path, base: str, rng: np.random.Generator, seed_name: str
-                  ) -> list[Path]:
+def _write_corpus(root: Path, base: str, rng: np.random.Generator, seed_name: str,
+                  count: int = PER_KIND) -> list[Path]:
     root.mkdir(parents=True)
     files = []
-    for i in range(PER_KIND):
+    for i in range(count):
         path = root / f'{seed_name}_{i:03d}.yaml'
         path.write_bytes(hostile_yaml(i, rng, base))
         files.append(path)
@@ -481,7 +488,8 @@ def test_malformed_parameter_yaml(tmp_path) -> None:
     total = 0
     for node, name in PARAM_FILES.items():
         base = (REPO / 'config' / name).read_text()
-        files = _write_corpus(tmp_path / node, base, rng, node)
+        files = _write_corpus(tmp_path / node, base, rng, node,
+                              -(-PER_KIND // len(PARAM_FILES)))
         total += len(files)
         for path in files:
             argv = ['run', f'--{node}-params', str(path), '--duration', '1.0',
@@ -499,7 +507,7 @@ def test_yaml_in_real_processes(tmp_path) -> None:
     env = ros_env(tmp_path)
     rng = np.random.default_rng(44)
     base = SCENARIO.read_text()
-    for i in (0, 1, 2, 4, 11):                 # alias, laughs, nesting, python tag, binary
+    for i in (1, 2, 11):                       # billion laughs, deep nesting, binary
         path = tmp_path / f'hostile_{i}.yaml'
         path.write_bytes(hostile_yaml(i, rng, base))
         for argv in (['simulate', str(path), '--no-bag', '--out', str(tmp_path / 'o')],

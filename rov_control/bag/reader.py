@@ -623,7 +623,14 @@ class BagReader:
         offs = entries[:, 1].astype(np.int64)
         if offs.size and (offs.min() < 0 or offs.max() + 31 > buf.size):
             raise BagFormatError(f'{self.path}: message index points outside its chunk')
-        head = buf[offs[:, None] + np.arange(31)]
+        # opcode, record length and channel id of each record (the 11 bytes checked below):
+        # a strided view when the records are evenly spaced, else gathered
+        steps = np.diff(offs)
+        if offs.size > 1 and steps[0] >= 11 and np.all(steps == steps[0]):
+            head = np.ndarray((offs.size, 11), np.uint8, buffer=raw, offset=int(offs[0]),
+                              strides=(int(steps[0]), 1))
+        else:
+            head = buf[offs[:, None] + np.arange(11)]
         if np.any(head[:, 0] != 0x05):
             raise BagFormatError(f'{self.path}: message index points at no message record')
         lengths = head[:, 1:9].copy().view('<u8')[:, 0].astype(np.int64)

@@ -157,3 +157,34 @@ def test_invalid_options_are_refused_and_the_nodes_keep_running(ros_session, pro
             assert list(probe.get_parameters(f'/{ns}/{node}', [name])[0]) == value
         for child in children.values():
             assert child.returncode() is None, child.output()
+
+
+def test_realtime_run_with_every_option(ros_session, probe, scenario_path):
+    """Realtime mode with thrusters, noise, delay, a Gauss-Markov current, position-only sensing
+    and every safeguard: the loop runs, the nodes stay up, the plant ends cleanly."""
+    doc = copy.deepcopy(load_yaml_file(scenario_path))
+    doc.update(copy.deepcopy(OPTIONS), duration=1.5, seed=3, sensing={
+        'position_noise': [0.001], 'velocity_noise': [0.01], 'delay_steps': 2,
+        'velocity_from_position': {'cutoff_hz': 5.0}})
+    doc['disturbance']['gauss_markov'] = {'sigma': [5.0], 'time_constant': [2.0]}
+    doc['safeguards'].update(dead_zone=[0.001], sigma=[0.01])
+    doc['controller']['law'] = 'eanl'
+    scenario = scenarios_from_document(doc, base_dir=scenario_path.parent, name='realtime')[0]
+    params = scenario_node_parameters(scenario, mode='realtime', knot_spacing=0.05)
+    assert params['controller']['velocity_from_position_cutoff_hz'] == 5.0
+    ns = 'opt_realtime'
+    errors = probe.collect(JointState, f'/{ns}/controller/error', 1000)
+    with ros_session.graph('options-realtime') as graph:
+        controller = harness.node(graph, 'rov_control.nodes.controller_node',
+                                  name='controller', namespace=ns,
+                                  parameters=params['controller'])
+        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+                     namespace=ns, parameters=params['reference'])
+        probe.wait_for_publishers(f'/{ns}/controller/error')
+        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+                             parameters=params['plant'])
+        assert probe.wait_exit(plant, 30.0) == 0, plant.output()
+        assert controller.returncode() is None, controller.output()
+    assert len(errors) > 100
+    assert np.isfinite([m.effort[0] for m in errors]).all()
+    assert max(abs(m.effort[0]) for m in errors) <= 1.0e5
