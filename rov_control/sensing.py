@@ -98,16 +98,24 @@ def sensing_from_mapping(values: Any, n: int, *, period: float,
 def hash32(x):
     """lowbias32 (C. Wellons): a bijective 32-bit integer hash with good avalanche.
 
-    Products of two 32-bit words may pass 2^63 in int64 and wrap; only the low 32 bits are
-    kept, and those are the same wrapped or not, so compiled and pure Python agree.
+    The 32 x 32-bit products are formed from 16-bit halves (:func:`mul32`), so no intermediate
+    passes 2^48: int64 never wraps, compiled or pure Python.
     """
     x = x & 0xFFFFFFFF
     x = x ^ (x >> 16)
-    x = (x * 0x7FEB352D) & 0xFFFFFFFF
+    x = mul32(x, 0x7FEB352D)
     x = x ^ (x >> 15)
-    x = (x * 0x846CA68B) & 0xFFFFFFFF
+    x = mul32(x, 0x846CA68B)
     x = x ^ (x >> 16)
     return x
+
+
+@jit
+def mul32(x, c):
+    """(x * c) mod 2^32 for 0 <= x, c < 2^32 without a product above 2^48."""
+    low = x * (c & 0xFFFF)
+    high = ((x * (c >> 16)) & 0xFFFF) << 16
+    return (low + high) & 0xFFFFFFFF
 
 
 @jit

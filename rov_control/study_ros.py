@@ -285,7 +285,7 @@ class LawGraph:
             elif now - self.since > DRAIN_TIMEOUT:
                 self._fail('the recorder did not close the bag', self.children['recorder'])
         elif self.state == 'stopping':
-            if not self.graph.running() or now - self.since > 5.0:
+            if not self.graph.running() or now - self.since > 10.0:
                 self.finish()
         return self.state == 'done'
 
@@ -333,7 +333,7 @@ class LawGraph:
         if self.monitor is not None:
             self.monitor.close()
             self.monitor = None
-        return self.graph.shutdown(timeout=5.0, kill_timeout=2.0)
+        return self.graph.shutdown(timeout=10.0, kill_timeout=2.0)
 
     def _fail(self, reason: str, child: bringup.Child | None = None) -> None:
         tail = ''

@@ -1,4 +1,4 @@
-"""``/diagnostics`` for every node: status level, message rates, rejections per reason, stale flags.
+"""``/diagnostics`` of every node: status level, message rates, rejections per reason, stale flags.
 
 :class:`NodeStatus` is the bookkeeping (no ``rclpy``: unit-tested without ``rclpy.init``): the
 node counts the messages it accepts per stream, the messages it rejects per (topic, reason), and
@@ -36,7 +36,7 @@ class NodeStatus:
         self.hardware_id = hardware_id
         self.counts: dict[str, int] = {}
         self.rejections: dict[tuple[str, str], int] = {}
-        self.flags: dict[str, tuple[bool, int, str]] = {}
+        self.flags: dict[str, tuple[bool, bytes, str]] = {}
         self.values: dict[str, Any] = {}
         self.throttle = WarnThrottle()
         self._last_time = time.monotonic() if now is None else now
@@ -56,7 +56,7 @@ class NodeStatus:
     def rejected(self) -> int:
         return sum(self.rejections.values())
 
-    def set_flag(self, key: str, active: bool, *, level: int = WARN, message: str = '') -> bool:
+    def set_flag(self, key: str, active: bool, *, level: bytes = WARN, message: str = '') -> bool:
         """Raise or clear flag ``key``; True when that changed its state."""
         before = self.flags.get(key, (False, level, ''))[0]
         self.flags[key] = (bool(active), level, message)

@@ -76,8 +76,7 @@ def read_parameter_file(path: str | Path, node: str | None = None) -> dict[str, 
     return values
 
 
-def _node_parts(node: str) -> tuple[Callable[[int], list[Any]] | Callable[[Sequence[str]],
-                                                                            list[Any]],
+def _node_parts(node: str) -> tuple[Callable[..., list[Any]],
                                    Callable[[Mapping[str, Any], Sequence[str]], Any], bool]:
     """(parameter_specs, parse_config, specs take the names (not their count))."""
     if node == 'plant':

@@ -151,8 +151,8 @@ def test_controller_killed_plant_goes_to_zero_thrust(ros_session, probe, ledger)
     # (Table 3 surge: buoyancy -1.96 N moves it): the first step from which on every step is
     # zero-thrust motion must come within command_timeout (+ one period of detection).
     p = params['plant']
-    m, dq, dl, b = (np.array([[p[k][0]]]) for k in ('mass', 'quadratic_drag', 'linear_drag',
-                                                     'buoyancy'))
+    m, dq, dl, b = (np.array([[p[k][0]]])
+                    for k in ('mass', 'quadratic_drag', 'linear_drag', 'buoyancy'))
     period, substeps = 1.0 / p['rate'], p['substeps']
     after = [o for o in odometry if stamp_to_ns(o.header.stamp) > t_kill - 200_000_000]
 
@@ -208,8 +208,8 @@ def wait_output(probe: harness.Probe, child: Any, text: str, timeout: float) -> 
     assert text in child.output(), child.output()
 
 
-def test_recorder_sigkill_then_recover_loses_at_most_the_last_second(ros_session, probe,
-                                                                      ledger, tmp_path):
+def test_recorder_sigkill_then_recover_loses_at_most_the_last_second(
+        ros_session, probe, ledger, tmp_path):
     fault = ledger.inject('recorder_kill')
     ns = 'fault_rec'
     params = loop_parameters()
