@@ -21,7 +21,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/rov study --out $(STUDY)
+	$(BIN)/rov study --out $(STUDY) --overwrite
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider test
