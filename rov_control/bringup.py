@@ -18,7 +18,7 @@ import signal
 import subprocess
 import sys
 import time
-from typing import IO, Mapping, Sequence
+from typing import IO, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -90,12 +90,12 @@ def shm_files() -> set[str]:
         return set()
 
 
-def _files_in_use() -> set[str]:
-    """Names of /dev/shm files opened or mapped by any process we can inspect."""
+def shm_files_in_use(pids: Iterable[int] | None = None) -> set[str]:
+    """Names of /dev/shm files opened or mapped by ``pids`` (default: every process we can
+    inspect)."""
     used: set[str] = set()
-    for pid in os.listdir('/proc'):
-        if not pid.isdigit():
-            continue
+    candidates = [int(p) for p in os.listdir('/proc') if p.isdigit()] if pids is None else pids
+    for pid in candidates:
         try:
             for fd in os.listdir(f'/proc/{pid}/fd'):
                 target = os.readlink(f'/proc/{pid}/fd/{fd}')
@@ -116,7 +116,7 @@ def cleanup_shm(before: set[str]) -> list[str]:
     new = shm_files() - before
     if not new:
         return []
-    in_use = _files_in_use()
+    in_use = shm_files_in_use()
     removed = []
     for name in sorted(new - in_use):
         try:

@@ -160,7 +160,7 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
             assert time.monotonic() < deadline, ''.join(lines)
         else:
             pytest.fail('the study ended before it was interrupted:\n' + ''.join(lines))
-        ours = _shm_used_by(set(pids) | {process.pid})
+        ours = bringup.shm_files_in_use(set(pids) | {process.pid})
         assert ours                            # Fast DDS does use shared memory here
         process.send_signal(signal.SIGINT)
         rest = process.communicate(timeout=30.0)[1]
@@ -175,23 +175,4 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
     # Of the files the study's processes used, none is left behind (other programs running
     # meanwhile may share a file, e.g. a port lock: those still in use are theirs).
     left = (bringup.shm_files() - shm_before) & ours
-    assert not (left - bringup._files_in_use()), left
-
-
-def _shm_used_by(pids: set[int]) -> set[str]:
-    """Names of the /dev/shm files the processes ``pids`` have open or mapped."""
-    used = set()
-    for pid in pids:
-        try:
-            for fd in os.listdir(f'/proc/{pid}/fd'):
-                target = os.readlink(f'/proc/{pid}/fd/{fd}')
-                if target.startswith('/dev/shm/'):
-                    used.add(target[9:].split(' ')[0])
-            with open(f'/proc/{pid}/maps') as maps:
-                for line in maps:
-                    at = line.find('/dev/shm/')
-                    if at >= 0:
-                        used.add(line[at + 9:].split(' ')[0].strip())
-        except OSError:
-            continue
-    return used
+    assert not (left - bringup.shm_files_in_use()), left

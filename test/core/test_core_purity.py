@@ -1,4 +1,5 @@
-"""The numerical core imports numpy (and optionally numba), never rclpy or message packages."""
+"""The numerical core and the offline tools import numpy (numba, matplotlib, mcap), never rclpy
+or message packages: they run where ROS is not installed."""
 
 from __future__ import annotations
 
@@ -6,8 +7,16 @@ import subprocess
 import sys
 
 CORE_MODULES = ('rov_sim.params', 'rov_sim.dynamics', 'rov_sim.validation', 'rov_sim.jit',
-                'rov_control.laws', 'rov_control.reference', 'rov_control.sampled_data',
-                'rov_control.simulator', 'rov_control.scenario', 'rov_control.control_config')
+                'rov_sim.thrusters', 'rov_sim.plant_options', 'rov_control.laws',
+                'rov_control.reference', 'rov_control.sampled_data', 'rov_control.batch_kernel',
+                'rov_control.simulator', 'rov_control.scenario', 'rov_control.control_config',
+                'rov_control.options', 'rov_control.sensing', 'rov_control.disturbance',
+                'rov_control.safeguards', 'rov_control.frames', 'rov_control.claims',
+                'rov_control.robustness', 'rov_control.bag', 'rov_control.bag_export',
+                'rov_control.evaluation', 'rov_control.evaluation.plots',
+                'rov_control.identification', 'rov_control.nodes.controller_options',
+                'rov_control.cli.simulate', 'rov_control.cli.evaluate',
+                'rov_control.cli.identify', 'rov_control.cli.bag', 'rov_control.cli.robustness')
 
 
 def test_core_does_not_import_ros() -> None:
