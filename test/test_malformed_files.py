@@ -321,13 +321,15 @@ def test_malformed_bags_in_real_processes_including_replay(bag_corpus, tmp_path)
     rng = np.random.default_rng(7)
     before = bringup.shm_files()
     try:
-        for kind in ('truncated', 'empty', 'not_a_bag'):
+        for kind in BAG_KINDS:
             pool = bag_corpus[0][kind]
             picks = [pool[int(j)] for j in rng.choice(len(pool), 2, replace=False)]
             for bag in picks:
-                commands = [['evaluate', str(bag)], ['replay', str(bag)]]
-                for argv in commands:
+                for argv in (['evaluate', str(bag)], ['replay', str(bag)]):
                     result = run_rov(argv, env)
+                    assert 'Traceback' not in result.stderr, (argv, result.stderr)
+                    if result.returncode == 0 and kind in ('flipped', 'wrong_schema'):
+                        continue        # an undetectable flip, or a topic it does not read
                     lines = result.stderr.splitlines()
                     assert result.returncode == 2, (argv, result.stdout, result.stderr)
                     assert len(lines) == 1 and bag.name in lines[0], (argv, result.stderr)

@@ -348,9 +348,10 @@ def knots_from_points(points: TrajectoryPoints, slots: np.ndarray) -> tuple[int,
 # The lockstep and 1 kHz loops publish and take serialized messages (``publish(bytes)``,
 # ``create_subscription(..., raw=True)``): rclpy's conversion of an Odometry to and from its
 # Python object costs ~13 us and ~50 us per message, these codecs ~1-2 us. Each encoder starts
-# from rclpy's own serialization of the message built by the functions above (so the bytes are
-# exactly what ``publish(msg)`` would send) and overwrites the stamp and the values in place.
-# Decoders parse the strings of whatever the sender put there (XCDR1, little endian).
+# from rclpy's own serialization of the message built by the functions above (subscribers decode
+# exactly the message ``publish(msg)`` would send) and overwrites the stamp and values in place.
+# The views (:class:`OdometryView`, :class:`WrenchView`) decode received bytes into one reused
+# object that reads like the rclpy message, parsing whatever strings the sender put there.
 
 _TIME = struct.Struct('<iI')
 _U4 = struct.Struct('<I')
@@ -412,25 +413,6 @@ class OdometryCdr:
         return bytes(buf)
 
 
-def odometry_stamp_cdr(data: bytes) -> int:
-    """header.stamp [ns] of a serialized Odometry (or any stamped message)."""
-    sec, nanosec = _TIME.unpack_from(data, 4)
-    return sec * NS_PER_S + nanosec
-
-
-def read_odometry_cdr(data: bytes, slots: np.ndarray, x: np.ndarray, v: np.ndarray) -> None:
-    """:func:`read_odometry` of a serialized Odometry (struct.error if it is truncated)."""
-    pose = _doubles_at(_after_string(data, _after_string(data, 12)))
-    p = _POSE.unpack_from(data, pose)
-    twist = _VEC6.unpack_from(data, pose + 344)      # after the 36-double pose covariance
-    for j, slot in enumerate(slots.tolist()):
-        if slot == YAW:
-            x[j] = quaternion_to_yaw(p[3], p[4], p[5], p[6])
-            v[j] = twist[5]
-        else:
-            x[j], v[j] = p[slot], twist[slot]
-
-
 class WrenchCdr:
     """geometry_msgs/WrenchStamped with a fixed frame as CDR bytes (the controller's command)."""
 
@@ -451,14 +433,6 @@ class WrenchCdr:
         _TIME.pack_into(buf, 4, *divmod(int(ns), NS_PER_S))
         _VEC6.pack_into(buf, self._wrench, *values)
         return bytes(buf)
-
-
-def read_wrench_cdr(data: bytes, slots: np.ndarray, tau: np.ndarray) -> int:
-    """:func:`read_wrench` of a serialized WrenchStamped; returns its stamp [ns]."""
-    w = _VEC6.unpack_from(data, _doubles_at(_after_string(data, 12)))
-    for j, slot in enumerate(slots.tolist()):
-        tau[j] = w[5 if slot == YAW else slot]
-    return odometry_stamp_cdr(data)
 
 
 class ErrorCdr:

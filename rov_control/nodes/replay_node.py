@@ -27,10 +27,12 @@ from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 
 from rov_control import recording as rec
 from rov_control.bag import BagError, BagReader
+from rov_control.nodes import diagnostics as diag
 from rov_control.nodes.params import declare, Spec
 from rov_sim.validation import ConfigError
 
@@ -114,6 +116,16 @@ class ReplayNode(Node):
             self._reader = BagReader(self.cfg.bag)
         except BagError as error:
             raise ConfigError('bag', str(error)) from None
+        empty = 'has no messages' if self._reader.message_count == 0 else None
+        if self._reader.problem or empty:       # refuse a damaged bag rather than play part
+            self._reader.close()
+            raise ConfigError('bag', f'{self._reader.path}: ' + (empty or (
+                f'damaged bag ({self._reader.problem}); `rov bag recover {self.cfg.bag}` '
+                'rebuilds what it can')))
+        self._status = diag.NodeStatus(self.get_fully_qualified_name(),
+                                       hardware_id=str(self._reader.path))
+        self._diagnostics = self.create_publisher(DiagnosticArray, diag.TOPIC, 10)
+        self._status_wall = 0.0
         try:
             self.topics = self.cfg.options.select(self._reader.topics)
         except rec.RecordingError as error:
@@ -145,6 +157,7 @@ class ReplayNode(Node):
             now = time.monotonic_ns()
             if now >= target_ns:
                 return True
+            self.publish_status()
             wake = target_ns
             if self._clock_pub is not None:
                 bag_now = bag0 + int((now - wall0) * opts.rate)
@@ -152,6 +165,18 @@ class ReplayNode(Node):
                 wake = min(wake, now + int(NS_PER_S / opts.clock))
             time.sleep(min(MAX_SLEEP, max(0, wake - now) / NS_PER_S))
         return False
+
+    def publish_status(self, *, force: bool = False) -> None:
+        """/diagnostics about once a second (play() sleeps instead of spinning a timer)."""
+        now = time.monotonic()
+        if not force and now - self._status_wall < 1.0:
+            return
+        self._status_wall = now
+        self._status.counts['published'] = self.published
+        self._status.values['done'] = self.done
+        msg = DiagnosticArray(status=[self._status.build()])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(msg)
 
     def _publish_clock(self, bag_ns: int) -> None:
         self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(bag_ns, NS_PER_S)
@@ -202,6 +227,7 @@ class ReplayNode(Node):
         if not self.done:                       # reliable readers get the last messages too
             for pub in self._pubs.values():
                 pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+        self.publish_status(force=True)
         self.get_logger().info(f'replay {"interrupted" if self.done else "done"}: '
                                f'{self.published} messages published in {passes} pass(es)')
 
@@ -231,6 +257,9 @@ def main(args: Sequence[str] | None = None) -> int:
         node.play()
     except (ConfigError, ParameterException) as error:
         print(f'replay: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
+        status = EXIT_CONFIG
+    except BagError as error:                   # a chunk found corrupt while playing
+        print(f'replay: {" ".join(str(error).split())}', file=sys.stderr)
         status = EXIT_CONFIG
     except KeyboardInterrupt:
         pass

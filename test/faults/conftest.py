@@ -68,6 +68,7 @@ def ledger() -> Ledger:
     return LEDGER
 
 
+@pytest.hookimpl(trylast=True)
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     if LEDGER.faults:
         terminalreporter.write_line(LEDGER.line())
