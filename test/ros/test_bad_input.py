@@ -111,13 +111,16 @@ def test_controller_rejects_bad_odometry_and_references_and_watches_staleness(
             cmd = answer(msg)
             assert (cmd.wrench.force.x, cmd.wrench.force.y, cmd.wrench.force.z,
                     cmd.wrench.torque.z) == (0.0, 0.0, 0.0, 0.0)
-        expected = len(bad)
-        for data in (setpoint(5.0, times=()), setpoint(5.0, times=(0.0, 1.0, 1.0)),
-                     setpoint(5.0, frame=''), setpoint(math.nan), setpoint(1e6)):
-            ref_pub.publish(data)                # keep-last 1: one at a time
-            expected += 1
+        for data, reason in ((setpoint(5.0, times=()), 'empty_points'),
+                             (setpoint(5.0, times=(0.0, 1.0, 1.0)), 'time_order'),
+                             (setpoint(5.0, frame=''), 'frame_id'),
+                             (setpoint(math.nan), 'non_finite'), (setpoint(1e6), 'out_of_bounds')):
+            # keep-last 1: publish the next one only once this one was counted (a re-sent
+            # odometry is rejected again, so the total count cannot tell)
+            key = f'rejected.reference.{reason}'
+            ref_pub.publish(data)
             status = wait_status(probe, diagnostics, name, lambda s: int(values(s).get(
-                'rejected', 0)) >= expected, 20.0, f'{expected} rejections on /diagnostics')
+                key, 0)) >= 1, 20.0, f'{key} on /diagnostics')
         counted = values(status)
         for key in ('odom.non_finite', 'odom.frame_id', 'odom.quaternion', 'odom.out_of_bounds',
                     'odom.stamp_order', 'reference.empty_points', 'reference.time_order',
