@@ -1,8 +1,8 @@
 """``make bench``: run every benchmark in turn and merge their JSON reports.
 
-Each ``bench/bench_*.py`` is a script with ``--json PATH`` (and ``--quick``); this runner starts
-them one after the other (never in parallel: they measure time on a 2-core machine), prints their
-tables, and writes the merged results to ``--json``.
+Each ``bench/bench_*.py`` is a script; this runner starts them one after the other (never in
+parallel: they measure time on a 2-core machine) with the arguments in ARGUMENTS, prints their
+tables, and writes the merged JSON reports (of those that write one) to ``--json``.
 """
 
 from __future__ import annotations
@@ -16,8 +16,16 @@ import sys
 import tempfile
 
 HERE = Path(__file__).resolve().parent
-ORDER = ('bench_simulator', 'bench_bag', 'bench_evaluate', 'bench_nodes', 'bench_recorder',
-         'bench_robustness')
+# (arguments of a full run, arguments of a --quick smoke run); JSON is the path for --json.
+JSON = '{json}'
+ARGUMENTS: dict[str, tuple[list[str], list[str]]] = {
+    'bench_simulator': (['--json', JSON], ['--quick', '--json', JSON]),
+    'bench_bag': ([], ['20000']),
+    'bench_evaluate': (['--json', JSON], ['--duration', '120', '--json', JSON]),
+    'bench_nodes': (['--json', JSON], ['--quick', '--json', JSON]),
+    'bench_recorder': ([], ['--duration', '10']),
+    'bench_robustness': (['--json', JSON], ['--quick', '--json', JSON]),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--quick', action='store_true', help='small sizes (smoke run)')
     parser.add_argument('--only', nargs='*', default=None, help='benchmark names to run')
     args = parser.parse_args(argv)
-    names = [n for n in ORDER if (HERE / f'{n}.py').exists()]
+    names = [n for n in ARGUMENTS if (HERE / f'{n}.py').exists()]
     if args.only:
         names = [n for n in names if n in args.only or n.removeprefix('bench_') in args.only]
     merged: dict[str, object] = {}
@@ -38,9 +46,9 @@ def main(argv: list[str] | None = None) -> int:
         for name in names:
             print(f'\n=== {name} ===', flush=True)
             out = Path(tmp) / f'{name}.json'
-            command = [sys.executable, str(HERE / f'{name}.py'), '--json', str(out)]
-            if args.quick:
-                command.append('--quick')
+            full, quick = ARGUMENTS[name]
+            command = [sys.executable, '-m', f'bench.{name}'] + [
+                str(out) if a == JSON else a for a in (quick if args.quick else full)]
             code = subprocess.run(command, env=env, cwd=HERE.parent).returncode
             if code != 0:
                 failed.append(name)
