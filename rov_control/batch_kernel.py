@@ -57,11 +57,11 @@ PLANT_ARRAYS = ('law', 'kp', 'kd', 'epsilon', 'gamma', 'model', 'psi_hat0', 'mas
 
 @jit_parallel
 def simulate_kernel(law, kp, kd, eps, gamma, model, psi_hat0, mass, d_q, d_l, buoyancy,
-                   x0, v0, is_angle, ref, period, substeps, stride, final_steps, divergence,
-                   limit, rate_step, lag, band, sigma_x, sigma_v, delay, vel_gain,
-                   current, gm_sigma, gm_decay, psi_lo, psi_hi, dead_zone, leak, freeze,
-                   seed, stream, error_limit,
-                   rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi, metrics):
+                    x0, v0, is_angle, ref, period, substeps, stride, final_steps, divergence,
+                    limit, rate_step, lag, band, sigma_x, sigma_v, delay, vel_gain,
+                    current, gm_sigma, gm_decay, psi_lo, psi_hi, dead_zone, leak, freeze,
+                    seed, stream, error_limit,
+                    rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi, metrics):
     """Run B x D loops for ref.shape[0] samples.
 
     Per-(run, DOF) arrays (B, D) of the laws and plant ((B, D, 4) for gamma, model, psi_hat0),
@@ -254,15 +254,15 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
     metrics = np.zeros((n_b, n_d, len(ALL_METRICS)))
     a = {k: np.ascontiguousarray(arrays[k]) for k in PLANT_ARRAYS + OPTION_ARRAYS}
     simulate_kernel(a['law'], a['kp'], a['kd'], a['epsilon'], a['gamma'], a['model'],
-                   a['psi_hat0'], a['mass'], a['d_q'], a['d_l'], a['buoyancy'], a['x0'],
-                   a['v0'], np.ascontiguousarray(is_angle), np.ascontiguousarray(ref), period,
-                   substeps, stride, final_steps, divergence,
-                   a['limit'], a['rate_step'], a['lag'], a['band'], a['sigma_x'], a['sigma_v'],
-                   a['delay'], a['vel_gain'], a['current'], a['gm_sigma'], a['gm_decay'],
-                   a['psi_lo'], a['psi_hi'], a['dead_zone'], a['leak'], a['freeze'],
-                   a['seed'], a['stream'], a['error_limit'],
-                   rec['x'], rec['v'], rec['tau'], rec['tau_applied'], rec['dx'], rec['dv'],
-                   rec['psi_hat'], metrics)
+                    a['psi_hat0'], a['mass'], a['d_q'], a['d_l'], a['buoyancy'], a['x0'],
+                    a['v0'], np.ascontiguousarray(is_angle), np.ascontiguousarray(ref), period,
+                    substeps, stride, final_steps, divergence,
+                    a['limit'], a['rate_step'], a['lag'], a['band'], a['sigma_x'], a['sigma_v'],
+                    a['delay'], a['vel_gain'], a['current'], a['gm_sigma'], a['gm_decay'],
+                    a['psi_lo'], a['psi_hi'], a['dead_zone'], a['leak'], a['freeze'],
+                    a['seed'], a['stream'], a['error_limit'],
+                    rec['x'], rec['v'], rec['tau'], rec['tau_applied'], rec['dx'], rec['dv'],
+                    rec['psi_hat'], metrics)
     named = {name: metrics[..., c] for c, name in enumerate(ALL_METRICS)}
     named['final_steps'] = np.minimum(named['steps'], final_steps)
     return rec, named

@@ -20,6 +20,7 @@ from rov_sim.jit import jit
 
 PD, EL, NL, AEL, ANL, EANL = (int(law) for law in Law)
 
+
 @jit
 def law_step(code, dx, dv, v, v_d, vd_dot, model, psi_hat, kp, kd, gamma, eps, period,
              psi_next):

@@ -76,8 +76,11 @@ def read_parameter_file(path: str | Path, node: str | None = None) -> dict[str, 
     return values
 
 
-def _node_parts(node: str) -> tuple[Callable[..., list[Any]],
-                                   Callable[[Mapping[str, Any], Sequence[str]], Any], bool]:
+NodeParts = tuple[Callable[..., list[Any]], Callable[[Mapping[str, Any], Sequence[str]], Any],
+                  bool]
+
+
+def _node_parts(node: str) -> NodeParts:
     """(parameter_specs, parse_config, specs take the names (not their count))."""
     if node == 'plant':
         from rov_sim import plant_node as module

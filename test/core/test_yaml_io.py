@@ -11,8 +11,8 @@ from rov_sim.validation import ConfigError
 
 
 def test_exponent_floats_are_numbers() -> None:
-    assert load_yaml_text('a: [5e5, 1e-3, -2E+2, 1.5e3, 7]') == {'a': [5e5, 1e-3, -200.0,
-                                                                      1500.0, 7]}
+    loaded = load_yaml_text('a: [5e5, 1e-3, -2E+2, 1.5e3, 7]')
+    assert loaded == {'a': [5e5, 1e-3, -200.0, 1500.0, 7]}
 
 
 @pytest.mark.parametrize('text,problem', [
