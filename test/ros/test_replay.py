@@ -221,7 +221,9 @@ def test_controller_driven_by_a_replay_matches_the_original(ros_session, probe, 
         harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
                      namespace='orig', parameters=params['controller'])
         assert harness.wait_exit(plant, 60.0) == 0, plant.output()
-        n = int(round(2.0 / scenario.control_period))
+        # the first few errors may go out before DDS has matched the controller's new writer
+        # with the recorder's reader (volatile QoS): those are not the recorder's to keep
+        n = int(round(2.0 / scenario.control_period)) - 10
         probe.wait_for(lambda: _count(diagnostics, '/orig/recorder', '/orig/controller/error')
                        >= n, 20.0, f'{n} errors recorded')
         rec.process.send_signal(signal.SIGINT)
