@@ -84,8 +84,10 @@ def yaml_value(value: object) -> str:
 
 
 def shm_files() -> set[str]:
+    """Fast DDS files in /dev/shm: segments, port files and their ``sem.`` mutexes."""
     try:
-        return {p.name for p in SHM_DIR.iterdir() if p.name.startswith(SHM_PREFIX)}
+        return {p.name for p in SHM_DIR.iterdir()
+                if p.name.startswith(SHM_PREFIX) or p.name.startswith('sem.' + SHM_PREFIX)}
     except OSError:
         return set()
 
