@@ -49,12 +49,8 @@ LEDGER = Ledger()
 
 @pytest.fixture(scope='session')
 def ros_session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[harness.Session]:
-    session = harness.Session(tmp_path_factory.mktemp('faults'))
-    session.apply_to_this_process()
-    try:
+    with harness.running_session(tmp_path_factory.mktemp('faults')) as session:
         yield session
-    finally:
-        session.cleanup()
 
 
 @pytest.fixture

@@ -17,12 +17,8 @@ SCENARIO = Path(__file__).resolve().parent / 'scenario_surge.yaml'
 
 @pytest.fixture(scope='session')
 def ros_session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[harness.Session]:
-    session = harness.Session(tmp_path_factory.mktemp('ros'))
-    session.apply_to_this_process()
-    try:
+    with harness.running_session(tmp_path_factory.mktemp('ros')) as session:
         yield session
-    finally:
-        session.cleanup()
 
 
 @pytest.fixture

@@ -33,6 +33,17 @@ REPO = Path(__file__).resolve().parents[2]
 T = TypeVar('T')
 
 
+@contextmanager
+def running_session(tmp: Path) -> Iterator[Session]:
+    """A Session applied to this process, cleaned up (its /dev/shm files) at the end."""
+    session = Session(tmp)
+    session.apply_to_this_process()
+    try:
+        yield session
+    finally:
+        session.cleanup()
+
+
 def pick_domain_id() -> int:
     """A domain id for this session: 100 + pid % 100 (away from the default 0)."""
     return 100 + os.getpid() % 100
