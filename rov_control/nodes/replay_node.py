@@ -10,6 +10,10 @@ Each topic is offered with the QoS stored in the bag (a latched ``reference`` st
 ``wait_for_subscribers`` N: before starting, wait (at most ``wait_timeout`` s) until every
 publisher has N subscribers; ``delay`` [s] after that. The process exits 0 at the end of the
 bag (unless ``loop``), on SIGINT or SIGTERM.
+
+:meth:`ReplayNode.play` paces itself with sleeps rather than timers (a timer per message would
+cost more than the publishing), and gives the executor a non-blocking turn every
+``SERVE_PERIOD`` s, so that the node's parameter services answer while it plays.
 """
 
 from __future__ import annotations
@@ -20,11 +24,12 @@ from pathlib import Path
 import signal
 import sys
 import time
-from typing import Any, Iterator, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import rclpy
 from rclpy.context import Context
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -40,6 +45,7 @@ EXIT_CONFIG = 2
 NS_PER_S = 1_000_000_000
 MAX_SLEEP = 0.05
 ACK_TIMEOUT = 2.0   # [s] at the end, for reliable subscribers to acknowledge
+SERVE_PERIOD = 0.02  # [s] between the executor's turns while playing (service latency)
 
 
 def parameter_specs() -> list[Spec]:
@@ -112,6 +118,8 @@ class ReplayNode(Node):
         self.done = False
         self.exit_status = 0
         self.published = 0
+        self._serve: Callable[[], None] = lambda: None
+        self._served_ns = 0
         try:
             self._reader = BagReader(self.cfg.bag)
         except BagError as error:
@@ -157,6 +165,7 @@ class ReplayNode(Node):
             now = time.monotonic_ns()
             if now >= target_ns:
                 return True
+            self.serve(now)
             self.publish_status()
             wake = target_ns
             if self._clock_pub is not None:
@@ -165,6 +174,12 @@ class ReplayNode(Node):
                 wake = min(wake, now + int(NS_PER_S / opts.clock))
             time.sleep(min(MAX_SLEEP, max(0, wake - now) / NS_PER_S))
         return False
+
+    def serve(self, now_ns: int) -> None:
+        """Give the executor one non-blocking turn if ``SERVE_PERIOD`` has passed."""
+        if now_ns - self._served_ns >= SERVE_PERIOD * NS_PER_S:
+            self._served_ns = now_ns
+            self._serve()
 
     def publish_status(self, *, force: bool = False) -> None:
         """/diagnostics about once a second (play() sleeps instead of spinning a timer)."""
@@ -194,14 +209,19 @@ class ReplayNode(Node):
                 self.get_logger().warn(f'{short}: fewer than {need} subscribers after '
                                        f'{self.cfg.wait_timeout} s; starting anyway')
                 return False
+            self.serve(time.monotonic_ns())
             time.sleep(MAX_SLEEP)
         return True
 
     def _messages(self) -> Iterator[tuple[str, int, bytes]]:
         return self._reader.messages(list(self._pubs))
 
-    def play(self) -> None:
+    def play(self, executor: SingleThreadedExecutor | None = None) -> None:
+        """Replay the bag (every pass if ``loop``); ``executor`` (holding this node) is given a
+        turn every ``SERVE_PERIOD`` s meanwhile."""
         opts = self.cfg.options
+        if executor is not None:
+            self._serve = lambda: executor.spin_once(timeout_sec=0.0)
         self.wait_for_subscribers()
         if self.cfg.delay:
             self._sleep_until(time.monotonic_ns() + int(self.cfg.delay * NS_PER_S), 0, 0)
@@ -221,6 +241,8 @@ class ReplayNode(Node):
                     self._publish_clock(log_ns)
                 self._pubs[topic].publish(data)
                 self.published += 1
+                if not self.published % 64:     # a replay running behind never sleeps
+                    self.serve(time.monotonic_ns())
             passes += 1
             if not opts.loop:
                 break
@@ -244,6 +266,7 @@ def main(args: Sequence[str] | None = None) -> int:
     rclpy.init(args=list(sys.argv if args is None else args), context=context,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node: ReplayNode | None = None
+    executor: SingleThreadedExecutor | None = None
 
     def stop(signum: int, frame: object) -> None:
         if node is None:
@@ -254,7 +277,9 @@ def main(args: Sequence[str] | None = None) -> int:
     status = 0
     try:
         node = ReplayNode(context=context)
-        node.play()
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        node.play(executor)
     except (ConfigError, ParameterException) as error:
         print(f'replay: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
         status = EXIT_CONFIG
@@ -264,6 +289,8 @@ def main(args: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -85,11 +85,17 @@ def test_rate_two_takes_half_the_time(ros_session, probe, tmp_path):
         assert len(got) == N                                  # counts equal, no duplicates
         assert stamps(got) == sorted(stamps(got))             # in order
         assert stamps(got)[0] == 5_000_000_000
-        durations[rate] = times[-1] - times[0]
-    recorded = (N - 1) * 0.01
-    assert abs(durations[1.0] - recorded) < 0.25, durations
-    assert abs(durations[2.0] - recorded / 2) < 0.2, durations
+        durations[rate] = middle_half_duration(times)
+    recorded = (N // 2) * 0.01                                # the bag time of the middle half
+    assert abs(durations[1.0] - recorded) < 0.15, durations
+    assert abs(durations[2.0] - recorded / 2) < 0.1, durations
     assert 0.4 < durations[2.0] / durations[1.0] < 0.6, durations
+
+
+def middle_half_duration(times: list[float]) -> float:
+    """Wall time from the first to the third quartile message: the replay's pace, without the
+    first messages (delayed while the last discovery completes) or the acknowledged tail."""
+    return times[3 * len(times) // 4] - times[len(times) // 4]
 
 
 def test_start_topics_remap_and_clock(ros_session, probe, tmp_path):
@@ -148,9 +154,13 @@ def test_loop_until_interrupted(ros_session, probe, tmp_path):
     with ros_session.graph('replay-loop') as graph:
         replay = graph.start('replay', replay_cli(
             str(bag), '--loop', '--rate', '10', '--topics', '/syn/odom', '--remap',
-            '/syn/odom:=/looped/odom', '--wait-for-subscribers', '1', '--delay', '0.5'))
+            '/syn/odom:=/looped/odom', '--wait-for-subscribers', '1', '--delay', '0.5',
+            '--node-name', 'looping_replay'))
         probe.wait_for(lambda: len(got) >= 2 * N + 10 or replay.returncode() is not None, 20.0,
                        'more than two passes')
+        playing = len(got)                    # its parameter services answer while it plays
+        assert probe.get_parameters('/looping_replay', ['rate', 'loop']) == [10.0, True]
+        probe.wait_for(lambda: len(got) > playing, 5.0, 'the replay going on')
         replay.process.send_signal(signal.SIGINT)
         assert harness.wait_exit(replay, 10.0) == 0, replay.output()
     seq = stamps(got)
