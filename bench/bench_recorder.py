@@ -122,6 +122,11 @@ def publish(namespace: str, rate: float, duration: float, counts_file: Path,
 
 # --- the benchmark ---------------------------------------------------------------------------
 
+def load_average() -> float:
+    """The one-minute load average of the machine, to tell a quiet run from an overloaded one."""
+    return float(Path('/proc/loadavg').read_text().split()[0])
+
+
 def proc_sample(pid: int) -> tuple[float, float]:
     """(RSS MiB, CPU s) of process ``pid`` from /proc."""
     rss = 0.0
@@ -174,19 +179,19 @@ def run(args: argparse.Namespace) -> int:
          str(counts_file), '--depth', str(args.depth)],
         env=env, cwd=REPO, stdout=open(tmp / 'publisher.log', 'wb'), stderr=subprocess.STDOUT,
         process_group=recorder.pid)
-    samples: list[tuple[float, float, float]] = []
+    samples: list[tuple[float, float, float, float]] = []
     started = counts_file.with_suffix('.started')
     t0 = time.monotonic()
     try:
         while publisher.poll() is None and not started.exists():
             time.sleep(0.01)
-        samples.append((time.monotonic() - t0, *proc_sample(recorder.pid)))
+        samples.append((time.monotonic() - t0, *proc_sample(recorder.pid), load_average()))
         while publisher.poll() is None:
             try:
                 publisher.wait(args.sample)
             except subprocess.TimeoutExpired:
                 pass
-            samples.append((time.monotonic() - t0, *proc_sample(recorder.pid)))
+            samples.append((time.monotonic() - t0, *proc_sample(recorder.pid), load_average()))
     finally:
         for proc in (publisher, recorder):
             if proc.poll() is None:
@@ -213,15 +218,18 @@ def run(args: argparse.Namespace) -> int:
         print(f'  {name:<32} published {count:>9} recorded {got:>9} lost {count - got:>6}')
     print(f'  total published {total_pub} recorded {total_rec} -> '
           f'{"LOSSLESS" if total_rec == total_pub else f"LOST {total_pub - total_rec}"}')
-    print('  t [s]   RSS [MiB]   CPU [s]')
+    print('  t [s]   RSS [MiB]   CPU [s]   load')
     step = max(1, len(samples) // 20)
-    for t, rss, cpu in samples[::step] + ([samples[-1]] if len(samples) % step != 1 else []):
-        print(f'  {t:6.0f}   {rss:9.1f}   {cpu:7.2f}')
+    for t, rss, cpu, load in samples[::step] + ([samples[-1]] if len(samples) % step != 1 else []):
+        print(f'  {t:6.0f}   {rss:9.1f}   {cpu:7.2f}   {load:4.2f}')
     if len(samples) >= 2:
-        (t_a, rss0, cpu0), (t_b, rss1, cpu1) = samples[0], samples[-1]
+        (t_a, rss0, cpu0, _), (t_b, rss1, cpu1, _) = samples[0], samples[-1]
+        loads = [load for *_, load in samples]
+        print(f'  load average (1 min) over the run: mean {sum(loads) / len(loads):.2f}, '
+              f'max {max(loads):.2f}')
         cpu = cpu1 - cpu0
         print(f'  RSS when publishing started {rss0:.1f} MiB, at the end {rss1:.1f} MiB '
-              f'(max {max(r for _, r, _ in samples):.1f}); CPU while publishing {cpu:.1f} s for '
+              f'(max {max(s[1] for s in samples):.1f}); CPU while publishing {cpu:.1f} s for '
               f'{total_rec} messages = {1e6 * cpu / max(total_rec, 1):.1f} us/message '
               f'({100 * cpu / max(t_b - t_a, 1e-9):.0f}% of a core)')
     print(f'  bag {bag} ({sum(f.stat().st_size for f in bag.iterdir()) / 2**20:.1f} MiB)')

@@ -15,6 +15,25 @@
     control_period: 0.01         # [s], equal to the plant step (1 / plant rate)
     wait_for_reference: false    # true in lockstep (rov run sets it)
     body_frame: base_link_fsd
+    world_frame: odom_ned        # expected frame_id of odom and reference
+    # Input checks and watchdogs (nodes.validation): odometry or a reference beyond these is
+    # rejected (counted on /diagnostics, the last good command is kept); tau is clipped.
+    odom_timeout: 0.5            # [s] zero wrench after this long without odometry; 0: off
+    max_thrust: [100000.0, 100000.0, 100000.0, 100000.0]   # [N, N, N, N m]
+    max_position: 10000.0        # [m]
+    max_velocity: 50.0           # [m/s | rad/s]
+    max_clock_skew: 0.0          # [s] odom stamps this far from the node clock; 0: off
+    # What the paper leaves open (nodes.controller_options), all off here.
+    velocity_from_position_cutoff_hz: 0.0   # > 0: v from filtered position differences [Hz]
+    safeguards:
+      dead_zone: [0.0, 0.0, 0.0, 0.0]       # no adaptation while |dv + eps dx| < e_0 [m/s]
+      sigma: [0.0, 0.0, 0.0, 0.0]           # leakage of Psi^ towards psi_hat0 [1/s]
+      freeze_when_saturated: false          # no adaptation while the command is clipped
+      thrust_limit: [0.0, 0.0, 0.0, 0.0]    # copies of the plant's thrust_* (for the freeze)
+      thrust_rate_limit: [0.0, 0.0, 0.0, 0.0]
+      thrust_dead_band: [0.0, 0.0, 0.0, 0.0]
+      # projection: {min: {mass: [...], ...}, max: {...}} bounds of Psi^ per DOF; unbounded
+      # (-inf/inf) by default; once any bound is set, min.mass must be > 0 for every DOF.
     model:                       # what EL/NL believe: Table 3 (exact model knowledge)
       mass: [266.3, 424.6, 1603.3, 98.04]
       quadratic_drag: [1173.4, 2120.9, 1766.84, 187.1]

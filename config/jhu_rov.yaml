@@ -18,3 +18,22 @@
     substeps: 10            # RK4 sub-steps per period
     command_timeout: 0.5    # [s] realtime: zero thrust after this long without cmd_wrench
     lockstep_timeout: 2.0   # [s] lockstep: longest wait for the command of one step
+    lockstep_retry: 0.05    # [s] lockstep: odom retransmission interval while waiting
+    lockstep_on_timeout: wait   # wait (deterministic) | hold (advance with the held command)
+    duration: 0.0           # [s] simulated time after which the node exits; 0: run forever
+    # Input checks and watchdogs (nodes.validation): a command beyond max_thrust, or stamped
+    # farther than max_clock_skew [s] from the node clock (realtime; 0: off), is rejected.
+    max_thrust: [100000.0, 100000.0, 100000.0, 100000.0]   # [N, N, N, N m]
+    max_clock_skew: 1.0
+    # What the paper leaves open (rov_sim.plant_options), all off here: 0 means none.
+    thrust_limit: [0.0, 0.0, 0.0, 0.0]           # saturation |u| <= limit [N, N, N, N m]
+    thrust_rate_limit: [0.0, 0.0, 0.0, 0.0]      # [N/s, N/s, N/s, N m/s]
+    thrust_time_constant: [0.0, 0.0, 0.0, 0.0]   # first-order thruster lag [s]
+    thrust_dead_band: [0.0, 0.0, 0.0, 0.0]       # [N, N, N, N m]
+    position_noise: [0.0, 0.0, 0.0, 0.0]         # white noise std of odom [m, m, m, rad]
+    velocity_noise: [0.0, 0.0, 0.0, 0.0]         # [m/s, m/s, m/s, rad/s]
+    measurement_delay_steps: 0                   # odom carries the reading of k steps earlier
+    noise_seed: 0
+    current: [0.0, 0.0, 0.0, 0.0]                # constant disturbance [N, N, N, N m]
+    current_sigma: [0.0, 0.0, 0.0, 0.0]          # Gauss-Markov current std [N, N, N, N m]
+    current_time_constant: [1.0, 1.0, 1.0, 1.0]  # its correlation time [s]

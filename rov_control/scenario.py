@@ -46,6 +46,7 @@ from rov_control.paths import config_dir
 from rov_control.reference import Reference, reference_from_mapping
 from rov_control.yaml_io import load_yaml_file, load_yaml_text
 from rov_sim.params import DOF_NAMES, PlantParameters
+from rov_sim.plant_options import parameter_rows as plant_option_rows
 from rov_sim.validation import as_float, as_int, check_keys, ConfigError, float_list, require
 
 SCENARIO_KEYS = frozenset({'name', 'description', 'plant', 'dofs', 'controller', 'reference',
@@ -109,6 +110,11 @@ def plant_from_document(doc: Any, source: str) -> PlantParameters:
     names = params.get('dof_names', list(DOF_NAMES))
     if not isinstance(names, list) or not names or not all(n in DOF_NAMES for n in names):
         raise ConfigError(f'{source}: dof_names', f'must be a list drawn from {list(DOF_NAMES)}')
+    for row in plant_option_rows(len(names)):     # the plant node reads them; a scenario would not
+        if row.name in params and params[row.name] != row.default:
+            raise ConfigError(f'{source}: {row.name}', 'plant options are not read from a '
+                              'plant file by a scenario: set them in its thrusters, sensing or '
+                              'disturbance sections (rov_control.options)')
     return PlantParameters.from_mapping(params, dof_names=names)
 
 

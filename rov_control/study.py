@@ -32,6 +32,7 @@ import numpy as np
 from rov_control.claims import Claim, Evidence, evaluate_claims, LawRun
 from rov_control.evaluation import evaluate_run, load_run, RunData, RunMetrics, TopicNames
 from rov_control.laws import LAW_KEYS
+from rov_control.options import OPTION_KEYS
 from rov_control.paths import config_file
 from rov_control.scenario import Scenario, ScenarioError, scenarios_from_document
 from rov_control.simulator import simulate, SimulationResult
@@ -40,7 +41,8 @@ from rov_control.yaml_io import load_yaml_file
 DEFAULT_SCENARIO = 'scenarios/section4.yaml'
 WINDOW = 60.0
 """Analysis window [s]: three 20 s reference periods of section4.yaml (claims.py)."""
-PER_DOF_SECTIONS = ('controller', 'reference', 'initial_state')
+PER_DOF_SECTIONS = ('controller', 'reference', 'initial_state',
+                    *sorted(OPTION_KEYS - {'seed'}))   # and the options beyond the paper
 
 
 class StudyError(RuntimeError):

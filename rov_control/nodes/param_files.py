@@ -80,14 +80,33 @@ NodeParts = tuple[Callable[..., list[Any]], Callable[[Mapping[str, Any], Sequenc
                   bool]
 
 
+def _with_options(module: Any, options: Any, parse_options: Callable[..., Any]) -> NodeParts:
+    """The node's specs and parser extended by its option rows (declared alongside)."""
+    from rov_control.nodes.params import Spec
+
+    def specs(names_or_count: Any) -> list[Any]:
+        n = names_or_count if isinstance(names_or_count, int) else len(names_or_count)
+        return module.parameter_specs(names_or_count) + [
+            Spec(*row) for row in options.parameter_rows(n)]
+
+    def parse(values: Mapping[str, Any], names: Sequence[str]) -> Any:
+        config = module.parse_config(values, names)
+        parse_options(values, len(names))
+        return config
+    return specs, parse, False
+
+
 def _node_parts(node: str) -> NodeParts:
-    """(parameter_specs, parse_config, specs take the names (not their count))."""
+    """(parameter_specs, parse_config, specs take the names (not their count)), options
+    (:mod:`rov_sim.plant_options`, :mod:`rov_control.nodes.controller_options`) included."""
     if node == 'plant':
-        from rov_sim import plant_node as module
-        return module.parameter_specs, module.parse_config, False
+        from rov_sim import plant_node as module, plant_options
+        return _with_options(module, plant_options, plant_options.parse_node_options)
     if node == 'controller':
-        from rov_control.nodes import controller_node as module
-        return module.parameter_specs, module.parse_config, True
+        from rov_control.nodes import controller_node as module, controller_options
+        specs, parse, _ = _with_options(module, controller_options, lambda v, n: (
+            controller_options.parse_options(v, n, period=float(v['control_period']))))
+        return specs, parse, True
     if node == 'reference':
         from rov_control.nodes import reference_node as module
         return module.parameter_specs, module.parse_config, False
