@@ -322,9 +322,12 @@ class PlantNode(Node):
 
     # --- realtime -----------------------------------------------------------------------------
     def _on_tick(self) -> None:
+        self.tick(time.monotonic_ns())
+
+    def tick(self, now: int) -> None:
+        """One realtime tick at the monotonic time ``now`` [ns]: advance the periods due."""
         if self.done:
             return
-        now = time.monotonic_ns()
         if self._wall0 is None:
             self._wall0, self._k0 = now, self._k
         # Simulated time is locked to the wall clock: a late tick advances the periods it
@@ -344,9 +347,12 @@ class PlantNode(Node):
             self.publish_diagnostics()
         if self._timed_out:
             self._tau[:] = 0.0
-        for _ in range(steps):
-            if not self.done:
-                self._advance()
+        for step in range(steps):
+            if self.done:
+                return
+            self._advance()
+            if step < steps - 1 and self._opts is not None and self._opts.options.delay_steps:
+                self._reading()         # into the delay line: the delay counts plant steps
         if self.done:
             return
         stamp = self.get_clock().now().nanoseconds
