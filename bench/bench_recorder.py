@@ -9,6 +9,10 @@ RSS over time and CPU per message are printed. Not a test: it asserts nothing. R
 
     python -m bench.bench_recorder [--duration 60] [--rate 1000] [--executor events|single]
     python -m bench.bench_recorder --duration 3600        # the hour
+    python -m bench.bench_recorder --hogs 4 --qos-depth 10000   # under overload
+
+``--hogs N`` runs N busy loops alongside for the whole run (an overloaded machine); ``--qos-depth``
+is the recorder's subscription history, what it can fall behind by before DDS drops samples.
 """
 
 from __future__ import annotations
@@ -170,7 +174,8 @@ def run(args: argparse.Namespace) -> int:
     from rov_control.bringup import cleanup_shm, shm_files
     shm_before = shm_files()
     recorder = subprocess.Popen(
-        recorder_argv(namespace, bag, executor=args.executor, compression=args.compression),
+        recorder_argv(namespace, bag, executor=args.executor, compression=args.compression,
+                      extra=['-p', f'qos_depth:={args.qos_depth}']),
         env=env, cwd=REPO, stdout=open(tmp / 'recorder.log', 'wb'), stderr=subprocess.STDOUT,
         process_group=0)
     publisher = subprocess.Popen(
@@ -179,6 +184,8 @@ def run(args: argparse.Namespace) -> int:
          str(counts_file), '--depth', str(args.depth)],
         env=env, cwd=REPO, stdout=open(tmp / 'publisher.log', 'wb'), stderr=subprocess.STDOUT,
         process_group=recorder.pid)
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                             process_group=recorder.pid) for _ in range(args.hogs)]
     samples: list[tuple[float, float, float, float]] = []
     started = counts_file.with_suffix('.started')
     t0 = time.monotonic()
@@ -193,6 +200,9 @@ def run(args: argparse.Namespace) -> int:
                 pass
             samples.append((time.monotonic() - t0, *proc_sample(recorder.pid), load_average()))
     finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
         for proc in (publisher, recorder):
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
@@ -209,7 +219,8 @@ def run(args: argparse.Namespace) -> int:
     total_rec = 0
     print(f'recorder bench: {len(TOPIC_TYPES)} topics x {args.rate:g} Hz x '
           f'{args.duration:g} s, executor={args.executor}, compression={args.compression}, '
-          f'publisher depth {args.depth}; publisher wall {published["elapsed"]:.1f} s, '
+          f'publisher depth {args.depth}, recorder depth {args.qos_depth}, busy loops '
+          f'{args.hogs}; publisher wall {published["elapsed"]:.1f} s, '
           f'late ticks {published["late"]}')
     for topic, count in published['counts'].items():
         name = topic if topic.startswith('/') else f'/{namespace}/{topic}'
@@ -253,6 +264,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
         p.add_argument('--sample', type=float, default=5.0, help='RSS sampling period [s]')
         p.add_argument('--depth', type=int, default=1000, help='publisher QoS depth')
+        p.add_argument('--qos-depth', type=int, default=1000, help='recorder history depth')
+        p.add_argument('--hogs', type=int, default=0, help='busy loops alongside [0]')
         p.add_argument('--domain', type=int, default=150 + os.getpid() % 50)
     args = parser.parse_args(argv)
     if args.mode == 'publish':
