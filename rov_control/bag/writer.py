@@ -19,6 +19,7 @@ the rest into a valid bag. Pass ``fsync=True`` to survive a machine crash as wel
 
 from __future__ import annotations
 
+from array import array
 import functools
 from importlib.metadata import PackageNotFoundError, version
 import math
@@ -271,7 +272,11 @@ class McapFileWriter:
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.channel_counts: dict[int, int] = {}
-        self._chunk_indexes: list[ChunkIndex] = []
+        # The summary's ChunkIndex records, kept serialised (127 bytes a chunk against 776 as
+        # objects: over hours of 2 chunks/s that is what keeps a recorder's memory flat), and
+        # per chunk (its offset in the file, its offset in those records), for rollback().
+        self._chunk_index_records = bytearray()
+        self._chunk_index_marks = array('q')
         self._metadata_indexes: list[MetadataIndex] = []
         self.message_count = 0
         self.start_ns = 0
@@ -423,7 +428,8 @@ class McapFileWriter:
             self._write(_INDEX_HEADER.pack(
                 Opcode.MESSAGE_INDEX, 6 + entries.nbytes, channel_id, entries.nbytes))
             self._write(entries.tobytes())
-        self._chunk_indexes.append(ChunkIndex(
+        self._chunk_index_marks.extend((chunk_start, len(self._chunk_index_records)))
+        self._chunk_index_records += _record(ChunkIndex(
             message_start_time=self.chunk_start_ns, message_end_time=self._chunk_end_ns,
             chunk_start_offset=chunk_start, chunk_length=chunk_length,
             message_index_offsets=index_offsets, message_index_length=self._pos - index_start,
@@ -449,12 +455,13 @@ class McapFileWriter:
         builder = RecordBuilder()
         offsets: list[SummaryOffset] = []
 
-        def group(opcode: int, records: list[McapRecord]) -> None:
-            if not records:
+        def group(opcode: int, records: list[McapRecord], serialised: bytes = b'') -> None:
+            if not records and not serialised:
                 return
             start = builder.count
             for rec in records:
                 rec.write(builder)
+            builder.write(serialised)
             offsets.append(SummaryOffset(
                 group_opcode=opcode, group_start=summary_start + start,
                 group_length=builder.count - start))
@@ -464,11 +471,11 @@ class McapFileWriter:
         group(Opcode.STATISTICS, [Statistics(
             attachment_count=0, channel_count=len(self.channels),
             channel_message_counts=dict(self.channel_counts),
-            chunk_count=len(self._chunk_indexes), message_count=self.message_count,
+            chunk_count=len(self._chunk_index_marks) // 2, message_count=self.message_count,
             message_end_time=self.end_ns, message_start_time=self.start_ns,
             metadata_count=len(self._metadata_indexes), schema_count=len(self.schemas),
         )])
-        group(Opcode.CHUNK_INDEX, list(self._chunk_indexes))
+        group(Opcode.CHUNK_INDEX, [], bytes(self._chunk_index_records))
         group(Opcode.METADATA_INDEX, list(self._metadata_indexes))
         summary_offset_start = summary_start + builder.count
         for offset in offsets:
@@ -512,7 +519,11 @@ class McapFileWriter:
         self.channel_counts = {cid: counts.get(cid, 0) for cid in self.channels}
         self.message_count, self.start_ns, self.end_ns = total, start, end
         self.flushed_messages = flushed
-        self._chunk_indexes = [c for c in self._chunk_indexes if c.chunk_start_offset < pos]
+        marks = self._chunk_index_marks
+        cut = next((i for i in range(0, len(marks), 2) if marks[i] >= pos), len(marks))
+        if cut < len(marks):
+            del self._chunk_index_records[marks[cut + 1]:]
+            del marks[cut:]
         self._metadata_indexes = [m for m in self._metadata_indexes if m.offset < pos]
         self._reset_chunk()
         return dropped

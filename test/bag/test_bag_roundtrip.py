@@ -349,3 +349,29 @@ def test_variable_length_block_and_context_exit_on_error(tmp_path: Path, store: 
     assert got == frames
     with BagReader(path) as reader:
         assert reader.read_topic_arrays('/w').data.frame_id.tolist() == frames
+
+
+def test_an_open_writer_holds_little_memory_per_chunk(tmp_path: Path, store: Any) -> None:
+    """What a writer keeps per finished chunk (the summary's chunk index) is what a recorder's
+    memory grows by over hours: at 2 chunks/s, 7,200 chunks an hour. It stays serialised."""
+    import tracemalloc
+    t = np.arange(4000, dtype=np.int64) * DT
+    rows = cdr.encode_wrench(t, 'base_link_fsd', np.ones((4000, 3)), np.zeros((4000, 3)))
+    path = tmp_path / 'many_chunks'
+    with BagWriter(path, compression='none', chunk_size=1) as w:
+        w.add_topic('/w', 'geometry_msgs/msg/WrenchStamped')
+        for k in range(1000):                       # one chunk a message (chunk_size 1 byte)
+            w.write('/w', int(t[k]), rows[k])
+        tracemalloc.start()
+        before = tracemalloc.get_traced_memory()[0]
+        for k in range(1000, 4000):
+            w.write('/w', int(t[k]), rows[k])
+        per_chunk = (tracemalloc.get_traced_memory()[0] - before) / 3000
+        tracemalloc.stop()
+    assert per_chunk < 150, f'{per_chunk:.0f} bytes per chunk'
+    with AnyReader([path], default_typestore=store) as reader:
+        assert sum(1 for _ in reader.messages()) == 4000
+    with open(path / 'many_chunks_0.mcap', 'rb') as stream:
+        summary = make_reader(stream, validate_crcs=True).get_summary()
+        assert len(summary.chunk_indexes) == summary.statistics.chunk_count == 4000
+        assert [c.message_start_time for c in summary.chunk_indexes] == t.tolist()
