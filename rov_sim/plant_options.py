@@ -53,7 +53,7 @@ from rov_control.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, MAX_DELAY, nor
                                  stream_key)
 from rov_sim.dynamics import hold_and_integrate
 from rov_sim.jit import jit
-from rov_sim.thrusters import (actuate_batch, hold_and_integrate_lag, RK4_LAG_LIMIT,
+from rov_sim.thrusters import (actuate_batch, check_lag_and_band, hold_and_integrate_lag,
                                ThrusterConfig)
 from rov_sim.validation import as_int, ConfigError, float_list
 
@@ -146,16 +146,8 @@ def parse_options(values: Mapping[str, Any], n: int, *, period: float,
     rate = _limit(values['thrust_rate_limit'], 'thrust_rate_limit', n)
     lag = float_list(values['thrust_time_constant'], 'thrust_time_constant', n, minimum=0.0)
     band = float_list(values['thrust_dead_band'], 'thrust_dead_band', n, minimum=0.0)
-    step = period / substeps
-    for i, t_th in enumerate(lag):
-        if 0 < t_th < step / RK4_LAG_LIMIT:
-            raise ConfigError(f'thrust_time_constant[{i}]',
-                              f'{t_th} s is shorter than the RK4 sub-step {step:g} s / '
-                              f'{RK4_LAG_LIMIT} (raise substeps or use 0 for no lag)')
-    for i in range(n):
-        if band[i] > 0 and band[i] >= limit[i]:
-            raise ConfigError(f'thrust_dead_band[{i}]', f'must be below thrust_limit '
-                              f'{limit[i]} (got {band[i]})')
+    check_lag_and_band(lag, band, limit, period / substeps, lag_key='thrust_time_constant',
+                       band_key='thrust_dead_band', substeps_key='substeps')
     sx = float_list(values['position_noise'], 'position_noise', n, minimum=0.0)
     sv = float_list(values['velocity_noise'], 'velocity_noise', n, minimum=0.0)
     delay = as_int(values['measurement_delay_steps'], 'measurement_delay_steps', minimum=0)

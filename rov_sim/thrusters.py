@@ -77,15 +77,24 @@ def thrusters_from_mapping(values: Any, n: int, *, step: float,
     rate = get('rate_limit', off.rate_limit, strictly_positive=True, allow_inf=True)
     lag = get('time_constant', off.time_constant, minimum=0.0)
     band = get('dead_band', off.dead_band, minimum=0.0)
+    check_lag_and_band(lag, band, limit, step, lag_key=f'{path}.time_constant',
+                       band_key=f'{path}.dead_band', substeps_key='plant_substeps')
+    return ThrusterConfig(limit, rate, lag, band)
+
+
+def check_lag_and_band(lag: np.ndarray, band: np.ndarray, limit: np.ndarray, step: float, *,
+                       lag_key: str, band_key: str, substeps_key: str) -> None:
+    """Refuse a lag T_th shorter than the RK4 sub-step ``step`` [s] / RK4_LAG_LIMIT, and a dead
+    band not below the limit (ConfigError naming ``lag_key[i]`` or ``band_key[i]``)."""
     for i, t_th in enumerate(lag):
         if 0 < t_th < step / RK4_LAG_LIMIT:
-            raise ConfigError(f'{path}.time_constant[{i}]',
+            raise ConfigError(f'{lag_key}[{i}]',
                               f'{t_th} s is shorter than the RK4 sub-step {step:g} s / '
-                              f'{RK4_LAG_LIMIT} (raise plant_substeps or use 0 for no lag)')
-    for i in range(n):
+                              f'{RK4_LAG_LIMIT} (raise {substeps_key} or use 0 for no lag)')
+    for i in range(len(band)):
         if band[i] > 0 and band[i] >= limit[i]:
-            raise ConfigError(f'{path}.dead_band[{i}]', 'must be below the limit')
-    return ThrusterConfig(limit, rate, lag, band)
+            raise ConfigError(f'{band_key}[{i}]', f'must be below the limit {limit[i]} '
+                              f'(got {band[i]})')
 
 
 @jit

@@ -90,6 +90,32 @@ def node(graph: bringup.NodeGraph, module: str, *, name: str, namespace: str | N
     return graph.start(label, argv)
 
 
+def run_lockstep(session: Session, probe: Probe, ns: str, params: dict[str, dict[str, Any]],
+                 n: int, timeout: float) -> tuple[list[Any], list[Any]]:
+    """Run plant, controller and reference of ``params`` (scenario_node_parameters, lockstep)
+    in ``ns`` until the plant ends after ``n`` steps with no miss; (errors, estimates)."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
+    estimates = probe.collect(Float64MultiArray, f'/{ns}/controller/estimates', 5000)
+    with session.graph(ns) as graph:
+        plant = node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+                     parameters=params['plant'])
+        node(graph, 'rov_control.nodes.controller_node', name='controller', namespace=ns,
+             parameters=params['controller'])
+        # The controller waits for the reference and the plant for the controller: start the
+        # reference only once this probe sees the controller's publishers, so no step is missed.
+        probe.wait_for_publishers(f'/{ns}/controller/error')
+        probe.wait_for_publishers(f'/{ns}/controller/estimates')
+        node(graph, 'rov_control.nodes.reference_node', name='reference', namespace=ns,
+             parameters=params['reference'])
+        probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
+                       plant.returncode() not in (None, 0), timeout, f'{n} control cycles')
+        assert probe.wait_exit(plant, 10.0) == 0, plant.output()
+        assert 'misses=0' in plant.output()
+    return errors, estimates
+
+
 class Probe:
     """A test-process node on a private context; ``with Probe('probe') as probe: ...``."""
 

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 import harness
 from rov_control.bringup import scenario_node_parameters
@@ -31,23 +29,7 @@ def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, l
     n = scenario.n_steps
     params = scenario_node_parameters(scenario, mode='lockstep')
     ns = f'lock_{law}'
-    errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
-    estimates = probe.collect(Float64MultiArray, f'/{ns}/controller/estimates', 5000)
-    with ros_session.graph(f'lockstep-{law}') as graph:
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
-                             parameters=params['plant'])
-        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
-                     namespace=ns, parameters=params['controller'])
-        # The controller waits for the reference and the plant for the controller: start the
-        # reference only once this probe sees the controller's publishers, so no step is missed.
-        probe.wait_for_publishers(f'/{ns}/controller/error')
-        probe.wait_for_publishers(f'/{ns}/controller/estimates')
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
-                     namespace=ns, parameters=params['reference'])
-        probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
-                       plant.returncode() not in (None, 0), 120.0, f'{n} control cycles')
-        assert probe.wait_exit(plant, 10.0) == 0, plant.output()
-        assert 'misses=0' in plant.output()
+    errors, estimates = harness.run_lockstep(ros_session, probe, ns, params, n, 120.0)
     assert len(errors) == n and len(estimates) == n     # one message per step, no duplicates
     stamps = np.array([stamp_to_ns(m.header.stamp) for m in errors])
     np.testing.assert_array_equal(stamps, np.arange(n) * 10_000_000)

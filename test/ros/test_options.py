@@ -17,7 +17,6 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 import harness
 from rov_control.bringup import scenario_node_parameters
@@ -47,21 +46,7 @@ def test_lockstep_with_options_matches_offline_simulator(ros_session, probe, sce
     assert params['plant']['thrust_limit'] == [120.0]
     assert params['controller']['safeguards.freeze_when_saturated'] is True
     ns = 'opt_lock'
-    errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
-    estimates = probe.collect(Float64MultiArray, f'/{ns}/controller/estimates', 5000)
-    with ros_session.graph('options-lockstep') as graph:
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
-                             parameters=params['plant'])
-        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
-                     namespace=ns, parameters=params['controller'])
-        probe.wait_for_publishers(f'/{ns}/controller/error')
-        probe.wait_for_publishers(f'/{ns}/controller/estimates')
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
-                     namespace=ns, parameters=params['reference'])
-        probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
-                       plant.returncode() not in (None, 0), 60.0, f'{n} control cycles')
-        assert probe.wait_exit(plant, 10.0) == 0, plant.output()
-        assert 'misses=0' in plant.output()
+    errors, estimates = harness.run_lockstep(ros_session, probe, ns, params, n, 60.0)
     assert len(errors) == n and len(estimates) == n
     stamps = np.array([stamp_to_ns(m.header.stamp) for m in errors])
     np.testing.assert_array_equal(stamps, np.arange(n) * 10_000_000)
