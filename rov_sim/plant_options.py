@@ -54,7 +54,7 @@ from rov_control.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, MAX_DELAY, nor
 from rov_sim.dynamics import hold_and_integrate
 from rov_sim.jit import jit
 from rov_sim.thrusters import (actuate_batch, check_lag_and_band, hold_and_integrate_lag,
-                               ThrusterConfig)
+                               limits_from_list, ThrusterConfig)
 from rov_sim.validation import as_int, ConfigError, float_list
 
 MAX_SEED = 2 ** 63 - 1
@@ -124,12 +124,6 @@ class PlantOptions:
         return self.thrusters.active or self.sensing or self.disturbance.active
 
 
-def _limit(values: Any, key: str, n: int) -> np.ndarray:
-    """A per-DOF limit where 0 means none (inf)."""
-    limit = float_list(values, key, n, minimum=0.0)
-    return np.where(limit > 0, limit, np.inf)
-
-
 def parse_node_options(values: Mapping[str, Any], n: int) -> PlantOptions:
     """:func:`parse_options` with the node's own ``rate`` [Hz] and ``substeps``."""
     return parse_options(values, n, period=1.0 / float(values['rate']),
@@ -142,8 +136,8 @@ def parse_options(values: Mapping[str, Any], n: int, *, period: float,
 
     ``period`` [s] and ``substeps`` are the plant's (a lag below the sub-step / 2.5 is refused).
     """
-    limit = _limit(values['thrust_limit'], 'thrust_limit', n)
-    rate = _limit(values['thrust_rate_limit'], 'thrust_rate_limit', n)
+    limit = limits_from_list(values['thrust_limit'], 'thrust_limit', n)
+    rate = limits_from_list(values['thrust_rate_limit'], 'thrust_rate_limit', n)
     lag = float_list(values['thrust_time_constant'], 'thrust_time_constant', n, minimum=0.0)
     band = float_list(values['thrust_dead_band'], 'thrust_dead_band', n, minimum=0.0)
     check_lag_and_band(lag, band, limit, period / substeps, lag_key='thrust_time_constant',

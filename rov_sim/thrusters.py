@@ -91,10 +91,21 @@ def check_lag_and_band(lag: np.ndarray, band: np.ndarray, limit: np.ndarray, ste
             raise ConfigError(f'{lag_key}[{i}]',
                               f'{t_th} s is shorter than the RK4 sub-step {step:g} s / '
                               f'{RK4_LAG_LIMIT} (raise {substeps_key} or use 0 for no lag)')
+    check_dead_band(band, limit, band_key)
+
+
+def check_dead_band(band: np.ndarray, limit: np.ndarray, key: str) -> None:
+    """Refuse a dead band that is not below the limit (ConfigError naming ``key[i]``)."""
     for i in range(len(band)):
         if band[i] > 0 and band[i] >= limit[i]:
-            raise ConfigError(f'{band_key}[{i}]', f'must be below the limit {limit[i]} '
+            raise ConfigError(f'{key}[{i}]', f'must be below the limit {limit[i]} '
                               f'(got {band[i]})')
+
+
+def limits_from_list(values: Any, key: str, n: int) -> np.ndarray:
+    """A per-DOF limit parameter where 0 means none (inf)."""
+    limit = float_list(values, key, n, minimum=0.0)
+    return np.where(limit > 0, limit, np.inf)
 
 
 @jit

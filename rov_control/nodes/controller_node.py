@@ -252,8 +252,8 @@ class ControllerNode(Node):
         self._apply(cfg, ())
         self._opts: controller_options.ControllerOptionState | None = None
         self._options = Validated(
-            self, {**values, **option_values}, lambda v: controller_options.parse_options(
-                v, n, period=float(v['control_period'])), self._apply_options)
+            self, {**values, **option_values},
+            lambda v: controller_options.parse_node_options(v, n), self._apply_options)
         self._apply_options(self._options.config, ())
         self._warm_up()
         self._cmd = conv.wrench_message(cfg.body_frame)

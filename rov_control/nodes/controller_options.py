@@ -38,7 +38,7 @@ from rov_control.safeguards import guard_batch, SafeguardConfig
 from rov_control.sensing import velocity_estimate
 from rov_sim.params import PARAM_NAMES
 from rov_sim.plant_options import Row
-from rov_sim.thrusters import actuate_batch
+from rov_sim.thrusters import actuate_batch, check_dead_band, limits_from_list
 from rov_sim.validation import as_float, ConfigError, float_list
 
 ADAPTIVE = 3                 # law codes >= this are adaptive (AEL, ANL, eANL)
@@ -95,9 +95,9 @@ class ControllerOptions:
         return self.cutoff_hz > 0
 
 
-def _limit(values: Any, key: str, n: int) -> np.ndarray:
-    limit = float_list(values, key, n, minimum=0.0)
-    return np.where(limit > 0, limit, np.inf)
+def parse_node_options(values: Mapping[str, Any], n: int) -> ControllerOptions:
+    """:func:`parse_options` with the node's own ``control_period`` [s]."""
+    return parse_options(values, n, period=float(values['control_period']))
 
 
 def parse_options(values: Mapping[str, Any], n: int, *, period: float) -> ControllerOptions:
@@ -130,14 +130,11 @@ def parse_options(values: Mapping[str, Any], n: int, *, period: float) -> Contro
     if not isinstance(freeze, bool):
         raise ConfigError(f'{PREFIX}freeze_when_saturated', f'must be true or false (got '
                           f'{freeze!r:.40})')
-    limit = _limit(values[f'{PREFIX}thrust_limit'], f'{PREFIX}thrust_limit', n)
-    rate = _limit(values[f'{PREFIX}thrust_rate_limit'], f'{PREFIX}thrust_rate_limit', n)
+    limit = limits_from_list(values[f'{PREFIX}thrust_limit'], f'{PREFIX}thrust_limit', n)
+    rate = limits_from_list(values[f'{PREFIX}thrust_rate_limit'], f'{PREFIX}thrust_rate_limit', n)
     band = float_list(values[f'{PREFIX}thrust_dead_band'], f'{PREFIX}thrust_dead_band', n,
                       minimum=0.0)
-    for i in range(n):
-        if band[i] > 0 and band[i] >= limit[i]:
-            raise ConfigError(f'{PREFIX}thrust_dead_band[{i}]', f'must be below thrust_limit '
-                              f'{limit[i]} (got {band[i]})')
+    check_dead_band(band, limit, f'{PREFIX}thrust_dead_band')
     if freeze and not (np.any(np.isfinite(limit)) or np.any(np.isfinite(rate))):
         raise ConfigError(f'{PREFIX}freeze_when_saturated', f'needs {PREFIX}thrust_limit or '
                           f'{PREFIX}thrust_rate_limit (the thrust that saturates)')

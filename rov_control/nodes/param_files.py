@@ -80,7 +80,7 @@ NodeParts = tuple[Callable[..., list[Any]], Callable[[Mapping[str, Any], Sequenc
                   bool]
 
 
-def _with_options(module: Any, options: Any, parse_options: Callable[..., Any]) -> NodeParts:
+def _with_options(module: Any, options: Any) -> NodeParts:
     """The node's specs and parser extended by its option rows (declared alongside)."""
     from rov_control.nodes.params import Spec
 
@@ -91,7 +91,7 @@ def _with_options(module: Any, options: Any, parse_options: Callable[..., Any]) 
 
     def parse(values: Mapping[str, Any], names: Sequence[str]) -> Any:
         config = module.parse_config(values, names)
-        parse_options(values, len(names))
+        options.parse_node_options(values, len(names))
         return config
     return specs, parse, False
 
@@ -101,11 +101,10 @@ def _node_parts(node: str) -> NodeParts:
     (:mod:`rov_sim.plant_options`, :mod:`rov_control.nodes.controller_options`) included."""
     if node == 'plant':
         from rov_sim import plant_node as module, plant_options
-        return _with_options(module, plant_options, plant_options.parse_node_options)
+        return _with_options(module, plant_options)
     if node == 'controller':
         from rov_control.nodes import controller_node as module, controller_options
-        specs, parse, _ = _with_options(module, controller_options, lambda v, n: (
-            controller_options.parse_options(v, n, period=float(v['control_period']))))
+        specs, parse, _ = _with_options(module, controller_options)
         return specs, parse, True
     if node == 'reference':
         from rov_control.nodes import reference_node as module
