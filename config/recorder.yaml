@@ -24,3 +24,7 @@
     executor: events             # events (fast) | single (also keeps the DDS publish time)
     status_period: 1.0           # [s] DiagnosticArray on /diagnostics
     reserve_bytes: 1048576       # [bytes] held back to close the bag on a full disk
+    # stop_after (not set here: an empty list has no type in a params file): NAME=COUNT
+    # entries; the recorder closes the bag and exits 0 by itself once every NAME has COUNT
+    # messages and nothing arrived for stop_settle s (rov run and rov study set it in lockstep).
+    stop_settle: 0.2             # [s]

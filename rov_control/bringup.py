@@ -113,14 +113,35 @@ def shm_files_in_use(pids: Iterable[int] | None = None) -> set[str]:
     return used
 
 
+def shm_family(name: str) -> str:
+    """The segment a Fast DDS file belongs to: ``fastrtps_X``, ``fastrtps_X_el`` (its liveness
+    lock) and ``sem.fastrtps_X_mutex`` (a port's mutex) are one family ``fastrtps_X``."""
+    if name.startswith('sem.'):
+        name = name[4:]
+    for suffix in ('_el', '_mutex'):
+        if name.endswith(suffix):
+            return name[:-len(suffix)]
+    return name
+
+
 def cleanup_shm(before: set[str]) -> list[str]:
-    """Remove Fast DDS files created since ``before`` that no live process uses; return them."""
+    """Remove Fast DDS files created since ``before`` that no live process uses; return them.
+
+    A live participant keeps only the ``_el`` lock file of each of its segments and ports
+    open; the segment itself and the port's ``sem.*_mutex`` are mapped or opened on demand,
+    so they are judged by their family: a family is kept whole while any process holds one of
+    its files. (Judging each file on its own removed the live segments of graphs still
+    running, which then silently lost every message sent to them: ``rov study``'s monitor saw
+    no recorder status once another graph had finished.)
+    """
     new = shm_files() - before
     if not new:
         return []
-    in_use = shm_files_in_use()
+    live = {shm_family(name) for name in shm_files_in_use()}
     removed = []
-    for name in sorted(new - in_use):
+    for name in sorted(new):
+        if shm_family(name) in live:
+            continue
         try:
             (SHM_DIR / name).unlink()
             removed.append(name)
@@ -221,19 +242,25 @@ class NodeGraph:
             time.sleep(0.05)
 
     def shutdown(self, *, timeout: float = 10.0, kill_timeout: float = 3.0,
-                 first: int = signal.SIGINT) -> dict[str, int]:
+                 first: int = signal.SIGINT, clean_shm: bool = True) -> dict[str, int]:
         """``first`` (SIGINT), then SIGTERM after ``timeout`` [s], then SIGKILL after
-        ``kill_timeout``; close the logs, clean /dev/shm; return the exit codes by name."""
+        ``kill_timeout``; close the logs, clean /dev/shm (unless ``clean_shm`` is False: a
+        caller with other graphs starting meanwhile cleans once they are all down); return the
+        exit codes by name."""
+        forwarded = self.received_signal       # the children have it already: do not repeat
         for signum, wait in ((first, timeout), (signal.SIGTERM, kill_timeout),
                              (signal.SIGKILL, kill_timeout)):
             if not self.running():
                 break
-            self.send_signal(signum)
+            if signum != forwarded:
+                self.send_signal(signum)
+            forwarded = None
             self.wait(wait, self.running())
         for child in self.children:
             if child.log is not None:
                 child.log.close()
-        self.removed_shm = cleanup_shm(self._shm_before)
+        if clean_shm:
+            self.removed_shm = cleanup_shm(self._shm_before)
         return {c.name: c.returncode() for c in self.children}  # type: ignore[misc]
 
     def forward_signals(self) -> None:

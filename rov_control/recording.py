@@ -63,6 +63,22 @@ def parse_topic_types(entries: Iterable[str]) -> dict[str, str]:
     return out
 
 
+def parse_stop_after(entries: Iterable[str]) -> dict[str, int]:
+    """``['controller/error=6000', ...]`` -> {name: count} (names not resolved yet)."""
+    out: dict[str, int] = {}
+    for entry in entries:
+        name, sep, count = entry.partition('=')
+        try:
+            value = int(count)
+        except ValueError:
+            value = -1
+        if not sep or not name.strip() or value < 1:
+            raise RecordingError(f'stop_after entry {entry!r}: expected NAME=COUNT with a '
+                                 'count >= 1')
+        out[name.strip()] = value
+    return out
+
+
 def topics_to_subscribe(
     wanted: Iterable[str], graph: Iterable[tuple[str, Sequence[str]]], known: Iterable[str]
 ) -> tuple[list[tuple[str, str]], list[str]]:

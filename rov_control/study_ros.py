@@ -13,12 +13,19 @@ A small monitor node in this process (a private rclpy context on the graph's dom
 the graph: recorder, controller and reference start first, and the plant, whose first odometry
 starts the lockstep loop, only once the monitor sees that the recorder and the controller have
 discovered each other's topics (so nothing is published before the recorder listens, and the
-long reference message is built and delivered while the plant starts). The monitor reads the
-simulated time from ``plant/status`` for the progress lines and, once the plant has finished,
-the recorder's per-topic counts on ``/diagnostics``: the recorder is stopped (SIGINT: the bag
-is closed and indexed) only when it has written every step. Publishers and recorder keep a
-history of 10000 messages (a recorder starved of CPU lags, and a reliable keep-last link loses
-what falls out of the history); if the counts still stop short, that law runs again, once.
+long reference message is built and delivered while the plant starts); the plant itself
+publishes step 0 only once its subscribers are matched (``lockstep_wait_odom``). The monitor
+reads the simulated time from ``plant/status`` for the progress lines.
+
+How the study knows a bag holds every step does not depend on any message arriving in time:
+the recorder is told how many messages the run publishes (``stop_after``: one
+``controller/error`` and one ``controller/estimates`` per step), closes the bag and exits 0 by
+itself once it has written them all, and the study then reads the counts from the closed bag's
+``metadata.yaml``. Only if the recorder never gets there (DDS dropped messages it could not
+take in time; the publishers and the recorder keep a history of 10000 messages) is it stopped:
+after its ``/diagnostics`` counts have not moved for SETTLED s, or DRAIN_TIMEOUT at the latest,
+and that law runs again, once. The recorder logs in simulated time (``use_sim_time``), so the
+bag's span is the simulated one.
 
 A child that fails, a graph that makes no progress, and SIGINT/SIGTERM to this process end
 every graph (SIGINT, SIGTERM, SIGKILL by PID) and remove the Fast DDS shared-memory files
@@ -37,6 +44,7 @@ from typing import Any, Callable, Mapping, Sequence
 import yaml
 
 from rov_control import bringup
+from rov_control.graph_watch import GraphWatch
 from rov_control.scenario import Scenario
 
 # What the evaluation reads: dx, dv and tau per step (error), Psi^ per step (estimates) and the
@@ -55,6 +63,7 @@ STALL_TIMEOUT = 60.0          # [s] wall without simulated progress
 DRAIN_TIMEOUT = 60.0          # [s] wall for the recorder to write the last steps
 SETTLED = 3.0                 # [s] wall without a new recorded message: the count is final
 ATTEMPTS = 2                  # runs of a law whose recording lost messages
+COMPLETE = ('controller/error', 'controller/estimates')   # exactly one message per step
 QOS_DEPTH = 10000             # recorder history per topic, as deep as the controller's
 ENV_KEYS = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
             'RMW_IMPLEMENTATION', 'ROS_LOG_DIR', 'ROS_HOME')
@@ -94,79 +103,38 @@ def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path,
     """Parameters of the four nodes of one law's graph; the recorder records ``topics``."""
     params = bringup.scenario_node_parameters(scenario, mode='lockstep')
     params['plant']['lockstep_on_timeout'] = 'wait'
+    params['plant']['lockstep_wait_odom'] = 1 + ('odom' in topics)   # controller (+ recorder)
     params['recorder'] = {
         'output': str(bag), 'topics': list(topics),
         'topic_types': [f'{name}={msgtype}' for name, msgtype in topics.items()],
         'overwrite': True, 'scenario': str(scenario_file), 'status_period': 0.2,
-        'compression': 'zstd', 'qos_depth': QOS_DEPTH}
+        'compression': 'zstd', 'qos_depth': QOS_DEPTH, 'use_sim_time': True,
+        'stop_after': [f'{topic}={scenario.n_steps}' for topic in COMPLETE if topic in topics]}
     return params
 
 
-class Monitor:
-    """A node in this process on the graph's domain: graph queries and the status topics."""
+class Monitor(GraphWatch):
+    """The study's watcher of one law's graph (:class:`rov_control.graph_watch.GraphWatch`)."""
 
     def __init__(self, namespace: str, domain_id: int,
                  recorded: Mapping[str, str] = RECORDED) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-        from rclpy.signals import SignalHandlerOptions
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        self.ns = '/' + namespace.strip('/')
+        super().__init__(namespace, domain_id)
         self.topics = list(recorded)
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node(f'study_monitor_{os.getpid()}', namespace=self.ns,
-                         context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.plant: dict[str, str] = {}
-        self.recorded: dict[str, int] = {}
-        self.node.create_subscription(DiagnosticArray, f'{self.ns}/plant/status',
-                                      self._on_plant, 10)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
-
-    def _on_plant(self, msg: Any) -> None:
-        if msg.status:
-            self.plant = {kv.key: kv.value for kv in msg.status[0].values}
-
-    def _on_diagnostics(self, msg: Any) -> None:
-        for status in msg.status:
-            if status.name == f'{self.ns}/recorder':
-                counts = {}
-                for kv in status.values:
-                    try:
-                        counts[kv.key] = int(kv.value)
-                    except ValueError:
-                        pass
-                self.recorded = counts
-
-    def spin(self, timeout: float) -> None:
-        self.executor.spin_once(timeout_sec=timeout)
 
     def discovered(self) -> bool:
         """Recorder, controller and reference know each other's topics (the plant, which
         starts the lockstep loop, is started after this)."""
-        n = self.node
-        ns = self.ns
-        pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
-                'controller/estimates': 1}
-        subs = {topic: 1 for topic in self.topics if not topic.startswith('/')}  # recorder
-        for topic in ('odom', 'reference'):                                      # controller
-            subs[topic] = subs.get(topic, 0) + 1
-        return (all(n.count_publishers(f'{ns}/{t}') >= k for t, k in pubs.items())
-                and all(n.count_subscribers(f'{ns}/{t}') >= k for t, k in subs.items()))
+        return not self.missing(*expected_graph(self.topics))
 
-    def close(self) -> None:
-        import rclpy
-        try:
-            self.executor.shutdown(timeout_sec=1.0)
-            self.node.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=self.context)
+
+def expected_graph(recorded: Sequence[str]) -> tuple[dict[str, int], dict[str, int]]:
+    """(publishers, subscribers) per topic once reference, controller and a recorder of
+    ``recorded`` are up, before the plant starts."""
+    pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1, 'controller/estimates': 1}
+    subs = {topic: 1 for topic in recorded}                   # the recorder
+    for topic in ('odom', 'reference'):                       # the controller
+        subs[topic] = subs.get(topic, 0) + 1
+    return pubs, subs
 
 
 class LawGraph:
@@ -192,6 +160,7 @@ class LawGraph:
         self.stats: dict[str, float] = {}
         self.children: dict[str, bringup.Child] = {}
         self.last_counts: dict[str, int] = {}
+        self.bag_size = 0
         self.counted = time.monotonic()
         self.started_wall = time.monotonic()
         self.index = 0
@@ -241,7 +210,8 @@ class LawGraph:
         for name, child in self.children.items():
             code = child.returncode()
             expected = (name == 'plant' and code == 0) or (
-                name == 'recorder' and code == 0 and self.state in ('closing', 'stopping')) or (
+                name == 'recorder' and code == 0 and self.state in (
+                    'running', 'draining', 'closing', 'stopping')) or (
                 self.state == 'stopping')
             if code is not None and not expected:
                 self._fail(f'{name} exited with status {code}', child)
@@ -266,20 +236,20 @@ class LawGraph:
                 self._fail(f'no simulated progress for {STALL_TIMEOUT:g} s (t = '
                            f'{self.sim_time:g} s)')
         elif self.state == 'draining':
+            recorder = self.children['recorder']
             counts = dict(self.monitor.recorded)
             if counts != self.last_counts:
                 self.last_counts, self.counted = counts, now
-            if self._recorded_all():
-                os.kill(self.children['recorder'].pid, signal.SIGINT)
+            if recorder.returncode() == 0:          # it has every step and closed the bag
+                self._check_bag()
+                self.graph.send_signal(signal.SIGINT)
+                self.state, self.since = 'stopping', now
+            elif (counts and now - self.counted > SETTLED) or now - self.since > DRAIN_TIMEOUT:
+                os.kill(recorder.pid, signal.SIGINT)  # short of the counts: close what it has
                 self.state, self.since = 'closing', now
-            elif counts and now - self.counted > SETTLED:
-                raise LostMessages(f'ros {self.law}: the recorder has {self._missing()} of '
-                                   f'{self.scenario.n_steps} steps')
-            elif now - self.since > DRAIN_TIMEOUT:
-                self._fail(f'the recorder did not write every step within {DRAIN_TIMEOUT:g} s '
-                           f'(counts {self.monitor.recorded})', self.children['recorder'])
         elif self.state == 'closing':
             if self.children['recorder'].returncode() == 0:
+                self._check_bag()
                 self.graph.send_signal(signal.SIGINT)
                 self.state, self.since = 'stopping', now
             elif now - self.since > DRAIN_TIMEOUT:
@@ -292,29 +262,24 @@ class LawGraph:
     def _progress(self, now: float) -> None:
         assert self.monitor is not None
         text = self.monitor.plant.get('sim_time')
-        if text is None:
-            return
-        sim = float(text)
+        sim = float(text) if text is not None else 0.0
         if sim > self.sim_time:
             self.sim_time, self.since = sim, now
+        size = bag_bytes(self.bag)      # progress that no lost status message can hide
+        if size > self.bag_size:
+            self.bag_size, self.since = size, now
         dofs = ', '.join(self.scenario.dof_names)
-        self.progress(f'ros {self.law} [{dofs}]: t = {sim:6.1f} / {self.scenario.duration:g} s '
-                      'simulated', key=self.law, force=False)
+        self.progress(f'ros {self.law} [{dofs}]: t = {self.sim_time:6.1f} / '
+                      f'{self.scenario.duration:g} s simulated', key=self.law, force=False)
 
-    def _recorded_all(self) -> bool:
-        """Every step of what the controller publishes is in the bag (odom, when recorded,
-        is not counted: its first message may precede the recorder's match with the plant)."""
+    def _check_bag(self) -> None:
+        """The closed bag's counts (its metadata.yaml) hold every step, or LostMessages."""
         n = self.scenario.n_steps
-        return all(count >= n for count in self._counts().values())
-
-    def _counts(self) -> dict[str, int]:
-        assert self.monitor is not None
-        counts = self.monitor.recorded
-        return {t: counts.get(f'/{self.ns}/{t}', 0) for t in
-                ('controller/error', 'controller/estimates', 'cmd_wrench') if t in self.topics}
-
-    def _missing(self) -> str:
-        return ', '.join(f'{t} {c}' for t, c in self._counts().items())
+        counts = bag_counts(self.bag)
+        have = {t: counts.get(f'/{self.ns}/{t}', 0) for t in COMPLETE if t in self.topics}
+        short = ', '.join(f'{t} {c}' for t, c in have.items() if c < n)
+        if short:
+            raise LostMessages(f'ros {self.law}: the recorder has {short} of {n} steps')
 
     def finish(self) -> None:
         """Statistics, then stop what still runs (SIGTERM, SIGKILL after timeouts)."""
@@ -333,7 +298,8 @@ class LawGraph:
         if self.monitor is not None:
             self.monitor.close()
             self.monitor = None
-        return self.graph.shutdown(timeout=10.0, kill_timeout=2.0)
+        # /dev/shm is cleaned once every graph is down (run_graphs): other graphs are starting
+        return self.graph.shutdown(timeout=10.0, kill_timeout=2.0, clean_shm=False)
 
     def _fail(self, reason: str, child: bringup.Child | None = None) -> None:
         tail = ''
@@ -341,6 +307,24 @@ class LawGraph:
             lines = child.output().strip().splitlines()[-8:]
             tail = ('; last lines of its log:\n  ' + '\n  '.join(lines)) if lines else ''
         raise GraphError(f'ros {self.law}: {reason}{tail}')
+
+
+def bag_counts(bag: Path) -> dict[str, int]:
+    """Messages per topic in a closed bag, from its ``metadata.yaml`` (empty if unreadable)."""
+    try:
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text(encoding='utf-8'))
+        return {str(t['topic_metadata']['name']): int(t['message_count'])
+                for t in info['rosbag2_bagfile_information']['topics_with_message_count']}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return {}
+
+
+def bag_bytes(bag: Path) -> int:
+    """Bytes written to the bag's MCAP files so far (the recorder flushes a chunk every 0.5 s)."""
+    try:
+        return sum(f.stat().st_size for f in bag.glob('*.mcap'))
+    except OSError:
+        return 0
 
 
 def pick_domain_base(count: int) -> int:

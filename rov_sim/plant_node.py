@@ -78,6 +78,8 @@ class PlantConfig:
     duration: float
     max_thrust: np.ndarray | None = None
     max_clock_skew: float = 1.0
+    lockstep_wait_odom: int = 0
+    lockstep_wait_clock: int = 0
 
     @property
     def period_ns(self) -> int:
@@ -105,6 +107,11 @@ def parameter_specs(n: int) -> list[Spec]:
              minimum=0.001, maximum=60.0),
         Spec('lockstep_on_timeout', 'wait', "lockstep miss: 'wait' (deterministic) or 'hold' "
              '(advance with the held command)'),
+        Spec('lockstep_wait_odom', 0, 'lockstep: publish the first step only once odom has this '
+             'many subscribers (the controller, a recorder); 0: at once', minimum=0,
+             maximum=1000, read_only=True),
+        Spec('lockstep_wait_clock', 0, 'lockstep: likewise for /clock (a recorder of /clock)',
+             minimum=0, maximum=1000, read_only=True),
         Spec('duration', 0.0, 'simulated time after which the node exits [s]; 0: run forever',
              minimum=0.0, maximum=1e9),
         Spec('max_thrust', [1.0e5] * n, 'cmd_wrench beyond +-max_thrust per DOF is rejected '
@@ -134,7 +141,9 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
         as_float(tree['lockstep_retry'], 'lockstep_retry', strictly_positive=True), on_timeout,
         as_float(tree['duration'], 'duration', minimum=0.0),
         float_list(tree['max_thrust'], 'max_thrust', n, strictly_positive=True),
-        as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0))
+        as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0),
+        as_int(tree['lockstep_wait_odom'], 'lockstep_wait_odom', minimum=0),
+        as_int(tree['lockstep_wait_clock'], 'lockstep_wait_clock', minimum=0))
 
 
 class PlantNode(Node):
@@ -193,9 +202,10 @@ class PlantNode(Node):
         if self._lockstep:
             self._clock_pub = self.create_publisher(Clock, '/clock', 10)
             self._started = False
+            self._first_sent = False
             self._sent_wall = self._step_wall = time.monotonic()
             self.create_timer(cfg.lockstep_retry, self._on_retry)
-            self._publish_step()
+            self._publish_first_step()
         else:
             self._sent_ns = -1
             self._answered_ns = -1
@@ -263,8 +273,24 @@ class PlantNode(Node):
         self._clock_pub.publish(self._clock_cdr.encode(self._t_ns))
         self._sent_wall = self._step_wall = time.monotonic()
 
+    def _publish_first_step(self) -> None:
+        """Step 0 once the subscribers asked for are matched (so none misses t = 0)."""
+        waiting = [f'{name} {pub.get_subscription_count()}/{want}' for name, pub, want in (
+            ('odom', self._odom_pub, self._cfg.lockstep_wait_odom),
+            ('/clock', self._clock_pub, self._cfg.lockstep_wait_clock))
+            if pub.get_subscription_count() < want]
+        if waiting:
+            self.get_logger().info(f'lockstep: waiting for subscribers ({", ".join(waiting)})',
+                                   throttle_duration_sec=5.0)
+            return
+        self._first_sent = True
+        self._publish_step()
+
     def _on_retry(self) -> None:
         if self.done:
+            return
+        if not self._first_sent:
+            self._publish_first_step()
             return
         now = time.monotonic()
         if now - self._sent_wall >= self._cfg.lockstep_retry:

@@ -22,7 +22,7 @@ NOT_KEYS = {
                    for name in ('mass', 'quadratic_drag', 'linear_drag', 'buoyancy')},
     'reference': {'position', 'times', 'positions', 'file'},
     'plant': set(),
-    'recorder': set(),
+    'recorder': {'stop_after'},
 }
 FILES = {'plant': 'jhu_rov.yaml', 'controller': 'controller.yaml',
          'reference': 'reference.yaml', 'recorder': 'recorder.yaml'}

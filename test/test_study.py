@@ -126,6 +126,23 @@ def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> N
     assert results['ros_vs_offline']['max_difference'] < 1e-9
 
 
+def test_the_main_job_bring_up_at_60_s(tmp_path: Path) -> None:
+    """``make demo``'s own process graph (six laws, four DOFs, the default number of concurrent
+    graphs) at 60 s instead of 600 s: the class of failure where a graph that is still running
+    loses its transport when another finishes shows here, not only in ``make demo``."""
+    out = tmp_path / 'study'
+    done = study('--out', str(out), '--duration', '60', '--overwrite', timeout=600.0)
+    assert done.returncode == 0, done.stderr
+    results = json.loads((out / 'results.json').read_text())
+    assert results['source'] == 'ros'
+    assert set(results['ros_runs']) == {'pd', 'el', 'nl', 'ael', 'anl', 'eanl'}
+    assert results['ros_vs_offline']['max_difference'] < 1e-9
+    for law in results['ros_runs']:
+        log = (out / 'logs' / law / 'recorder.log').read_text()
+        assert 'complete: ' in log and '6000/6000' in log, log
+    assert 'claims PASS' in done.stderr
+
+
 def _start_time(pid: int) -> str | None:
     """The start time of process ``pid`` (None: no such live process); tells a PID reused by
     another program apart from the one the study started."""

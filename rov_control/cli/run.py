@@ -5,18 +5,34 @@ Fast DDS profile; Ctrl-C / SIGTERM are forwarded to them and every child is shut
 (SIGINT, then SIGTERM, then SIGKILL after timeouts). With ``--duration`` the plant stops after
 that much simulated time and the run ends; otherwise it runs until interrupted. A child that
 exits on its own ends the run with its status.
+
+Start-up is ordered and bounded: reference, controller and recorder first; the plant, which
+drives the run, only once a watcher in this process sees the controller's and the recorder's
+subscriptions and publishers (``--discovery-timeout``; the error names what did not appear).
+
+``--record`` in lockstep with ``--duration``: the recorder logs in simulated time (so the bag's
+span is the simulated one), the plant publishes step 0 only once the recorder is matched, and
+the recorder is told the run's step count (``stop_after``): it closes the bag by itself when it
+has written every step, and the run then counts the steps in the closed bag. It ends with exit
+0 only if every step of every recorded topic is there; otherwise it names each topic's missing
+steps and exits 1. In realtime the publishers are stopped first and the recorder last, once
+its bag has stopped growing.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 from pathlib import Path
+import signal
 import sys
-from typing import Any
+import time
+from typing import Any, Mapping
 
-from rov_control import bringup
+from rov_control import bringup, recording
 from rov_control.cli.errors import CliError
+from rov_control.graph_watch import DiscoveryTimeout
 from rov_control.paths import config_file
 from rov_control.scenario import ros_parameters
 from rov_control.yaml_io import load_yaml_file
@@ -37,7 +53,36 @@ def register(subparsers: Any) -> None:
                         help='also start the recorder (into BAG_DIR, default: a dated name)')
     parser.add_argument('--recorder-params', type=Path, default=None)
     parser.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID to use')
+    parser.add_argument('--discovery-timeout', type=float, default=DISCOVERY_TIMEOUT,
+                        metavar='S', help='longest wait for the nodes to discover each other '
+                        f'before the plant starts [s] (default {DISCOVERY_TIMEOUT:g})')
     parser.set_defaults(func=run)
+
+
+DISCOVERY_TIMEOUT = 60.0   # [s] wall: a cold numba cache on a loaded machine takes ~30 s
+SETTLED = 3.0              # [s] wall without the bag growing: the recorder has it all
+DRAIN_TIMEOUT = 120.0      # [s] wall, at most, for the recorder to write the last steps
+STEPPED = ('odom', 'cmd_wrench', 'controller/error', 'controller/estimates', '/clock')
+
+
+def _recorder_topics(path: Path, namespace: str) -> tuple[list[str], set[str]]:
+    """(recorded topics, those subscribed before a publisher exists), resolved names."""
+    params = ros_parameters(load_yaml_file(path))
+    params = params if isinstance(params, dict) else {}
+    try:
+        topics = [recording.resolve_name(t, namespace)
+                  for t in params.get('topics', recording.DEFAULT_TOPICS)]
+        early = {recording.resolve_name(t, namespace)
+                 for t in recording.parse_topic_types(params.get('topic_types') or [])}
+    except (recording.RecordingError, TypeError, AttributeError) as error:
+        raise CliError(f'{path}: {error}') from None
+    return topics, early & set(topics)
+
+
+def lockstep_steps(duration: float, rate: float) -> int:
+    """Steps of a lockstep run: the plant advances one period per step until t >= duration."""
+    period_ns = int(round(1e9 / rate))
+    return -(-int(round(duration * 1e9)) // period_ns)
 
 
 def _plant_rate(path: Path) -> float:
@@ -78,13 +123,34 @@ def run(args: argparse.Namespace) -> int:
     }
     modules = {'plant': 'rov_sim.plant_node', 'controller': 'rov_control.nodes.controller_node',
                'reference': 'rov_control.nodes.reference_node'}
+    bag = Path()
     if args.record is not None:
         if importlib.util.find_spec('rov_control.nodes.recorder_node') is None:
             raise CliError('--record: the recorder node is not available in this version')
         modules['recorder'] = 'rov_control.nodes.recorder_node'
-        files['recorder'] = args.recorder_params
-        overrides['recorder'] = {'output': str(Path(args.record).resolve())} if args.record \
-            else {}
+        bag = Path(args.record or recording.default_output()).resolve()
+        overrides['recorder'] = {'output': str(bag)}
+    ns = args.namespace or ''
+    recorded: list[str] = []
+    expected: dict[str, int] = {}
+    if 'recorder' in modules:
+        files['recorder'] = args.recorder_params or config_file('recorder.yaml')
+        if not Path(files['recorder']).is_file():
+            raise CliError(f'no such parameter file: {files["recorder"]}')
+        recorded, early = _recorder_topics(Path(files['recorder']), ns)
+        if mode == 'lockstep':
+            overrides['recorder']['use_sim_time'] = True
+            plant_params['lockstep_wait_odom'] = 1 + (recording.resolve_name('odom', ns)
+                                                      in early)
+            plant_params['lockstep_wait_clock'] = int('/clock' in early)
+            if args.duration is not None:
+                n = lockstep_steps(args.duration, rate)
+                expected = {t: n for t in (recording.resolve_name(x, ns) for x in STEPPED)
+                            if t in recorded}
+                exact = [t for t in expected if t.endswith(('/controller/error',
+                                                           '/controller/estimates'))]
+                if exact:
+                    overrides['recorder']['stop_after'] = [f'{t}={n}' for t in exact]
     from rov_control.nodes.param_files import check_parameter_file
     for name in ('plant', 'controller', 'reference'):   # one line and status 2, not a dead node
         check_parameter_file(name, files[name], overrides[name])
@@ -92,20 +158,26 @@ def run(args: argparse.Namespace) -> int:
     graph = bringup.NodeGraph(env=env, cwd=Path.cwd())
     graph.forward_signals()
     status = 0
+    watch = None
     try:
-        for name in ('reference', 'controller', 'recorder', 'plant'):   # plant last: it drives
-            if name not in modules:
-                continue
-            argv = bringup.node_argv(modules[name], name=name, namespace=args.namespace or None,
-                                     params_files=[files[name]] if files.get(name) else [],
-                                     parameters=overrides[name])
-            child = graph.start(name, argv)
-            print(f'rov run: started {name} (pid {child.pid})', file=sys.stderr)
+        for name in ('reference', 'controller', 'recorder'):
+            if name in modules:
+                _start(graph, name, modules[name], ns, files.get(name), overrides[name])
+        watch = _watch(env, ns)
+        pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
+                'controller/estimates': 1}
+        subs = {'odom': 1, 'reference': 1}
+        for topic in early if 'recorder' in modules else ():
+            subs[topic] = subs.get(topic, 0) + 1
+        watch.wait_for(pubs, subs, args.discovery_timeout, alive=lambda: _alive(graph))
+        _start(graph, 'plant', modules['plant'], ns, files['plant'], overrides['plant'])
         plant = next(c for c in graph.children if c.name == 'plant')
         ended = graph.wait_any(None)
         code = ended.returncode() if ended is not None else 0
         if ended is plant and code == 0:
             print('rov run: the plant finished; stopping the others', file=sys.stderr)
+            if 'recorder' in modules:
+                status = _finish_recording(graph, bag, bool(expected))
         else:
             print(f'rov run: {ended.name if ended else "?"} exited with status {code}',
                   file=sys.stderr)
@@ -113,9 +185,109 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print('rov run: interrupted; stopping every node', file=sys.stderr)
         status = 130
+    except _ChildDied as error:
+        print(f'rov run: {error}', file=sys.stderr)
+        status = 1
+    except DiscoveryTimeout as error:
+        print(f'rov run: the graph did not come up: {error}', file=sys.stderr)
+        status = 1
     finally:
+        if watch is not None:
+            watch.close()
         graph.restore_signals()
         codes = graph.shutdown(first=graph.received_signal or 2)
         print('rov run: exit status ' + ', '.join(f'{k}={v}' for k, v in codes.items()),
               file=sys.stderr)
+    if status == 0 and expected:
+        status = _check_steps(bag, expected)
     return status
+
+
+class _ChildDied(RuntimeError):
+    pass
+
+
+def _alive(graph: bringup.NodeGraph) -> None:
+    for child in graph.children:
+        code = child.returncode()
+        if code is not None:
+            raise _ChildDied(f'{child.name} exited with status {code} while the graph was '
+                             'starting')
+
+
+def _watch(env: Mapping[str, str], ns: str) -> Any:
+    from rov_control.graph_watch import GraphWatch
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)           # the watcher joins the children's domain and profile
+    try:
+        return GraphWatch(ns, int(env.get('ROS_DOMAIN_ID', '0') or 0))
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _start(graph: bringup.NodeGraph, name: str, module: str, ns: str, file: Path | None,
+           parameters: Mapping[str, object]) -> None:
+    argv = bringup.node_argv(module, name=name, namespace=ns or None,
+                             params_files=[file] if file else [], parameters=parameters)
+    child = graph.start(name, argv)
+    print(f'rov run: started {name} (pid {child.pid})', file=sys.stderr)
+
+
+def _finish_recording(graph: bringup.NodeGraph, bag: Path, counted: bool) -> int:
+    """After the plant: let the recorder write what is still queued, then close the bag."""
+    recorder = next(c for c in graph.children if c.name == 'recorder')
+    others = [c for c in graph.children if c.name in ('controller', 'reference')]
+    if not counted:                  # realtime: no more messages once the publishers stop
+        for child in others:
+            if child.returncode() is None:
+                os.kill(child.pid, signal.SIGINT)
+        graph.wait(10.0, others)
+    deadline = time.monotonic() + DRAIN_TIMEOUT
+    size, grown = -1, time.monotonic()
+    while recorder.returncode() is None and time.monotonic() < deadline:
+        now_size = _bag_bytes(bag)
+        if now_size != size:
+            size, grown = now_size, time.monotonic()
+        elif time.monotonic() - grown > SETTLED:
+            break                    # stopped short of its counts: close what it has
+        graph.wait(0.1, [recorder])
+    if recorder.returncode() is None:
+        os.kill(recorder.pid, signal.SIGINT)
+        graph.wait(30.0, [recorder])
+    code = recorder.returncode()
+    if code not in (0, None):
+        print(f'rov run: recorder exited with status {code}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def _bag_bytes(bag: Path) -> int:
+    try:
+        return sum(f.stat().st_size for f in bag.glob('*.mcap'))
+    except OSError:
+        return 0
+
+
+def _check_steps(bag: Path, expected: Mapping[str, int]) -> int:
+    """Exit status 0 if the closed bag holds every step of every topic, else 1 (and why)."""
+    from rov_control.bag import BagError
+    from rov_control.bag.steps import missing_steps, steps_per_topic
+    try:
+        counts = steps_per_topic(bag, expected)
+    except (BagError, OSError) as error:
+        print(f'rov run: cannot read the bag {bag}: {error}', file=sys.stderr)
+        return 1
+    missing = missing_steps(counts, expected)
+    n = max(expected.values())
+    if missing:
+        print(f'rov run: the bag {bag} is incomplete: ' + ', '.join(
+            f'{t} {counts.get(t, 0)} of {expected[t]} steps ({k} missing)'
+            for t, k in missing.items()), file=sys.stderr)
+        return 1
+    print(f'rov run: recorded every step ({n}) of {", ".join(expected)} in {bag}',
+          file=sys.stderr)
+    return 0

@@ -14,7 +14,12 @@ with their ``list_parameters``/``get_parameters`` services when they appear, kep
 from ``/parameter_events``, and stored in the bag (record ``parameters``: node name -> params
 file YAML); a ``scenario`` YAML file is stored as record ``scenario`` (key ``yaml``).
 
-Ending: SIGINT or SIGTERM closes the bag (complete and indexed; exit 0). SIGKILL loses at most
+Ending: SIGINT or SIGTERM closes the bag (complete and indexed; exit 0). With ``stop_after``
+(``NAME=COUNT`` entries) the recorder also ends by itself, exit 0, once every NAME has COUNT
+messages in the bag and no message of any topic has arrived for ``stop_settle`` s (so what was
+still queued is written too): a caller that knows how many messages a run publishes (``rov run``
+and ``rov study`` in lockstep) waits for the recorder to exit, then reads the counts from the
+closed bag, and never depends on a status message arriving in time. SIGKILL loses at most
 the open chunk (``flush_period`` s; ``rov bag recover`` rebuilds the index). A write error (disk
 full, file too large) is reported, the unwritten part is dropped, the bag is closed with what
 was already flushed and the exit status is 1. An existing output is refused (exit 2) unless
@@ -23,7 +28,7 @@ was already flushed and the exit status is 1. An existing output is refused (exi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import importlib
 from pathlib import Path
 import signal
@@ -68,6 +73,8 @@ class RecorderConfig:
     executor: str
     status_period: float
     reserve_bytes: int
+    stop_after: Mapping[str, int] = field(default_factory=dict)  # absolute name -> count
+    stop_settle: float = 0.2
 
 
 def parameter_specs() -> list[Spec]:
@@ -97,6 +104,11 @@ def parameter_specs() -> list[Spec]:
              'publish time', read_only=True),
         Spec('status_period', 1.0, 'period of the status on /diagnostics [s]', minimum=0.01,
              maximum=3600.0, read_only=True),
+        Spec('stop_after', [], 'NAME=COUNT: close the bag and exit 0 once every NAME has COUNT '
+             'messages and nothing arrived for stop_settle s (empty: run until stopped)',
+             read_only=True, element=str),
+        Spec('stop_settle', 0.2, 'stop_after: quiet time before closing [s]', minimum=0.0,
+             maximum=60.0, read_only=True),
         Spec('reserve_bytes', 1 << 20, 'disk space held back to close the bag when the disk '
              'fills up [bytes]', minimum=0, maximum=1 << 30, read_only=True),
     ]
@@ -110,6 +122,14 @@ def parse_config(values: Mapping[str, Any], namespace: str) -> RecorderConfig:
         nodes = tuple(rec.resolve_name(n, namespace) for n in values['nodes'] if n)
     except rec.RecordingError as error:
         raise ConfigError('topics', str(error)) from None
+    try:
+        stop_after = {rec.resolve_name(k, namespace): v
+                      for k, v in rec.parse_stop_after(values['stop_after'] or []).items()}
+    except rec.RecordingError as error:
+        raise ConfigError('stop_after', str(error)) from None
+    unrecorded = sorted(set(stop_after) - set(topics))
+    if unrecorded:
+        raise ConfigError('stop_after', f'{unrecorded} are not among the recorded topics')
     if not topics:
         raise ConfigError('topics', 'nothing to record')
     if values['compression'] not in rec.COMPRESSIONS:
@@ -124,7 +144,7 @@ def parse_config(values: Mapping[str, Any], namespace: str) -> RecorderConfig:
                           int(values['chunk_size']), float(values['flush_period']),
                           float(values['discovery_period']), int(values['qos_depth']), nodes,
                           scenario, values['executor'], float(values['status_period']),
-                          int(values['reserve_bytes']))
+                          int(values['reserve_bytes']), stop_after, float(values['stop_settle']))
 
 
 def qos_profile(choice: rec.QosChoice) -> QoSProfile:
@@ -162,6 +182,7 @@ class RecorderNode(Node):
             raise
         self._subs: dict[str, Any] = {}
         self._log_clock = rec.LogClock()
+        self._last_message = time.monotonic()
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._with_info = self.cfg.executor == 'single'
         self._params = rec.ParameterStore(self.cfg.nodes)
@@ -227,6 +248,7 @@ class RecorderNode(Node):
             if self.done:
                 return
             log = log_time(topic, now_ns())
+            self._last_message = time.monotonic()
             try:
                 write(topic, log, data, publish_ns)
             except OSError as error:
@@ -250,6 +272,17 @@ class RecorderNode(Node):
             self._write_failed(error)
         if self._params.dirty:
             self._store_parameters()
+        if self.cfg.stop_after and self._complete():
+            counts = self._writer.message_counts
+            self.get_logger().info('complete: ' + ', '.join(
+                f'{topic} {counts.get(topic, 0)}/{n}' for topic, n in self.cfg.stop_after.items()))
+            self.done = True
+
+    def _complete(self) -> bool:
+        """Every ``stop_after`` count reached, and quiet for ``stop_settle`` s."""
+        counts = self._writer.message_counts
+        return (all(counts.get(topic, 0) >= n for topic, n in self.cfg.stop_after.items())
+                and time.monotonic() - self._last_message >= self.cfg.stop_settle)
 
     # -- parameters of the other nodes -----------------------------------------------------
 

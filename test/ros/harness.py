@@ -215,6 +215,15 @@ def _named(name: str, value: Any) -> Any:
     return ParameterMsg(name=name, value=value)
 
 
+def wait_exit_or_none(child: bringup.Child, timeout: float) -> int | None:
+    """Wait up to ``timeout`` [s] for ``child`` to exit: its status, or None if it still runs."""
+    assert child.process is not None
+    try:
+        return child.process.wait(timeout)
+    except Exception:  # subprocess.TimeoutExpired
+        return None
+
+
 def wait_exit(child: bringup.Child, timeout: float) -> int:
     """The exit status of ``child`` once it has exited; AssertionError after ``timeout``."""
     assert child.process is not None

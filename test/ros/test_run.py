@@ -12,6 +12,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 import harness
+import pytest
 
 
 def _alive(pid: int) -> bool:
@@ -47,3 +48,71 @@ def test_rov_run_forwards_ctrl_c_and_stops_every_child(ros_session, probe, tmp_p
     text = log.read_text()
     assert 'exit status reference=0, controller=0, plant=0' in text, text
     assert not any(_alive(p) for p in pids)
+
+
+def _distinct_stamps(bag):
+    """Per topic: distinct header stamps (message count for unstamped types), read by rosbags."""
+    from rosbags.highlevel import AnyReader
+    counts = {}
+    with AnyReader([bag]) as reader:
+        for conn in reader.connections:
+            stamps = set()
+            n = 0
+            for _, _, raw in reader.messages(connections=[conn]):
+                msg = reader.deserialize(raw, conn.msgtype)
+                stamp = getattr(getattr(msg, 'header', None), 'stamp', None) or getattr(
+                    msg, 'clock', None)
+                n += 1
+                if stamp is not None:
+                    stamps.add((stamp.sec, stamp.nanosec))
+            counts[conn.topic] = len(stamps) if stamps else n
+    return counts
+
+
+@pytest.mark.parametrize('ns,hog', [('rec1', False), ('', False), ('rec1', True)],
+                         ids=['namespace', 'root', 'namespace-under-load'])
+def test_rov_run_record_keeps_every_step(ros_session, tmp_path, ns, hog):
+    """Lockstep ``rov run --record``: exit 0 only with every step of every topic in the bag
+    (counted here by rosbags, not by the project's reader), logged in simulated time."""
+    duration, rate = 5.0, 100.0
+    n = int(duration * rate)
+    bag = tmp_path / 'bag'
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while 1: pass'])] if hog else []
+    try:
+        argv = [sys.executable, '-m', 'rov_control.cli.main', 'run', '--mode', 'lockstep',
+                '--duration', str(duration), '--record', str(bag),
+                '--domain-id', str(ros_session.domain_id)] + (['--namespace', ns] if ns else [])
+        done = subprocess.run(argv, env=ros_session.env, cwd=tmp_path, capture_output=True,
+                              text=True, timeout=240)
+    finally:
+        for process in hogs:
+            process.kill()
+            process.wait(10.0)
+    assert done.returncode == 0, done.stderr
+    assert f'recorded every step ({n})' in done.stderr, done.stderr
+    prefix = f'/{ns}' if ns else ''
+    counts = _distinct_stamps(bag)
+    for topic in ('odom', 'cmd_wrench', 'controller/error', 'controller/estimates'):
+        assert counts[f'{prefix}/{topic}'] == n, (topic, counts)
+    assert counts['/clock'] == n, counts
+    assert counts[f'{prefix}/reference'] >= 1
+    info = subprocess.run([sys.executable, '-m', 'rov_control.cli.main', 'bag', 'info',
+                           str(bag)], env=ros_session.env, capture_output=True, text=True,
+                          timeout=60)
+    assert info.returncode == 0, info.stderr
+    span = re.search(r'[Dd]uration[^0-9]*([0-9.]+)', info.stdout)
+    assert span and abs(float(span.group(1)) - (duration - 1.0 / rate)) < 0.05, info.stdout
+
+
+def test_rov_run_names_what_did_not_come_up(ros_session, tmp_path):
+    """A wait for discovery shorter than the nodes' start-up ends the run with status 1 and
+    names what did not appear (never a hang, never a plant started on an incomplete graph)."""
+    done = subprocess.run(
+        [sys.executable, '-m', 'rov_control.cli.main', 'run', '--mode', 'lockstep',
+         '--duration', '1', '--discovery-timeout', '0.2', '--namespace', 'slow',
+         '--domain-id', str(ros_session.domain_id)],
+        env=ros_session.env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1, done.stderr
+    assert 'not discovered within 0.2 s' in done.stderr, done.stderr
+    assert 'publisher(s) of /slow/cmd_wrench' in done.stderr, done.stderr
+    assert 'started plant' not in done.stderr
