@@ -6,7 +6,11 @@ Arguments: ``namespace`` (default: none), ``mode`` (realtime | lockstep), ``plan
 ``controller_params``, ``reference_params`` (default: the YAML files in the package's share
 dir), ``record`` (start the recorder, default false) and ``bag`` (its output directory). In
 lockstep the controller waits for the reference (``wait_for_reference``), so the run starts on
-it. Without a ROS install, ``rov run`` starts the same graph.
+it. With ``record:=true`` the recorder takes ``config/recorder.yaml`` (its topic types, so it
+subscribes before the publishers exist); in lockstep it logs in simulated time and the plant
+publishes step 0 only once the recorder's subscription to odom and /clock is matched, so the bag
+starts at t = 0 whatever order the processes come up in. Without a ROS install, ``rov run``
+starts the same graph.
 """
 
 from __future__ import annotations
@@ -26,6 +30,11 @@ def generate_launch_description() -> LaunchDescription:
     namespace = LaunchConfiguration('namespace')
     mode = LaunchConfiguration('mode')
     lockstep = PythonExpression(["'", mode, "' == 'lockstep'"])
+    record = LaunchConfiguration('record')
+    recording = PythonExpression(["'", record, "'.lower() in ('true', '1', 'yes')"])
+    # lockstep: step 0 waits for the controller, and for the recorder when there is one
+    odom_subscribers = PythonExpression(["2 if ", recording, " else 1"])
+    clock_subscribers = PythonExpression(["1 if ", recording, " else 0"])
     arguments = [
         DeclareLaunchArgument('namespace', default_value='', description='vehicle namespace'),
         DeclareLaunchArgument('mode', default_value='realtime',
@@ -47,11 +56,13 @@ def generate_launch_description() -> LaunchDescription:
              parameters=[LaunchConfiguration('controller_params'),
                          {'wait_for_reference': lockstep}]),
         Node(package='rov_control', executable='recorder', name='recorder',
-             namespace=namespace, output='screen', condition=IfCondition(
-                 LaunchConfiguration('record')),
-             parameters=[{'output': LaunchConfiguration('bag')}]),
+             namespace=namespace, output='screen', condition=IfCondition(record),
+             parameters=[os.path.join(config, 'recorder.yaml'),
+                         {'output': LaunchConfiguration('bag'), 'use_sim_time': lockstep}]),
         Node(package='rov_control', executable='plant', name='plant', namespace=namespace,
              output='screen',
-             parameters=[LaunchConfiguration('plant_params'), {'mode': mode}]),
+             parameters=[LaunchConfiguration('plant_params'),
+                         {'mode': mode, 'lockstep_wait_odom': odom_subscribers,
+                          'lockstep_wait_clock': clock_subscribers}]),
     ]
     return LaunchDescription(arguments + nodes)

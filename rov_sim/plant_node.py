@@ -57,6 +57,7 @@ from rov_sim.validation import as_float, as_int, ConfigError, float_list
 
 MODES = ('realtime', 'lockstep')
 LATENCY_CAPACITY = 1 << 20
+START_GRACE = 5.0   # [s] lockstep: how often the wait for the first command is reported
 
 
 @dataclass(frozen=True)
@@ -194,6 +195,7 @@ class PlantNode(Node):
         self._odom_bytes = b''
         self._odom_pub = self.create_publisher(Odometry, odom_topic, 10)
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
+        self._cmd_topic = cmd_topic
         self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr, 10, raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/reset_stats', self._on_reset_stats)
@@ -284,7 +286,19 @@ class PlantNode(Node):
                                    throttle_duration_sec=5.0)
             return
         self._first_sent = True
+        self._start_wall, self._start_reports = time.monotonic(), 0
         self._publish_step()
+
+    def _log_start_wait(self, now: float) -> None:
+        """Step 0 is out but no command has come back: normal while the controller starts
+        (numba loads or compiles its laws); info every START_GRACE s, named."""
+        waited = now - self._start_wall
+        if waited >= START_GRACE * (self._start_reports + 1):
+            self._start_reports += 1
+            self.get_logger().info(
+                f'lockstep: waiting for the first command on '
+                f'{self.resolve_topic_name(self._cmd_topic)} ({waited:.0f} s; odom has '
+                f'{self._odom_pub.get_subscription_count()} subscriber(s))')
 
     def _on_retry(self) -> None:
         if self.done:
@@ -293,6 +307,8 @@ class PlantNode(Node):
             self._publish_first_step()
             return
         now = time.monotonic()
+        if not self._started:
+            self._log_start_wait(now)
         if now - self._sent_wall >= self._cfg.lockstep_retry:
             self._odom_pub.publish(self._odom_bytes)
             self._sent_wall = now

@@ -182,3 +182,14 @@ def test_writer_closes_a_valid_bag_after_a_write_error(tmp_path) -> None:
     assert logs == list(range(flushed))
     info = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())
     assert info['rosbag2_bagfile_information']['message_count'] == flushed
+
+
+def test_stop_after() -> None:
+    assert rec.parse_stop_after(['controller/error=6000', ' /clock = 3']) == {
+        'controller/error': 6000, '/clock': 3}
+
+
+@pytest.mark.parametrize('bad', ['odom', 'odom=', '=5', 'odom=0', 'odom=-1', 'odom=many'])
+def test_stop_after_refuses(bad: str) -> None:
+    with pytest.raises(rec.RecordingError, match='stop_after'):
+        rec.parse_stop_after([bad])

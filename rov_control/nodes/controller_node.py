@@ -76,6 +76,7 @@ REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # recorder starved of CPU for a moment lags; 10000 messages is ~3 s of a 1000 steps/s loop
 # (a history of 10 lost messages in `rov study` on a loaded machine).
 OUTPUT_DEPTH = 10000
+REFERENCE_GRACE = 10.0   # [s] of odometry without a reference before it is a warning
 
 
 @dataclass(frozen=True)
@@ -275,6 +276,7 @@ class ControllerNode(Node):
                                  REFERENCE_QOS, raw=True)
         self.create_subscription(Odometry, odom_topic, self._on_odom_cdr, 10, raw=True)
         self._odom_topic, self._reference_topic = odom_topic, reference_topic
+        self._reference_wait_since: float | None = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.1, self._watchdog, clock=self._steady)
         self.publish_status = diag.attach(self, self._status, before=self._status_values)
@@ -354,6 +356,20 @@ class ControllerNode(Node):
             return
         self._on_odom(view)
 
+    def _log_reference_wait(self) -> None:
+        """Odometry arrives but no reference yet (``wait_for_reference``): no command is sent.
+        Normal while a graph starts (info); a warning once it has lasted REFERENCE_GRACE s."""
+        now = time.monotonic()
+        if self._reference_wait_since is None:
+            self._reference_wait_since = now
+            self.get_logger().info(f'odometry arriving; waiting for a reference on '
+                                   f'{self.resolve_topic_name(self._reference_topic)}')
+        elif now - self._reference_wait_since > REFERENCE_GRACE:
+            self.get_logger().warn(
+                f'no reference on {self.resolve_topic_name(self._reference_topic)} after '
+                f'{now - self._reference_wait_since:.0f} s of odometry: no command is sent '
+                '(wait_for_reference is set)', throttle_duration_sec=REFERENCE_GRACE)
+
     def _on_odom(self, msg: Odometry | conv.OdometryView) -> None:
         ns = conv.stamp_to_ns(msg.header.stamp)
         if ns == self._last_ns:                     # retransmission: same answer, no new step
@@ -378,6 +394,7 @@ class ControllerNode(Node):
                 self._pending, self._sampler = self._on_receipt, None
         self._prev_ns = ns
         if self._wait and self._sampler is None and self._pending is None:
+            self._log_reference_wait()
             return
         conv.read_odometry(msg, self._slots, self._x[0], self._v[0])
         if self._opts is not None:          # position-only sensing: v <- v^ (filtered diff.)
