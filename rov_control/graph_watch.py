@@ -43,6 +43,7 @@ class GraphWatch:
         self.executor.add_node(self.node)
         self.plant: dict[str, str] = {}
         self.recorded: dict[str, int] = {}
+        self.reports = 0                 # recorder status messages received
         self.node.create_subscription(DiagnosticArray, f'{self.ns}/plant/status',
                                       self._on_plant, 10)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
@@ -65,6 +66,7 @@ class GraphWatch:
                     except ValueError:
                         pass
                 self.recorded = counts
+                self.reports += 1
 
     def spin(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)

@@ -61,7 +61,8 @@ MODULES = {'recorder': 'rov_control.nodes.recorder_node',
 DISCOVERY_TIMEOUT = 60.0      # [s] wall, for the graph to come up (a loaded machine is slow)
 STALL_TIMEOUT = 60.0          # [s] wall without simulated progress
 DRAIN_TIMEOUT = 60.0          # [s] wall for the recorder to write the last steps
-SETTLED = 3.0                 # [s] wall without a new recorded message: the count is final
+SETTLED = 3.0                 # [s] of recorder reports without a new message: count final
+STATUS_PERIOD = 0.2           # [s] of the recorder's status on /diagnostics
 ATTEMPTS = 2                  # runs of a law whose recording lost messages
 COMPLETE = ('controller/error', 'controller/estimates')   # exactly one message per step
 QOS_DEPTH = 10000             # recorder history per topic, as deep as the controller's
@@ -107,7 +108,7 @@ def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path,
     params['recorder'] = {
         'output': str(bag), 'topics': list(topics),
         'topic_types': [f'{name}={msgtype}' for name, msgtype in topics.items()],
-        'overwrite': True, 'scenario': str(scenario_file), 'status_period': 0.2,
+        'overwrite': True, 'scenario': str(scenario_file), 'status_period': STATUS_PERIOD,
         'compression': 'zstd', 'qos_depth': QOS_DEPTH, 'use_sim_time': True,
         'stop_after': [f'{topic}={scenario.n_steps}' for topic in COMPLETE if topic in topics]}
     return params
@@ -161,7 +162,7 @@ class LawGraph:
         self.children: dict[str, bringup.Child] = {}
         self.last_counts: dict[str, int] = {}
         self.bag_size = 0
-        self.counted = time.monotonic()
+        self.counted = 0
         self.started_wall = time.monotonic()
         self.index = 0
         self.attempt = 1
@@ -239,12 +240,14 @@ class LawGraph:
             recorder = self.children['recorder']
             counts = dict(self.monitor.recorded)
             if counts != self.last_counts:
-                self.last_counts, self.counted = counts, now
+                self.last_counts, self.counted = counts, self.monitor.reports
+            # settled: the recorder kept reporting (it is not just starved of CPU), unchanged
+            settled = counts and self.monitor.reports - self.counted > SETTLED / STATUS_PERIOD
             if recorder.returncode() == 0:          # it has every step and closed the bag
                 self._check_bag()
                 self.graph.send_signal(signal.SIGINT)
                 self.state, self.since = 'stopping', now
-            elif (counts and now - self.counted > SETTLED) or now - self.since > DRAIN_TIMEOUT:
+            elif settled or now - self.since > DRAIN_TIMEOUT:
                 os.kill(recorder.pid, signal.SIGINT)  # short of the counts: close what it has
                 self.state, self.since = 'closing', now
         elif self.state == 'closing':

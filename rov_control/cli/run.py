@@ -60,7 +60,7 @@ def register(subparsers: Any) -> None:
 
 
 DISCOVERY_TIMEOUT = 60.0   # [s] wall: a cold numba cache on a loaded machine takes ~30 s
-SETTLED = 3.0              # [s] wall without the bag growing: the recorder has it all
+SETTLED = 3.0              # [s] without the bag growing / of unchanged recorder status
 DRAIN_TIMEOUT = 120.0      # [s] wall, at most, for the recorder to write the last steps
 STEPPED = ('odom', 'cmd_wrench', 'controller/error', 'controller/estimates', '/clock')
 
@@ -177,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
         if ended is plant and code == 0:
             print('rov run: the plant finished; stopping the others', file=sys.stderr)
             if 'recorder' in modules:
-                status = _finish_recording(graph, bag, bool(expected))
+                status = _finish_recording(graph, bag, watch, bool(expected))
         else:
             print(f'rov run: {ended.name if ended else "?"} exited with status {code}',
                   file=sys.stderr)
@@ -237,24 +237,37 @@ def _start(graph: bringup.NodeGraph, name: str, module: str, ns: str, file: Path
     print(f'rov run: started {name} (pid {child.pid})', file=sys.stderr)
 
 
-def _finish_recording(graph: bringup.NodeGraph, bag: Path, counted: bool) -> int:
-    """After the plant: let the recorder write what is still queued, then close the bag."""
+def _finish_recording(graph: bringup.NodeGraph, bag: Path, watch: Any, counted: bool) -> int:
+    """After the plant: let the recorder write what is still queued, then close the bag.
+
+    ``counted`` (lockstep): the recorder stops by itself at its ``stop_after`` counts; it is
+    stopped early only if its own status reports the same counts for SETTLED s (it is alive and
+    nothing more arrives: messages were lost), or after DRAIN_TIMEOUT. Realtime: the publishers
+    are stopped first, then the recorder once its bag has stopped growing for SETTLED s.
+    """
     recorder = next(c for c in graph.children if c.name == 'recorder')
-    others = [c for c in graph.children if c.name in ('controller', 'reference')]
     if not counted:                  # realtime: no more messages once the publishers stop
+        others = [c for c in graph.children if c.name in ('controller', 'reference')]
         for child in others:
             if child.returncode() is None:
                 os.kill(child.pid, signal.SIGINT)
         graph.wait(10.0, others)
     deadline = time.monotonic() + DRAIN_TIMEOUT
     size, grown = -1, time.monotonic()
+    counts, reports = dict(watch.recorded), watch.reports
     while recorder.returncode() is None and time.monotonic() < deadline:
-        now_size = _bag_bytes(bag)
-        if now_size != size:
-            size, grown = now_size, time.monotonic()
-        elif time.monotonic() - grown > SETTLED:
-            break                    # stopped short of its counts: close what it has
-        graph.wait(0.1, [recorder])
+        watch.spin(0.1)
+        if counted:
+            if watch.recorded != counts:
+                counts, reports = dict(watch.recorded), watch.reports
+            elif counts and watch.reports - reports > SETTLED:   # status every 1 s
+                break
+        else:
+            now_size = _bag_bytes(bag)
+            if now_size != size:
+                size, grown = now_size, time.monotonic()
+            elif time.monotonic() - grown > SETTLED:
+                break
     if recorder.returncode() is None:
         os.kill(recorder.pid, signal.SIGINT)
         graph.wait(30.0, [recorder])
