@@ -4,7 +4,9 @@ Pure Python, numpy and the ``mcap`` library (no ``rclpy``): the offline simulato
 whole topics with the vectorised :mod:`.cdr` encoders and writes them with
 :meth:`BagWriter.write_block`; the recorder node writes already-serialized messages with
 :meth:`BagWriter.write`; :class:`BagReader` reads any ros2 MCAP bag back, whole topics as
-numpy arrays; :func:`recover_bag` repairs a bag whose writer was killed.
+numpy arrays; :func:`recover_bag` repairs a bag whose writer was killed; :mod:`.names`
+resolves the topic names a command asks for (relative or absolute) against a bag's, as ROS
+does.
 """
 
 from __future__ import annotations
@@ -30,8 +32,10 @@ from .cdr import (
     TrajectoryPoints,
     WrenchArrays,
 )
-from .errors import BagError, BagExistsError, BagFormatError, BagNotFoundError, BagWriteError
+from .errors import (BagError, BagExistsError, BagFormatError, BagNotFoundError, BagTopicError,
+                     BagWriteError)
 from .msgdefs import msgdef, register_msg, type_hash
+from .names import qualify, resolve_topics, ResolvedTopics
 from .reader import BagReader, read_bag, TopicArrays, TopicInfo
 from .recover import recover_bag, RecoveryReport
 from .writer import BagWriter, qos_profile_yaml
@@ -41,6 +45,7 @@ __all__ = [
     'BagExistsError',
     'BagFormatError',
     'BagNotFoundError',
+    'BagTopicError',
     'BagReader',
     'BagWriteError',
     'BagWriter',
@@ -50,6 +55,7 @@ __all__ = [
     'MultiArrayArrays',
     'OdometryArrays',
     'RecoveryReport',
+    'ResolvedTopics',
     'TopicArrays',
     'TopicInfo',
     'TrajectoryPoints',
@@ -68,8 +74,10 @@ __all__ = [
     'encode_wrench',
     'msgdef',
     'qos_profile_yaml',
+    'qualify',
     'read_bag',
     'recover_bag',
     'register_msg',
+    'resolve_topics',
     'type_hash',
 ]

@@ -21,3 +21,8 @@ class BagWriteError(BagError):
 
 class BagNotFoundError(BagError, FileNotFoundError):
     """The bag path, or the MCAP file it should contain, does not exist."""
+
+
+class BagTopicError(BagError, ValueError):
+    """The topics asked for cannot be resolved in a bag: an invalid name, none of them there,
+    or a relative name found in several namespaces (the message lists what the bag has)."""
