@@ -138,8 +138,9 @@ def resolve_topics(bag_topics: Iterable[str], names: Mapping[str, str],
         requirements: the ways to satisfy the command, each a sequence of keys that must all
             be in the bag (e.g. ``[('error',), ('odom', 'reference')]``); the first listed
             that the chosen namespace satisfies is what the caller will find present.
-        namespace: resolve relative names here; None: the only namespace that satisfies a
-            requirement.
+        namespace: resolve relative names here; None: the only namespace that holds one of
+            the relative names and satisfies a requirement (the root when absolute names
+            satisfy one and no relative name is in the bag).
         types: key -> message type, only to describe the topics in error messages.
         bag: the bag's path, for error messages.
 
@@ -163,8 +164,7 @@ def resolve_topics(bag_topics: Iterable[str], names: Mapping[str, str],
         full = resolved(ns)
         return any(all(full[k] in by_absolute for k in req) for req in requirements)
 
-    needed = {k for req in requirements for k in req}
-    relative = [names[k] for k in needed if not is_absolute(names[k])]
+    relative = [n for n in names.values() if not is_absolute(n)]
     if namespace is not None:
         chosen: str | None = normalize_namespace(namespace)
         if not satisfied(chosen):
@@ -177,7 +177,11 @@ def resolve_topics(bag_topics: Iterable[str], names: Mapping[str, str],
             need = describe_needs(resolved(ROOT), requirements, types)
             raise BagTopicError(f'{bag}: no {need} (topics in the bag: {listing})')
     else:
+        # the namespaces holding any relative name (optional ones too: a relative name must
+        # resolve somewhere) and satisfying a requirement
         candidates = [ns for ns in namespaces_with(by_absolute, relative) if satisfied(ns)]
+        if not candidates and satisfied(ROOT):
+            candidates = [ROOT]     # met by absolute names; the relative ones are not there
         if not candidates:
             need = describe_needs(names, requirements, types)
             raise BagTopicError(f'{bag}: no namespace holds {need} '

@@ -89,8 +89,16 @@ def test_absolute_names_are_used_as_given() -> None:
     topics = ['/rov1/odom', '/rov1/reference', '/rov2/odom', '/rov2/reference']
     names = dict(EVALUATE, odom='/rov2/odom', reference='/rov2/reference')
     found = resolve_topics(topics, names, [('odom', 'reference')])
-    assert found.namespace is None and found['odom'] == '/rov2/odom'
-    with pytest.raises(BagTopicError, match='no /rov3/odom'):
+    # the relative names left (error, estimates) are in no namespace: they resolve in the root
+    assert found.namespace == '/' and found['odom'] == '/rov2/odom'
+    assert found['estimates'] == '/controller/estimates'
+    only = {'odom': '/rov2/odom', 'reference': '/rov2/reference'}
+    assert resolve_topics(topics, only, [('odom', 'reference')]).namespace is None
+    # an optional relative name next to them picks the namespace that has it
+    with_estimates = topics + ['/rov1/controller/estimates']
+    found = resolve_topics(with_estimates, names, [('odom', 'reference')])
+    assert found.namespace == '/rov1' and found['estimates'] == '/rov1/controller/estimates'
+    with pytest.raises(BagTopicError, match='no namespace holds /rov3/odom'):
         resolve_topics(topics, dict(names, odom='/rov3/odom'), [('odom', 'reference')])
     # a relative name next to absolute ones still picks its namespace
     mixed = resolve_topics(topics, dict(names, reference='reference'), [('odom', 'reference')],
