@@ -12,7 +12,9 @@ The ``recorder`` and ``replay`` nodes (:mod:`rov_control.nodes.recorder_node`,
 - :func:`parameters_yaml`: the parameters of a node as a ``ros__parameters`` params file, the
   text stored in the bag (``--params-file`` can run the node again with it).
 - :func:`replay_offsets` / :class:`ReplayOptions`: the wall-clock schedule of a replay from the
-  recorded log times, ``rate`` and ``start``; :func:`parse_remaps`.
+  recorded log times, ``rate`` and ``start``; :func:`parse_remaps`; which bag topics to replay
+  and under which names (:meth:`ReplayOptions.plan`; topic names resolved by
+  :mod:`rov_control.bag.names`, as ``rov evaluate`` resolves them).
 """
 
 from __future__ import annotations
@@ -23,6 +25,9 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 import yaml
+
+from rov_control.bag.errors import BagTopicError
+from rov_control.bag.names import is_absolute, qualify, resolve_topics, stored_absolute
 
 DEFAULT_TOPICS = ('odom', 'cmd_wrench', 'reference', 'controller/error',
                   'controller/estimates', '/clock')
@@ -40,16 +45,12 @@ class RecordingError(ValueError):
 
 
 def resolve_name(name: str, namespace: str) -> str:
-    """Absolute topic/node name: ``odom`` in ``/rov1`` is ``/rov1/odom``; ``/clock`` stays."""
-    name = name.strip()
-    if not name:
-        raise RecordingError('empty topic or node name')
-    if name.startswith('~'):
-        raise RecordingError(f'{name!r}: private names are not supported here')
-    if name.startswith('/'):
-        return '/' + name.strip('/')
-    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
-    return f'{ns}/{name.strip("/")}'
+    """Absolute topic/node name: ``odom`` in ``/rov1`` is ``/rov1/odom``; ``/clock`` stays
+    (:func:`rov_control.bag.names.qualify`)."""
+    try:
+        return qualify(name, namespace)
+    except BagTopicError as error:
+        raise RecordingError(str(error)) from None
 
 
 def parse_topic_types(entries: Iterable[str]) -> dict[str, str]:
@@ -224,7 +225,8 @@ def recorder_info(topics: Sequence[str], namespace: str, compression: str) -> di
 @dataclass(frozen=True)
 class ReplayOptions:
     """Replay settings: ``rate`` > 0, ``start`` [s] offset into the bag, ``loop``, topics,
-    remapping (recorded name -> published name), ``clock`` [Hz] (0: no /clock)."""
+    remapping (recorded name -> published name), ``clock`` [Hz] (0: no /clock), ``namespace``
+    of the relative names in ``topics`` and ``remap`` (None: found in the bag)."""
 
     rate: float = 1.0
     start: float = 0.0
@@ -232,6 +234,7 @@ class ReplayOptions:
     topics: tuple[str, ...] = ()
     remap: Mapping[str, str] = field(default_factory=dict)
     clock: float = 0.0
+    namespace: str | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate) and self.rate > 0):
@@ -241,30 +244,72 @@ class ReplayOptions:
         if not (np.isfinite(self.clock) and self.clock >= 0):
             raise RecordingError(f'clock must be >= 0 Hz, got {self.clock}')
 
-    def select(self, bag_topics: Iterable[str]) -> list[str]:
-        """The bag topics to replay (all but a recorded /clock when publishing our own)."""
+    def _resolve(self, available: list[str], names: Sequence[str], what: str,
+                 namespace: str | None) -> tuple[dict[str, str], str | None]:
+        """name -> stored bag topic for ``names`` (all must be in the bag), and the namespace
+        their relative names were found in."""
+        try:
+            found = resolve_topics(available, {n: n for n in names}, [tuple(names)],
+                                   namespace=namespace, bag='the bag')
+        except BagTopicError as error:
+            raise RecordingError(f'{what} not in the bag: {error}') from None
+        return dict(found.names), found.namespace
+
+    def plan(self, bag_topics: Iterable[str]) -> dict[str, str]:
+        """Bag topic (as stored) -> published name, for every topic to replay, in bag order.
+
+        ``topics`` (default: all but a recorded /clock when publishing our own) and the OLD of
+        an exact remap name bag topics as the bag tools do (:mod:`rov_control.bag.names`): an
+        absolute name as given, a relative one in ``namespace`` or, when None, in the only
+        namespace of the bag that has them all (a name stored unqualified is in the root).
+        An OLD ending in ``/`` renames the longest matching namespace prefix. Unremapped
+        topics keep their stored names.
+
+        Raises:
+            RecordingError: a topic not in the bag, a relative name in several namespaces
+                (pass ``namespace``), or a relative remap that matches no topic.
+
+        """
         available = list(bag_topics)
+        namespace = self.namespace
         if self.topics:
-            missing = [t for t in self.topics if t not in available]
-            if missing:
-                raise RecordingError(f'topics not in the bag: {missing} (it has {available})')
-            chosen = [t for t in available if t in self.topics]
+            stored, found = self._resolve(available, self.topics, 'topics', namespace)
+            namespace = namespace if found is None else found
+            wanted = set(stored.values())
+            chosen = [t for t in available if t in wanted]
         else:
             chosen = available
         if self.clock > 0:
-            chosen = [t for t in chosen if t != '/clock']
-        return chosen
+            chosen = [t for t in chosen if stored_absolute(t) != '/clock']
+        exact = {old: new for old, new in self.remap.items() if not old.endswith('/')}
+        relative = [old for old in exact if not is_absolute(old)]
+        renames: dict[str, str] = {}
+        if relative:
+            stored, _ = self._resolve(available, relative, 'remapped topics', namespace)
+            renames.update({stored[old]: exact[old] for old in relative})
+        by_absolute = {stored_absolute(t): t for t in available}
+        for old in exact:
+            if is_absolute(old) and stored_absolute(old) in by_absolute:
+                renames.setdefault(by_absolute[stored_absolute(old)], exact[old])
+        prefixes = {'/' + old.strip('/') + '/' if old.strip('/') else '/': new
+                    for old, new in self.remap.items() if old.endswith('/')}
+        out: dict[str, str] = {}
+        for topic in chosen:
+            if topic in renames:
+                out[topic] = renames[topic]
+                continue
+            absolute = stored_absolute(topic)
+            matching = [old for old in prefixes if absolute.startswith(old)]
+            if matching:
+                old = max(matching, key=len)
+                out[topic] = prefixes[old].rstrip('/') + '/' + absolute[len(old):]
+            else:
+                out[topic] = topic
+        return out
 
-    def target(self, topic: str) -> str:
-        """The published name of bag topic ``topic``: an exact remap first, then the longest
-        matching namespace prefix (a remap whose OLD ends in ``/``)."""
-        if topic in self.remap:
-            return self.remap[topic]
-        prefixes = [old for old in self.remap if old.endswith('/') and topic.startswith(old)]
-        if prefixes:
-            old = max(prefixes, key=len)
-            return self.remap[old].rstrip('/') + '/' + topic[len(old):]
-        return topic
+    def select(self, bag_topics: Iterable[str]) -> list[str]:
+        """The bag topics to replay, as stored (see :meth:`plan`)."""
+        return list(self.plan(bag_topics))
 
 
 def parse_remaps(entries: Iterable[str]) -> dict[str, str]:

@@ -108,16 +108,36 @@ def test_replay_schedule_rate_and_start() -> None:
 
 
 def test_replay_options_select_and_remap() -> None:
-    opts = rec.ReplayOptions(topics=('/r/odom', '/clock'),
+    opts = rec.ReplayOptions(topics=('/r/odom', '/clock', '/r/controller/error'),
                              remap=rec.parse_remaps(['/r/odom:=/s/odom', '/r/:=/t/']))
-    assert opts.select(['/r/odom', '/r/reference', '/clock']) == ['/r/odom', '/clock']
-    assert opts.target('/r/odom') == '/s/odom'
-    assert opts.target('/r/controller/error') == '/t/controller/error'
-    assert opts.target('/clock') == '/clock'
+    bag = ['/r/odom', '/r/reference', '/r/controller/error', '/clock']
+    assert opts.select(bag) == ['/r/odom', '/r/controller/error', '/clock']
+    assert opts.plan(bag) == {'/r/odom': '/s/odom', '/r/controller/error': '/t/controller/error',
+                              '/clock': '/clock'}
     with_clock = rec.ReplayOptions(clock=100.0)
     assert with_clock.select(['/r/odom', '/clock']) == ['/r/odom']
+    assert with_clock.select(['odom', 'clock']) == ['odom']    # an old bag: clock is /clock
     with pytest.raises(rec.RecordingError, match='not in the bag'):
         rec.ReplayOptions(topics=('/missing',)).select(['/r/odom'])
+
+
+def test_replay_topics_resolve_as_the_bag_tools_do() -> None:
+    """Relative --topics and remap names: in the namespace given or the only one that has
+    them; an unqualified stored name is in the root and is published as stored."""
+    bag = ['/rov1/odom', '/rov1/reference', '/rov2/odom', '/clock']
+    only = rec.ReplayOptions(topics=('reference',), remap={'reference': '/again/reference'})
+    assert only.plan(bag) == {'/rov1/reference': '/again/reference'}
+    with pytest.raises(rec.RecordingError, match=r'several namespaces \(/rov1, /rov2\)'):
+        rec.ReplayOptions(topics=('odom',)).plan(bag)
+    picked = rec.ReplayOptions(topics=('odom',), namespace='rov2').plan(bag)
+    assert picked == {'/rov2/odom': '/rov2/odom'}
+    renamed = rec.ReplayOptions(remap={'reference': '/r'}).plan(bag)   # no --topics: all
+    assert renamed['/rov1/reference'] == '/r' and renamed['/rov2/odom'] == '/rov2/odom'
+    with pytest.raises(rec.RecordingError, match='remapped topics not in the bag'):
+        rec.ReplayOptions(remap={'nope': '/x'}).plan(bag)
+    old = rec.ReplayOptions(topics=('/odom',), remap={'/': '/sim/'}).plan(['odom', 'clock'])
+    assert old == {'odom': '/sim/odom'}
+    assert rec.ReplayOptions(topics=('odom',)).plan(['odom', 'clock']) == {'odom': 'odom'}
 
 
 @pytest.mark.parametrize('kwargs', [{'rate': 0.0}, {'rate': float('nan')}, {'start': -1.0},

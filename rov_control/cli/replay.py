@@ -18,7 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help='start S seconds into the bag [0]')
     p.add_argument('--loop', action='store_true', help='start again at the end')
     p.add_argument('--topics', nargs='+', default=[], metavar='TOPIC',
-                   help='replay only these bag topics')
+                   help='replay only these topics (relative names in --namespace)')
+    p.add_argument('--namespace', metavar='NS',
+                   help='namespace of relative names in --topics/--remap (rov1, or / for the '
+                   'root; default: the only namespace of the bag that has them)')
     p.add_argument('--remap', action='append', default=[], metavar='OLD:=NEW',
                    help='publish bag topic OLD as NEW (OLD ending in / renames a namespace)')
     p.add_argument('--clock', type=float, nargs='?', const=100.0, default=0.0, metavar='HZ',
@@ -42,6 +45,8 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
         params['topics'] = list(args.topics)
     if args.remap:
         params['remap'] = list(args.remap)
+    if args.namespace is not None:
+        params['namespace'] = args.namespace or '/'
     argv = ['--ros-args', '-r', f'__node:={args.node_name}']
     for key, value in params.items():
         argv += ['-p', f'{key}:={yaml_value(value)}']
@@ -51,9 +56,13 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from rov_control import recording as rec
 
-    rec.ReplayOptions(rate=args.rate, start=args.start, clock=args.clock,
-                      remap=rec.parse_remaps(args.remap))  # one-line errors before ROS starts
+    options = rec.ReplayOptions(rate=args.rate, start=args.start, clock=args.clock,
+                                topics=tuple(args.topics), remap=rec.parse_remaps(args.remap),
+                                namespace=args.namespace)  # one-line errors before ROS starts
     if not args.bag.exists():
         raise FileNotFoundError(f'{args.bag}: no such bag')
+    from rov_control.bag import BagReader
+    with BagReader(args.bag) as reader:
+        options.plan(reader.topics)         # topic names resolved in the bag, before ROS too
     from rov_control.nodes.replay_node import main as replay_main
     return replay_main(['rov'] + node_arguments(args))

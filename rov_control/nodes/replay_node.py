@@ -3,9 +3,12 @@
 Messages are published as they are stored (raw CDR, never deserialised) in log-time order, at
 wall-clock offsets (log time - first log time - ``start``) / ``rate`` from the start of the
 replay (:func:`rov_control.recording.replay_offsets`). Options: ``rate``, ``start`` [s] into the
-bag, ``loop``, ``topics`` (bag names; default all), ``remap`` (``OLD:=NEW``; an OLD ending in
-``/`` renames a namespace prefix), ``clock`` [Hz]: publish ``/clock`` with the bag time (the
-recorded ``/clock`` is then not replayed) so that nodes with ``use_sim_time`` follow the bag.
+bag, ``loop``, ``topics`` (default all), ``remap`` (``OLD:=NEW``; an OLD ending in ``/``
+renames a namespace prefix), ``namespace`` (of the relative names in ``topics`` and ``remap``:
+``odom`` is ``/rov1/odom`` in ``rov1``; empty: the only namespace of the bag that has them;
+see :meth:`rov_control.recording.ReplayOptions.plan`), ``clock`` [Hz]: publish ``/clock``
+with the bag time (the recorded ``/clock`` is then not replayed) so that nodes with
+``use_sim_time`` follow the bag.
 Each topic is offered with the QoS stored in the bag (a latched ``reference`` stays latched).
 ``wait_for_subscribers`` N: before starting, wait (at most ``wait_timeout`` s) until every
 publisher has N subscribers; ``delay`` [s] after that. The process exits 0 at the end of the
@@ -59,6 +62,8 @@ def parameter_specs() -> list[Spec]:
         Spec('topics', [], 'bag topics to replay (empty: all)', read_only=True, element=str),
         Spec('remap', [], 'OLD:=NEW topic renames (OLD/ : a namespace prefix)', read_only=True,
              element=str),
+        Spec('namespace', '', 'bag namespace of relative names in topics and remap (empty: '
+             'the only one that has them)', read_only=True),
         Spec('clock', 0.0, 'publish /clock with the bag time at this rate [Hz] (0: no)',
              minimum=0.0, maximum=1e5, read_only=True),
         Spec('wait_for_subscribers', 0, 'wait until every publisher has this many '
@@ -86,7 +91,7 @@ def parse_config(values: dict[str, Any]) -> ReplayConfig:
         options = rec.ReplayOptions(
             rate=float(values['rate']), start=float(values['start']), loop=bool(values['loop']),
             topics=tuple(values['topics'] or ()), remap=rec.parse_remaps(values['remap'] or []),
-            clock=float(values['clock']))
+            clock=float(values['clock']), namespace=str(values['namespace']) or None)
     except rec.RecordingError as error:
         raise ConfigError('replay', str(error)) from None
     return ReplayConfig(Path(values['bag']), options, int(values['wait_for_subscribers']),
@@ -135,10 +140,11 @@ class ReplayNode(Node):
         self._diagnostics = self.create_publisher(DiagnosticArray, diag.TOPIC, 10)
         self._status_wall = 0.0
         try:
-            self.topics = self.cfg.options.select(self._reader.topics)
+            self._targets = self.cfg.options.plan(self._reader.topics)
         except rec.RecordingError as error:
             self._reader.close()
             raise ConfigError('topics', str(error)) from None
+        self.topics = list(self._targets)
         self._pubs: dict[str, Any] = {}
         for topic in self.topics:
             info = self._reader.topics[topic]
@@ -148,7 +154,7 @@ class ReplayNode(Node):
                 self.get_logger().warn(f'{topic}: type {info.msgtype} not installed: skipped')
                 continue
             choice = rec.qos_from_profile_yaml(self._reader.qos_profiles.get(topic, ''))
-            self._pubs[topic] = self.create_publisher(msg_class, self.cfg.options.target(topic),
+            self._pubs[topic] = self.create_publisher(msg_class, self._targets[topic],
                                                       qos_profile(choice))
         self._clock_pub = (self.create_publisher(Clock, '/clock', 10)
                            if self.cfg.options.clock > 0 else None)
@@ -156,7 +162,7 @@ class ReplayNode(Node):
         self._first_ns = self._reader.start_ns
         self.get_logger().info(
             f'replaying {self.cfg.bag}: {list(self._pubs)} as '
-            f'{[self.cfg.options.target(t) for t in self._pubs]}, rate {self.cfg.options.rate}')
+            f'{[self._targets[t] for t in self._pubs]}, rate {self.cfg.options.rate}')
 
     def _sleep_until(self, target_ns: int, wall0: int, bag0: int) -> bool:
         """Sleep until the monotonic time ``target_ns``, publishing /clock meanwhile."""
