@@ -30,7 +30,7 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 import numpy as np
 
 from rov_control.claims import Claim, Evidence, evaluate_claims, LawRun
-from rov_control.evaluation import evaluate_run, load_run, RunData, RunMetrics, TopicNames
+from rov_control.evaluation import evaluate_run, load_run, RunData, RunMetrics
 from rov_control.laws import LAW_KEYS
 from rov_control.options import OPTION_KEYS
 from rov_control.paths import config_file
@@ -220,15 +220,9 @@ def compare(ros: Mapping[str, RunData], offline: SimulationResult) -> dict[str, 
     return out
 
 
-def namespaced_topics(namespace: str) -> TopicNames:
-    ns = '/' + namespace.strip('/')
-    return TopicNames(odom=f'{ns}/odom', cmd_wrench=f'{ns}/cmd_wrench',
-                      error=f'{ns}/controller/error', estimates=f'{ns}/controller/estimates',
-                      reference=f'{ns}/reference')
-
-
 def load_ros_bag(path: Path, scenario: Scenario) -> RunData:
-    return load_run(path, topics=namespaced_topics(scenario.label), label=scenario.label)
+    """A ROS run's bag: its graph ran in the namespace named after the law."""
+    return load_run(path, namespace=scenario.label, label=scenario.label)
 
 
 # --- output directory ------------------------------------------------------------------------
@@ -299,7 +293,7 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
                                                  timing)
         t0 = time.monotonic()
         if options.offline:
-            runs = {law: load_run(offline_bags[law], label=law) for law in laws}
+            runs = {law: load_run(offline_bags[law], namespace='/', label=law) for law in laws}
             bags = offline_bags
             for law in laws:
                 figures.add_run(runs[law])

@@ -1,6 +1,9 @@
 """``rov bag info BAG_DIR`` and ``rov bag recover BAG_DIR``: inspect and repair rosbag2 bags.
 
-``info`` prints topics (type, count, rate), duration, and the parameters and scenario stored
+``info`` prints topics (type, count, rate) by their fully qualified names (a name stored
+unqualified, as by ``rov simulate`` before it qualified them, is in the root), the namespaces
+that hold the vehicle's topics (``odom``, ``controller/error``, ...: what ``--namespace`` of
+``rov evaluate``/``rov identify`` picks from), duration, and the parameters and scenario stored
 in the bag (summarised). ``recover`` rebuilds a valid, indexed bag (and ``metadata.yaml``) from
 one whose writer was killed (:func:`rov_control.bag.recover_bag`) and prints what was kept.
 Malformed input ends with status 2 and one line naming the file and the problem.
@@ -73,6 +76,27 @@ def summarise_record(name: str, data: Mapping[str, str], *, full: bool = False) 
     return lines
 
 
+def shown_names(stored: list[str]) -> dict[str, str]:
+    """Stored topic name -> the name to print: absolute, unless that would merge two topics."""
+    from rov_control.bag.names import stored_absolute
+
+    shown = {name: stored_absolute(name) for name in stored}
+    return shown if len(set(shown.values())) == len(shown) else {n: n for n in stored}
+
+
+def vehicle_namespaces(stored: list[str]) -> dict[str, list[str]]:
+    """Namespace -> the vehicle topics (relative names the bag tools read) it holds."""
+    from dataclasses import astuple
+
+    from rov_control.bag.names import namespaces_with, qualify, stored_absolute
+    from rov_control.evaluation.loading import TopicNames
+
+    relative = astuple(TopicNames())
+    absolute = {stored_absolute(name) for name in stored}
+    return {ns: [r for r in relative if qualify(r, ns) in absolute]
+            for ns in namespaces_with(stored, relative)}
+
+
 def run_info(args: argparse.Namespace) -> int:
     from rov_control.bag import BagReader
 
@@ -82,12 +106,15 @@ def run_info(args: argparse.Namespace) -> int:
         start, end, duration = reader.start_ns, reader.end_ns, reader.duration_ns
         problem, indexed, path = reader.problem, reader.indexed, reader.path
         total = reader.message_count
+    shown = shown_names(list(topics))
+    namespaces = vehicle_namespaces(list(topics))
     if args.json:
         doc = {'path': str(path), 'indexed': indexed, 'problem': problem,
                'start_ns': start, 'end_ns': end, 'duration_s': duration / 1e9,
                'messages': total,
-               'topics': {n: {'type': t.msgtype, 'count': t.count} for n, t in topics.items()},
-               'metadata': metadata}
+               'topics': {shown[n]: {'type': t.msgtype, 'count': t.count}
+                          for n, t in topics.items()},
+               'namespaces': namespaces, 'metadata': metadata}
         json.dump(doc, sys.stdout, indent=1)
         sys.stdout.write('\n')
         return 0
@@ -97,11 +124,15 @@ def run_info(args: argparse.Namespace) -> int:
         print(f'problem:   {problem}')
     print(f'duration:  {duration / 1e9:.3f} s  (start {_time(start)}, end {_time(end)})')
     print(f'messages:  {total}')
-    width = max([len(n) for n in topics] + [5])
+    width = max([len(n) for n in shown.values()] + [5])
     print(f'topics:    {len(topics)}')
-    for name, info in sorted(topics.items()):
+    for name, info in sorted(topics.items(), key=lambda item: shown[item[0]]):
         rate = (info.count - 1) / (duration / 1e9) if duration > 0 and info.count > 1 else 0.0
-        print(f'  {name:<{width}}  {info.msgtype:<45} {info.count:>10} msgs  {rate:9.4g} Hz')
+        print(f'  {shown[name]:<{width}}  {info.msgtype:<45} {info.count:>10} msgs  '
+              f'{rate:9.4g} Hz')
+    if namespaces:
+        print('namespaces: ' + '; '.join(f'{ns} ({", ".join(names)})'
+                                         for ns, names in namespaces.items()))
     if metadata:
         print('stored:')
         for name, data in metadata.items():

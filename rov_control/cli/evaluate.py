@@ -1,7 +1,12 @@
 """``rov evaluate BAG_DIR...``: tracking metrics per bag and DOF, as a table, JSON, CSV, figures.
 
     rov evaluate study/bags/* [--json] [--csv FILE] [--plot DIR] [--final-window S]
-                 [--tau-limit N ...] [--topic-odom NAME] [--topic-error NAME] ...
+                 [--tau-limit N ...] [--namespace NS] [--topic-odom NAME] ...
+
+Topic names are resolved as ROS resolves them (:mod:`rov_control.bag.names`): a relative name
+(the defaults: ``odom``, ``controller/error``, ...) in ``--namespace``, or, without it, in the
+only namespace of each bag that has ``controller/error`` or ``odom`` + ``reference``; an
+absolute name (``/rov1/odom``) as given.
 
 Metrics (see :mod:`rov_control.evaluation.metrics`): RMS, max and final-window |dx| and |dv|,
 mean |tau| and integral tau^2 dt, time share in saturation (with ``--tau-limit``), the final
@@ -40,11 +45,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help='thrust limits per DOF [N | N m] for the saturation share')
     p.add_argument('--dofs', nargs='+', metavar='NAME',
                    help='DOF names when the bag does not say (default: from the bag)')
+    p.add_argument('--namespace', metavar='NS',
+                   help='namespace of the relative topic names (rov1, or / for the root; '
+                   'default: the only namespace of each bag that has the topics needed)')
     for key, default in (('odom', 'odom'), ('cmd-wrench', 'cmd_wrench'),
                          ('error', 'controller/error'), ('estimates', 'controller/estimates'),
                          ('reference', 'reference')):
         p.add_argument(f'--topic-{key}', default=default, metavar='NAME',
-                       help=f'topic name (default {default})')
+                       help=f'topic name, relative or absolute (default {default})')
     p.set_defaults(func=run)
 
 
@@ -97,7 +105,8 @@ def run(args: argparse.Namespace) -> int:
     topics = TopicNames(odom=args.topic_odom, cmd_wrench=args.topic_cmd_wrench,
                         error=args.topic_error, estimates=args.topic_estimates,
                         reference=args.topic_reference)
-    runs = load_runs(args.bags, topics=topics, dof_names=args.dofs)
+    runs = load_runs(args.bags, topics=topics, namespace=args.namespace,
+                     dof_names=args.dofs)
     metrics = [evaluate_run(r, final_window=args.final_window, tau_limits=args.tau_limit)
                for r in runs]
     figures: list[Path] = []

@@ -11,6 +11,10 @@ Source of the tracking errors, in order of preference:
    held (zero-order hold) until the next command. The yaw error is wrapped to (-pi, pi] as
    the controller does.
 
+Topic names are resolved by :func:`rov_control.bag.names.resolve_topics`: relative names (the
+defaults of :class:`TopicNames`) against ``namespace``, or the only namespace of the bag that
+holds ``controller/error`` or ``odom`` + ``reference``; absolute names as given.
+
 Every topic is decoded with the vectorised CDR decoders of :mod:`rov_control.bag` (no Python
 object per message). Times are header stamps (simulation time when the graph runs on
 ``/clock``), in seconds from the first sample. Units: dx [m | rad], dv [m/s | rad/s],
@@ -28,7 +32,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import yaml
 
-from rov_control.bag import BagError, BagFormatError, BagReader, decode_multidof_trajectory
+from rov_control.bag import (BagError, BagFormatError, BagReader, BagTopicError,
+                             decode_multidof_trajectory, resolve_topics)
 from rov_control.frames import join_dofs, quaternion_to_yaw, YAW
 from rov_control.reference import Knots
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
@@ -49,7 +54,8 @@ class EvaluationError(ValueError):
 
 @dataclass(frozen=True)
 class TopicNames:
-    """Topic names to read (relative names as recorded, e.g. ``odom`` or ``/rov/odom``)."""
+    """Topic names to read: relative (``odom``, resolved against the namespace) or absolute
+    (``/rov1/odom``, used as given)."""
 
     odom: str = 'odom'
     cmd_wrench: str = 'cmd_wrench'
@@ -74,7 +80,10 @@ class RunData:
         t_estimates: (M,) times of the estimates [s] (same origin as ``t``).
         psi_hat: (M, D, 4) estimates [m, d_Q, d_L, b], or None when not recorded.
         plant_psi: (D, 4) true plant parameters when the bag stores its scenario, else None.
-        source: 'controller/error' or 'odom+reference'.
+        source: the topic(s) the errors come from, as stored in the bag: e.g.
+            '/controller/error' or '/rov1/odom+/rov1/reference'.
+        namespace: the namespace the relative topic names were resolved in ('/' the root;
+            None when all names were absolute).
         start_ns: header stamp of the first sample [ns].
         metadata: the bag's stored metadata records.
 
@@ -94,6 +103,7 @@ class RunData:
     source: str
     start_ns: int
     metadata: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
+    namespace: str | None = None
 
     @property
     def law(self) -> str:
@@ -248,13 +258,43 @@ def held_values(sample_ns: np.ndarray, command_ns: np.ndarray,
     return out
 
 
-def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
-             dof_names: Sequence[str] | None = None, label: str | None = None) -> RunData:
-    """Read one bag into a :class:`RunData` (see the module docstring for the error source).
+def resolve_run_topics(topic_names: Sequence[str], topics: TopicNames, *,
+                       namespace: str | None, bag: str) -> tuple[TopicNames, str | None]:
+    """The stored names of ``topics`` in a bag with topics ``topic_names``, and the namespace.
 
     Raises:
-        EvaluationError: neither ``controller/error`` nor ``odom`` + ``reference`` is present,
-            or the data are inconsistent.
+        EvaluationError: no namespace (or not the given one) holds ``error`` or ``odom`` +
+            ``reference``, or several do and ``namespace`` is None.
+
+    """
+    keys = {'odom': topics.odom, 'cmd_wrench': topics.cmd_wrench, 'error': topics.error,
+            'estimates': topics.estimates, 'reference': topics.reference}
+    try:
+        found = resolve_topics(topic_names, keys, [('error',), ('odom', 'reference')],
+                               namespace=namespace, bag=bag,
+                               types={'error': JOINT_STATE, 'odom': ODOMETRY,
+                                      'reference': TRAJECTORY})
+    except BagTopicError as error:
+        raise EvaluationError(f'{error}; cannot compute the tracking errors') from None
+    return TopicNames(**found.names), found.namespace
+
+
+def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
+             namespace: str | None = None, dof_names: Sequence[str] | None = None,
+             label: str | None = None) -> RunData:
+    """Read one bag into a :class:`RunData` (see the module docstring for the error source).
+
+    Args:
+        path: the bag directory (or its .mcap file).
+        topics: the names to read; relative ones are resolved against ``namespace``.
+        namespace: e.g. ``'rov1'`` or ``'/'``; None: the only namespace of the bag that holds
+            the topics needed.
+        dof_names: DOFs to return (default: from the bag).
+        label: a short name (default: the bag directory name).
+
+    Raises:
+        EvaluationError: neither ``controller/error`` nor ``odom`` + ``reference`` is present
+            (in the namespace), several namespaces hold them, or the data are inconsistent.
         BagError: the bag cannot be read (names the file).
 
     """
@@ -265,6 +305,8 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
                                  f'`rov bag recover {path}` rebuilds what it can')
         metadata = dict(reader.metadata)
         present = reader.topics
+        topics, found_ns = resolve_run_topics(list(present), topics, namespace=namespace,
+                                              bag=str(path))
 
         def has(topic: str, msgtype: str) -> bool:
             return topic in present and present[topic].msgtype == msgtype and (
@@ -370,7 +412,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
     laws = tuple(all_laws[bag_names.index(n)] if n in bag_names else all_laws[0]
                  for n in names)
     return RunData(path, label, laws, tuple(names), t, dx, dv, tau, t_est, psi_hat,
-                   plant_from_metadata(metadata, names), source, start_ns, metadata)
+                   plant_from_metadata(metadata, names), source, start_ns, metadata, found_ns)
 
 
 def _log_to_time(est_log: np.ndarray, sample_log: np.ndarray, sample_stamp: np.ndarray,
@@ -384,15 +426,17 @@ def _log_to_time(est_log: np.ndarray, sample_log: np.ndarray, sample_stamp: np.n
 
 
 def load_runs(paths: Sequence[str | os.PathLike[str]], *, topics: TopicNames = TopicNames(),
+              namespace: str | None = None,
               dof_names: Sequence[str] | None = None) -> list[RunData]:
-    """:func:`load_run` for each bag; labels made unique (parent/name when names repeat)."""
+    """:func:`load_run` for each bag (the namespace found per bag when ``namespace`` is None);
+    labels made unique (parent/name when names repeat)."""
     paths = [Path(p) for p in paths]
     names = [p.name for p in paths]
     labels = [f'{p.parent.name}/{p.name}' if names.count(p.name) > 1 else p.name for p in paths]
-    return [load_run(p, topics=topics, dof_names=dof_names, label=lab)
+    return [load_run(p, topics=topics, namespace=namespace, dof_names=dof_names, label=lab)
             for p, lab in zip(paths, labels)]
 
 
 __all__ = ['ADAPTIVE_LAWS', 'BagError', 'BagFormatError', 'EvaluationError', 'RunData',
            'TopicNames', 'held_values', 'knots_from_points', 'load_run', 'load_runs',
-           'reference_errors', 'wrap_angle']
+           'reference_errors', 'resolve_run_topics', 'wrap_angle']

@@ -259,15 +259,17 @@ class IdentificationData:
 
 
 def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
-                            cmd_wrench: str = 'cmd_wrench',
+                            cmd_wrench: str = 'cmd_wrench', namespace: str | None = None,
                             dof_names: tuple[str, ...] | None = None) -> IdentificationData:
     """Commanded wrench and measured twist of a bag, aligned on the odometry stamps.
 
-    The thrust at sample k is the latest command stamped at or before it (zero-order hold);
+    Relative topic names are resolved against ``namespace``, or, when it is None, the only
+    namespace of the bag holding both topics (:func:`rov_control.bag.resolve_topics`). The
+    thrust at sample k is the latest command stamped at or before it (zero-order hold);
     samples before the first command are dropped. Raises ValueError (naming the bag) when a
-    topic is missing or the odometry is not uniformly sampled.
+    topic is missing, ambiguous, or the odometry is not uniformly sampled.
     """
-    from rov_control.bag import BagFormatError, BagReader
+    from rov_control.bag import BagFormatError, BagReader, resolve_topics
     from rov_control.evaluation.loading import (dof_names_from_metadata, held_values,
                                                 ODOMETRY, plant_from_metadata, WRENCH)
     from rov_control.frames import join_dofs
@@ -277,6 +279,10 @@ def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
         if reader.problem:                  # read partially: refuse rather than mislead
             raise BagFormatError(f'{reader.path}: damaged bag ({reader.problem}); '
                                  f'`rov bag recover {path}` rebuilds what it can')
+        found = resolve_topics(list(reader.topics), {'odom': odom, 'cmd_wrench': cmd_wrench},
+                               [('odom', 'cmd_wrench')], namespace=namespace, bag=str(path),
+                               types={'odom': ODOMETRY, 'cmd_wrench': WRENCH})
+        odom, cmd_wrench = found['odom'], found['cmd_wrench']
         for topic, msgtype in ((odom, ODOMETRY), (cmd_wrench, WRENCH)):
             info = reader.topics.get(topic)
             if info is None or info.msgtype != msgtype or info.count == 0:

@@ -1,16 +1,34 @@
 """Helpers of the offline tests: a short scenario and bags written with and without
-controller/error (imported by conftest.py and the tests)."""
+controller/error, by the project's writer or by rosbags' own rosbag2 writer with the names and
+QoS metadata ``ros2 bag record`` stores (imported by conftest.py and the tests)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
 
-from rov_control.bag import BagWriter, cdr
+from rov_control.bag import BagWriter, cdr, qualify
 from rov_control.bag_export import run_payloads, TOPICS
 from rov_control.frames import split_dofs, yaw_to_quaternion
 from rov_control.simulator import SimulationResult
+
+TRAJECTORY = 'trajectory_msgs/msg/MultiDOFJointTrajectory'
+INFINITE = QosTime(9223372036, 854775807)       # rmw's "unspecified" duration, as recorded
+
+
+def recorded_qos(*, latched: bool = False) -> Qos:
+    """One offered profile as ``ros2 bag record`` (Jazzy) stores it: history and depth are not
+    discovered (unknown, 0), durations unspecified (the 'infinite' rmw value)."""
+    return Qos(QosHistory.UNKNOWN, 0, QosReliability.RELIABLE,
+               QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+               INFINITE, INFINITE, QosLiveliness.AUTOMATIC, INFINITE, False)
+
 
 SCENARIO = """
 name: offline
@@ -54,25 +72,70 @@ def reference_knots(times: np.ndarray, samples: np.ndarray, dof_names: tuple[str
         np.round(times * 1e9).astype(np.int64))
 
 
+def reference_payload(result: SimulationResult, b: int) -> bytes:
+    """Run ``b``'s reference as one trajectory message (knots every 50 ms, stamp 0)."""
+    scenario = result.scenarios[b]
+    times = np.arange(0.0, scenario.duration + 0.05, 0.05)
+    return reference_knots(times, scenario.reference.sample(times), scenario.dof_names)
+
+
 def write_reference_bag(result: SimulationResult, b: int, path: Path, *,
-                        odom: str = 'odom', reference: str = 'reference') -> Path:
-    """Run ``b`` as a recorder would store it without controller/error: odom, cmd_wrench,
-    estimates and one reference message (knots every 50 ms, stamp 0 = on receipt)."""
+                        namespace: str = '/', unqualified: bool = False) -> Path:
+    """Run ``b`` as the recorder stores it without controller/error: odom, cmd_wrench,
+    estimates and one reference message (knots every 50 ms, stamp 0 = on receipt), named
+    ``/<namespace>/...``; ``unqualified``: named ``odom`` ... as old ``rov simulate`` bags."""
     scenario = result.scenarios[b]
     payloads = run_payloads(result, b)
-    times = np.arange(0.0, scenario.duration + 0.05, 0.05)
-    ref = reference_knots(times, scenario.reference.sample(times), scenario.dof_names)
+
+    def name(topic: str) -> str:
+        return topic if unqualified else qualify(topic, namespace)
     with BagWriter(path) as writer:
         writer.set_metadata('scenario', {'yaml': scenario.to_yaml()})
         writer.set_metadata('rov_control', {'dof_names': ','.join(scenario.dof_names),
                                             'laws': scenario.controller.laws[0].key})
-        names = {'odom': odom, 'cmd_wrench': 'cmd_wrench',
-                 'controller/estimates': 'controller/estimates'}
-        for topic, name in names.items():
-            writer.add_topic(name, TOPICS[topic])
-        writer.add_topic(reference, 'trajectory_msgs/msg/MultiDOFJointTrajectory')
-        writer.write(reference, 0, ref)
-        for topic, name in names.items():
+        topics = ('odom', 'cmd_wrench', 'controller/estimates')
+        for topic in topics:
+            writer.add_topic(name(topic), TOPICS[topic])
+        writer.add_topic(name('reference'), TRAJECTORY)
+        writer.write(name('reference'), 0, reference_payload(result, b))
+        for topic in topics:
             stamps, rows = payloads[topic]
-            writer.write_block(name, stamps, rows)
+            writer.write_block(name(topic), stamps, rows)
     return path
+
+
+def write_rosbag2(path: Path, topics: Mapping[str, tuple[str, np.ndarray, np.ndarray | list]],
+                  *, latched: tuple[str, ...] = ()) -> Path:
+    """A bag written by rosbags' own rosbag2 writer (metadata version 9, MCAP storage, the
+    Jazzy typestore's definitions and hashes), as ``ros2 bag record`` writes it: per topic
+    name (as given: fully qualified) its type, log times [ns] and CDR payloads (rows)."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    try:
+        connections = {name: writer.add_connection(
+            name, msgtype, typestore=store,
+            offered_qos_profiles=[recorded_qos(latched=name in latched)])
+            for name, (msgtype, _, _) in topics.items()}
+        events = sorted((int(t), name, i) for name, (_, stamps, _) in topics.items()
+                        for i, t in enumerate(stamps))
+        for t, name, i in events:                   # log-time order, as recorded
+            writer.write(connections[name], t, bytes(topics[name][2][i]))
+    finally:
+        writer.close()
+    return path
+
+
+def closed_loop_topics(result: SimulationResult, b: int, namespace: str = '/'
+                       ) -> dict[str, tuple[str, np.ndarray, np.ndarray | list]]:
+    """Run ``b`` as ``rov run --record`` records it (in ``namespace``): odom, cmd_wrench,
+    controller/error, controller/estimates, the latched reference, and /clock at the root."""
+    payloads = run_payloads(result, b)
+    out: dict[str, tuple[str, np.ndarray, np.ndarray | list]] = {
+        qualify(topic, namespace): (msgtype, *payloads[topic])
+        for topic, msgtype in TOPICS.items()}
+    stamps = payloads['odom'][0]
+    out[qualify('reference', namespace)] = (TRAJECTORY, stamps[:1],
+                                            [reference_payload(result, b)])
+    out['/clock'] = ('rosgraph_msgs/msg/Clock', stamps, cdr.encode_clock(stamps))
+    return out

@@ -15,8 +15,8 @@ def test_info(law_bags: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(['bag', 'info', str(law_bags / 'anl')]) == 0
     out = capsys.readouterr().out
     assert 'indexed' in out and 'duration:  19.990 s' in out
-    for topic, msgtype in (('odom', 'nav_msgs/msg/Odometry'),
-                           ('controller/estimates', 'std_msgs/msg/Float64MultiArray')):
+    for topic, msgtype in (('/odom', 'nav_msgs/msg/Odometry'),
+                           ('/controller/estimates', 'std_msgs/msg/Float64MultiArray')):
         line = next(row for row in out.splitlines() if row.strip().startswith(topic + ' '))
         assert msgtype in line and '2000 msgs' in line and '100 Hz' in line
     assert 'scenario:' in out and 'controller: {"law": "anl"' in out

@@ -62,6 +62,7 @@ def test_errors_exit_2_with_one_line(tmp_path: Path, law_bags: Path,
     assert err.count('\n') == 1 and 'junk.mcap' in err and 'Traceback' not in err
     assert main(['evaluate', str(law_bags / 'pd'), '--topic-error', 'nope']) == 2
     err = capsys.readouterr().err
-    assert 'no nope' in err and err.count('\n') == 1
+    assert 'no namespace holds nope (sensor_msgs/msg/JointState)' in err
+    assert 'topics in the bag: /cmd_wrench, /controller/error' in err and err.count('\n') == 1
     assert main(['evaluate', str(law_bags / 'pd'), '--tau-limit', '1']) == 2
     assert 'thrust limits' in capsys.readouterr().err

@@ -21,7 +21,7 @@ def test_reference_path_matches_error_path(law: str, simulation: SimulationResul
     with_error = load_run(law_bags / law)
     fallback = load_run(write_reference_bag(simulation, b, tmp_path / law))
     assert with_error.source == 'controller/error'
-    assert fallback.source == 'odom+reference'
+    assert fallback.source == '/odom+/reference'
     assert with_error.laws == fallback.laws == (law,) * 4
     np.testing.assert_array_equal(fallback.t, with_error.t)
     # quintic Hermite knots every 50 ms reproduce the sinusoid to ~1e-9
@@ -36,13 +36,34 @@ def test_reference_path_matches_error_path(law: str, simulation: SimulationResul
     np.testing.assert_allclose(c.int_tau2, a.int_tau2, rtol=1e-12)
 
 
-def test_configurable_topic_names(simulation: SimulationResult, tmp_path: Path) -> None:
-    path = write_reference_bag(simulation, 0, tmp_path / 'renamed', odom='/rov/odom',
-                               reference='/rov/reference')
-    with pytest.raises(EvaluationError, match='no controller/error'):
-        load_run(path)
-    run = load_run(path, topics=TopicNames(odom='/rov/odom', reference='/rov/reference'))
-    assert run.source == '/rov/odom+/rov/reference' and run.dx.shape == (2000, 4)
+def test_namespace_and_topic_names(simulation: SimulationResult, tmp_path: Path) -> None:
+    """Relative names resolve in the namespace found in the bag, or the one given; absolute
+    names are used as given; a namespace without the topics is refused, listing the bag's."""
+    path = write_reference_bag(simulation, 0, tmp_path / 'rov', namespace='rov')
+    found = load_run(path)
+    assert found.namespace == '/rov' and found.source == '/rov/odom+/rov/reference'
+    assert found.dx.shape == (2000, 4) and np.isfinite(found.tau).all()   # /rov/cmd_wrench
+    assert found.psi_hat is not None                                      # and its estimates
+    given = load_run(path, namespace='rov')
+    np.testing.assert_array_equal(given.dx, found.dx)
+    absolute = load_run(path, topics=TopicNames(odom='/rov/odom', reference='/rov/reference'))
+    assert absolute.source == found.source
+    np.testing.assert_array_equal(absolute.dx, found.dx)
+    with pytest.raises(EvaluationError, match=r'no /controller/error .* in namespace / '
+                       r'\(topics in the bag: /rov/cmd_wrench, /rov/controller/estimates, '
+                       r'/rov/odom, /rov/reference\)'):
+        load_run(path, namespace='/')
+
+
+def test_old_unqualified_bags_are_in_the_root(simulation: SimulationResult,
+                                              tmp_path: Path) -> None:
+    """Bags of the earlier ``rov simulate`` (``odom``, not ``/odom``) still load, as root."""
+    new = load_run(write_reference_bag(simulation, 1, tmp_path / 'new'))
+    old = load_run(write_reference_bag(simulation, 1, tmp_path / 'old', unqualified=True))
+    assert old.namespace == new.namespace == '/' and old.source == 'odom+reference'
+    np.testing.assert_array_equal(old.dx, new.dx)
+    np.testing.assert_array_equal(old.tau, new.tau)
+    assert load_run(tmp_path / 'old', namespace='/').source == 'odom+reference'
 
 
 def test_wrap_angle() -> None:
