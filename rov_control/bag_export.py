@@ -2,7 +2,8 @@
 
 Topics, stamped in simulation time t_k = k T (ns): ``odom`` (x_k, v_k), ``cmd_wrench`` (tau_k),
 ``controller/error`` (dx_k, dv_k, tau_k) and ``controller/estimates`` (Psi^_k), exactly what the
-ROS graph publishes in lockstep; the scenario YAML is stored in the bag.
+ROS graph publishes in lockstep; the scenario YAML is stored in the bag. The bag names them
+fully qualified, as rosbag2 does: ``/odom`` ..., or ``/<namespace>/odom`` ... in a namespace.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from rov_control.bag import cdr
+from rov_control.bag import cdr, qualify
 from rov_control.bag.writer import BagWriter
 from rov_control.frames import split_dofs, yaw_to_quaternion
 from rov_control.simulator import SimulationResult
@@ -20,7 +21,7 @@ from rov_control.simulator import SimulationResult
 WORLD_FRAME = 'odom_ned'
 BODY_FRAME = 'base_link_fsd'
 
-TOPICS = {
+TOPICS = {                      # relative names, as the nodes use them
     'odom': 'nav_msgs/msg/Odometry',
     'cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
     'controller/error': 'sensor_msgs/msg/JointState',
@@ -69,9 +70,14 @@ def bag_paths(result: SimulationResult, out: Path) -> list[Path]:
 
 
 def write_simulation_bags(result: SimulationResult, out: Path, *, overwrite: bool = False,
-                          compression: str = 'zstd',
+                          compression: str = 'zstd', namespace: str = '/',
                           extra_metadata: dict[str, str] | None = None) -> list[Path]:
-    """One bag per run of ``result`` (see :func:`bag_paths`); returns the bag directories."""
+    """One bag per run of ``result`` (see :func:`bag_paths`); returns the bag directories.
+
+    Topics are stored under their absolute names in ``namespace`` (``/odom`` in the root,
+    ``/rov1/odom`` in ``rov1``).
+    """
+    names = {topic: qualify(topic, namespace) for topic in TOPICS}
     paths = bag_paths(result, Path(out))
     if len(paths) > 1:
         Path(out).mkdir(parents=True, exist_ok=True)
@@ -88,10 +94,10 @@ def write_simulation_bags(result: SimulationResult, out: Path, *, overwrite: boo
             writer.set_metadata('rov_control', info)
             payloads = run_payloads(result, b)
             for topic, msgtype in TOPICS.items():
-                writer.add_topic(topic, msgtype)
+                writer.add_topic(names[topic], msgtype)
             for topic in TOPICS:
                 stamps, rows = payloads[topic]
-                writer.write_block(topic, stamps, rows)
+                writer.write_block(names[topic], stamps, rows)
     return paths
 
 

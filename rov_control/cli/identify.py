@@ -6,7 +6,12 @@
 The first form fits m, d_Q, d_L, b per DOF from ``cmd_wrench`` and the ``odom`` twist with the
 stable adaptive identifier and/or batch least squares, and prints both forms as in Table 3 with
 the model error e_i = mean |v_model - v_p|. The second records the open-loop identification
-experiment on the simulated vehicle.
+experiment on the simulated vehicle (topics ``/odom`` and ``/cmd_wrench``, or ``/NS/...`` with
+``--namespace NS``).
+
+Topic names are resolved as ROS resolves them (:mod:`rov_control.bag.names`): relative names
+in ``--namespace``, or, without it, in the only namespace of the bag that has both topics;
+absolute names as given.
 """
 
 from __future__ import annotations
@@ -37,8 +42,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('bag', type=Path, nargs='?', metavar='BAG_DIR', help='bag to identify from')
     p.add_argument('--method', choices=('adaptive', 'lsq', 'both'), default='both')
     p.add_argument('--json', action='store_true', help='print JSON instead of the tables')
-    p.add_argument('--topic-odom', default='odom', metavar='NAME')
-    p.add_argument('--topic-cmd-wrench', default='cmd_wrench', metavar='NAME')
+    p.add_argument('--namespace', metavar='NS',
+                   help='namespace of the topics (rov1, or / for the root); reading: default '
+                   'the only namespace of the bag with both topics; --experiment: default /')
+    p.add_argument('--topic-odom', default='odom', metavar='NAME',
+                   help='odometry topic, relative or absolute (default odom)')
+    p.add_argument('--topic-cmd-wrench', default='cmd_wrench', metavar='NAME',
+                   help='commanded wrench topic, relative or absolute (default cmd_wrench)')
     p.add_argument('--experiment', type=Path, metavar='YAML',
                    help='identification scenario to simulate and record (needs --out)')
     p.add_argument('--out', type=Path, metavar='BAG_DIR', help='bag to write (--experiment)')
@@ -93,14 +103,16 @@ def run(args: argparse.Namespace) -> int:
         if args.no_noise:
             experiment = experiment.without_noise()
         data = ident.run_experiment(experiment)
-        path = ident.write_experiment_bag(data, args.out, overwrite=args.overwrite)
+        path = ident.write_experiment_bag(data, args.out, overwrite=args.overwrite,
+                                          namespace=args.namespace or '/')
         print(f'wrote {path}: {data.t.size} samples x {len(experiment.dof_names)} DOFs, '
               f'{experiment.duration:g} s at {1.0 / experiment.sample_period:g} Hz')
         return 0
     if args.bag is None:
         raise CliError('give a BAG_DIR to identify from, or --experiment YAML --out BAG_DIR')
     data = ident.read_identification_bag(args.bag, odom=args.topic_odom,
-                                         cmd_wrench=args.topic_cmd_wrench)
+                                         cmd_wrench=args.topic_cmd_wrench,
+                                         namespace=args.namespace)
     methods = ('adaptive', 'lsq') if args.method == 'both' else (args.method,)
     results = []
     for method in methods:

@@ -1,4 +1,8 @@
-"""``rov simulate SCENARIO.yaml --out BAG_DIR``: run scenarios offline and write bags."""
+"""``rov simulate SCENARIO.yaml --out BAG_DIR``: run scenarios offline and write bags.
+
+The bags name their topics fully qualified, as rosbag2 does: ``/odom``, ``/cmd_wrench``,
+``/controller/error``, ``/controller/estimates`` (``/NS/odom`` ... with ``--namespace NS``).
+"""
 
 from __future__ import annotations
 
@@ -22,6 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help='run with this law on every DOF (repeat, or "all" for the six)')
     p.add_argument('--overwrite', action='store_true', help='replace existing bags')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
+    p.add_argument('--namespace', default='/', metavar='NS',
+                   help='namespace of the topics in the bags (default /: /odom, ...)')
     p.add_argument('--no-bag', action='store_true', help='only print the summary')
     p.set_defaults(func=run)
 
@@ -30,6 +36,9 @@ def run(args: argparse.Namespace) -> int:
     from rov_control.scenario import load_scenarios
     from rov_control.simulator import simulate
 
+    from rov_control.bag.names import normalize_namespace
+
+    namespace = normalize_namespace(args.namespace)     # a bad name fails before simulating
     laws = None
     if args.law:
         laws = ['all'] if 'all' in args.law else args.law
@@ -51,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_bag:
         from rov_control.bag_export import write_simulation_bags
         paths = write_simulation_bags(result, args.out, overwrite=args.overwrite,
-                                      compression=args.compression)
+                                      compression=args.compression, namespace=namespace)
         for path in paths:
             print(f'wrote {path}')
     return 0

@@ -30,7 +30,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from rov_control.bag import BagWriter, encode_odometry, encode_wrench
+from rov_control.bag import BagWriter, encode_odometry, encode_wrench, qualify
 from rov_control.frames import split_dofs, yaw_to_quaternion
 from rov_control.paths import config_dir
 from rov_control.scenario import plant_from_document, plant_from_file, ScenarioError
@@ -212,8 +212,12 @@ def run_experiment(experiment: Experiment) -> ExperimentData:
 
 
 def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
-                         overwrite: bool = False, compression: str = 'zstd') -> Path:
-    """Record ``odom`` (true pose, measured twist) and ``cmd_wrench`` at each sample."""
+                         overwrite: bool = False, compression: str = 'zstd',
+                         namespace: str = '/') -> Path:
+    """Record ``odom`` (true pose, measured twist) and ``cmd_wrench`` at each sample, under
+    their fully qualified names in ``namespace`` (``/odom``, or ``/rov1/odom``), as rosbag2
+    stores them."""
+
     exp = data.experiment
     names = exp.dof_names
     stamps = np.round(data.t * 1e9).astype(np.int64)
@@ -230,11 +234,12 @@ def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
             'source': 'rov identify --experiment', 'label': exp.name,
             'dof_names': ','.join(names), 'sample_period': repr(exp.sample_period),
             'plant_substeps': str(exp.substeps)})
-        writer.add_topic('odom', 'nav_msgs/msg/Odometry')
-        writer.add_topic('cmd_wrench', 'geometry_msgs/msg/WrenchStamped')
-        writer.write_block('odom', stamps, encode_odometry(
+        odom, cmd_wrench = qualify('odom', namespace), qualify('cmd_wrench', namespace)
+        writer.add_topic(odom, 'nav_msgs/msg/Odometry')
+        writer.add_topic(cmd_wrench, 'geometry_msgs/msg/WrenchStamped')
+        writer.write_block(odom, stamps, encode_odometry(
             stamps, WORLD_FRAME, BODY_FRAME, position, yaw_to_quaternion(yaw), linear, angular))
-        writer.write_block('cmd_wrench', stamps,
+        writer.write_block(cmd_wrench, stamps,
                            encode_wrench(stamps, BODY_FRAME, force, torque))
     return Path(out)
 

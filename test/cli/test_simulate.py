@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from mcap.reader import make_reader
@@ -53,10 +54,11 @@ def test_simulate_writes_one_bag_per_law_readable_by_rosbags_and_mcap(
         bag = out / law
         with AnyReader([bag]) as reader:
             counts = {c.topic: c.msgcount for c in reader.connections}
-            assert counts == {'odom': 400, 'cmd_wrench': 400, 'controller/error': 400,
-                              'controller/estimates': 400}
+            # fully qualified names, as rosbag2 stores them
+            assert counts == {'/odom': 400, '/cmd_wrench': 400, '/controller/error': 400,
+                              '/controller/estimates': 400}
             errors = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(
-                [c for c in reader.connections if c.topic == 'controller/error'])]
+                [c for c in reader.connections if c.topic == '/controller/error'])]
         assert list(errors[0].name) == ['surge', 'heave', 'yaw']
         np.testing.assert_array_equal(np.array([m.position for m in errors]),
                                       expected.dx[:, b])
@@ -67,12 +69,12 @@ def test_simulate_writes_one_bag_per_law_readable_by_rosbags_and_mcap(
         (mcap_file,) = bag.glob('*.mcap')
         with open(mcap_file, 'rb') as handle:
             decoded = list(make_reader(handle, decoder_factories=[DecoderFactory()])
-                           .iter_decoded_messages(topics=['odom', 'controller/estimates']))
+                           .iter_decoded_messages(topics=['/odom', '/controller/estimates']))
             handle.seek(0)
             records = list(make_reader(handle).iter_metadata())
             stored = {r.name: dict(r.metadata) for r in records}
-        odom = [m for _, ch, _, m in decoded if ch.topic == 'odom']
-        estimates = [m for _, ch, _, m in decoded if ch.topic == 'controller/estimates']
+        odom = [m for _, ch, _, m in decoded if ch.topic == '/odom']
+        estimates = [m for _, ch, _, m in decoded if ch.topic == '/controller/estimates']
         np.testing.assert_array_equal([o.pose.pose.position.x for o in odom],
                                       expected.x[:, b, 0])
         np.testing.assert_array_equal([o.pose.pose.position.z for o in odom],
@@ -115,3 +117,25 @@ def test_bad_scenario_exits_2_naming_the_key(tmp_path: Path,
     err = capsys.readouterr().err
     assert 'controller.law' in err and 'pid' in err and 'Traceback' not in err
     assert not out.exists()
+
+
+def test_namespace_qualifies_every_topic_and_evaluate_finds_it(
+        scenario_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    root, rov1 = tmp_path / 'root', tmp_path / 'rov1'
+    assert main(['simulate', str(scenario_file), '--out', str(root)]) == 0
+    assert main(['simulate', str(scenario_file), '--out', str(rov1), '--namespace', 'rov1']) == 0
+    capsys.readouterr()
+    with AnyReader([rov1]) as reader:
+        assert sorted(c.topic for c in reader.connections) == [
+            '/rov1/cmd_wrench', '/rov1/controller/error', '/rov1/controller/estimates',
+            '/rov1/odom']
+    docs = []
+    for bag in (root, rov1):
+        assert main(['evaluate', str(bag), '--json']) == 0
+        docs.append(json.loads(capsys.readouterr().out)['bags'][0])
+    assert [d['source'] for d in docs] == ['/controller/error', '/rov1/controller/error']
+    assert docs[0]['dofs'] == docs[1]['dofs']
+    assert main(['simulate', str(scenario_file), '--out', str(tmp_path / 'x'),
+                 '--namespace', 'rov 1']) == 2
+    assert 'not a valid ROS name token' in capsys.readouterr().err
+    assert not (tmp_path / 'x').exists()

@@ -46,7 +46,7 @@ def test_recover_killed_bag(law_bags: Path, tmp_path: Path,
     assert out.startswith(f'recovered {bag}') and 'damage: truncated' in out
     kept = {line.split(':')[0].strip(): int(line.split(':')[1]) for line in
             out.splitlines() if line.startswith('    ')}
-    assert kept['odom'] > 1000 and f'kept {sum(kept.values())} messages' in out
+    assert kept['/odom'] > 1000 and f'kept {sum(kept.values())} messages' in out
     assert (bag / 'metadata.yaml').is_file()
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}

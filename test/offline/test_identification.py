@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rov_control.bag import BagReader
 from rov_control.cli.main import main
 from rov_control.identification import (adaptive_identify, least_squares_identify,
                                         load_experiment, physical_to_lumped,
@@ -93,6 +94,8 @@ def test_experiment_bag_and_cli(tmp_path: Path, capsys: pytest.CaptureFixture[st
     bag = tmp_path / 'ident'
     assert main(['identify', '--experiment', str(EXPERIMENT), '--out', str(bag)]) == 0
     assert 'wrote' in capsys.readouterr().out
+    with BagReader(bag) as reader:                  # fully qualified, as rosbag2 names them
+        assert sorted(reader.topics) == ['/cmd_wrench', '/odom']
     data = read_identification_bag(bag)
     assert data.period == pytest.approx(0.01) and data.tau.shape == (60001, 4)
     np.testing.assert_array_equal(data.truth, load_experiment(EXPERIMENT).plant.psi)

@@ -20,7 +20,7 @@ def test_reference_path_matches_error_path(law: str, simulation: SimulationResul
     b = LAWS.index(law)
     with_error = load_run(law_bags / law)
     fallback = load_run(write_reference_bag(simulation, b, tmp_path / law))
-    assert with_error.source == 'controller/error'
+    assert with_error.source == '/controller/error'
     assert fallback.source == '/odom+/reference'
     assert with_error.laws == fallback.laws == (law,) * 4
     np.testing.assert_array_equal(fallback.t, with_error.t)
