@@ -30,7 +30,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from rov_control.bag import BagWriter, encode_odometry, encode_wrench
+from rov_control.bag import BagWriter, encode_odometry, encode_wrench, qualify
 from rov_control.frames import split_dofs, yaw_to_quaternion
 from rov_control.paths import config_dir
 from rov_control.scenario import plant_from_document, plant_from_file, ScenarioError
@@ -212,8 +212,12 @@ def run_experiment(experiment: Experiment) -> ExperimentData:
 
 
 def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
-                         overwrite: bool = False, compression: str = 'zstd') -> Path:
-    """Record ``odom`` (true pose, measured twist) and ``cmd_wrench`` at each sample."""
+                         overwrite: bool = False, compression: str = 'zstd',
+                         namespace: str = '/') -> Path:
+    """Record ``odom`` (true pose, measured twist) and ``cmd_wrench`` at each sample, under
+    their fully qualified names in ``namespace`` (``/odom``, or ``/rov1/odom``), as rosbag2
+    stores them."""
+
     exp = data.experiment
     names = exp.dof_names
     stamps = np.round(data.t * 1e9).astype(np.int64)
@@ -230,11 +234,12 @@ def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
             'source': 'rov identify --experiment', 'label': exp.name,
             'dof_names': ','.join(names), 'sample_period': repr(exp.sample_period),
             'plant_substeps': str(exp.substeps)})
-        writer.add_topic('odom', 'nav_msgs/msg/Odometry')
-        writer.add_topic('cmd_wrench', 'geometry_msgs/msg/WrenchStamped')
-        writer.write_block('odom', stamps, encode_odometry(
+        odom, cmd_wrench = qualify('odom', namespace), qualify('cmd_wrench', namespace)
+        writer.add_topic(odom, 'nav_msgs/msg/Odometry')
+        writer.add_topic(cmd_wrench, 'geometry_msgs/msg/WrenchStamped')
+        writer.write_block(odom, stamps, encode_odometry(
             stamps, WORLD_FRAME, BODY_FRAME, position, yaw_to_quaternion(yaw), linear, angular))
-        writer.write_block('cmd_wrench', stamps,
+        writer.write_block(cmd_wrench, stamps,
                            encode_wrench(stamps, BODY_FRAME, force, torque))
     return Path(out)
 
@@ -259,15 +264,17 @@ class IdentificationData:
 
 
 def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
-                            cmd_wrench: str = 'cmd_wrench',
+                            cmd_wrench: str = 'cmd_wrench', namespace: str | None = None,
                             dof_names: tuple[str, ...] | None = None) -> IdentificationData:
     """Commanded wrench and measured twist of a bag, aligned on the odometry stamps.
 
-    The thrust at sample k is the latest command stamped at or before it (zero-order hold);
+    Relative topic names are resolved against ``namespace``, or, when it is None, the only
+    namespace of the bag holding both topics (:func:`rov_control.bag.resolve_topics`). The
+    thrust at sample k is the latest command stamped at or before it (zero-order hold);
     samples before the first command are dropped. Raises ValueError (naming the bag) when a
-    topic is missing or the odometry is not uniformly sampled.
+    topic is missing, ambiguous, or the odometry is not uniformly sampled.
     """
-    from rov_control.bag import BagFormatError, BagReader
+    from rov_control.bag import BagFormatError, BagReader, resolve_topics
     from rov_control.evaluation.loading import (dof_names_from_metadata, held_values,
                                                 ODOMETRY, plant_from_metadata, WRENCH)
     from rov_control.frames import join_dofs
@@ -277,6 +284,10 @@ def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
         if reader.problem:                  # read partially: refuse rather than mislead
             raise BagFormatError(f'{reader.path}: damaged bag ({reader.problem}); '
                                  f'`rov bag recover {path}` rebuilds what it can')
+        found = resolve_topics(list(reader.topics), {'odom': odom, 'cmd_wrench': cmd_wrench},
+                               [('odom', 'cmd_wrench')], namespace=namespace, bag=str(path),
+                               types={'odom': ODOMETRY, 'cmd_wrench': WRENCH})
+        odom, cmd_wrench = found['odom'], found['cmd_wrench']
         for topic, msgtype in ((odom, ODOMETRY), (cmd_wrench, WRENCH)):
             info = reader.topics.get(topic)
             if info is None or info.msgtype != msgtype or info.count == 0:

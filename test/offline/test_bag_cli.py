@@ -15,8 +15,8 @@ def test_info(law_bags: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(['bag', 'info', str(law_bags / 'anl')]) == 0
     out = capsys.readouterr().out
     assert 'indexed' in out and 'duration:  19.990 s' in out
-    for topic, msgtype in (('odom', 'nav_msgs/msg/Odometry'),
-                           ('controller/estimates', 'std_msgs/msg/Float64MultiArray')):
+    for topic, msgtype in (('/odom', 'nav_msgs/msg/Odometry'),
+                           ('/controller/estimates', 'std_msgs/msg/Float64MultiArray')):
         line = next(row for row in out.splitlines() if row.strip().startswith(topic + ' '))
         assert msgtype in line and '2000 msgs' in line and '100 Hz' in line
     assert 'scenario:' in out and 'controller: {"law": "anl"' in out
@@ -46,7 +46,7 @@ def test_recover_killed_bag(law_bags: Path, tmp_path: Path,
     assert out.startswith(f'recovered {bag}') and 'damage: truncated' in out
     kept = {line.split(':')[0].strip(): int(line.split(':')[1]) for line in
             out.splitlines() if line.startswith('    ')}
-    assert kept['odom'] > 1000 and f'kept {sum(kept.values())} messages' in out
+    assert kept['/odom'] > 1000 and f'kept {sum(kept.values())} messages' in out
     assert (bag / 'metadata.yaml').is_file()
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
