@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import Sequence
 
@@ -45,6 +46,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print('rov: interrupted', file=sys.stderr)
         return 130
+    except BrokenPipeError:          # `rov bag info BAG | head`: the reader has gone, not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (CliError, ValueError, OSError) as error:
         message = ' '.join(str(error).split()) or type(error).__name__
         print(f'rov {args.command}: error: {message}', file=sys.stderr)
