@@ -29,11 +29,11 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'plant = rov_sim.plant_node:main',
-            'controller = rov_control.nodes.controller_node:main',
-            'reference = rov_control.nodes.reference_node:main',
-            'recorder = rov_control.nodes.recorder_node:main',
-            'replay = rov_control.nodes.replay_node:main',
+            'plant = rov_control.nodes.entry:plant',
+            'controller = rov_control.nodes.entry:controller',
+            'reference = rov_control.nodes.entry:reference',
+            'recorder = rov_control.nodes.entry:recorder',
+            'replay = rov_control.nodes.entry:replay',
             'rov = rov_control.cli.main:main',
         ],
     },

@@ -5,7 +5,9 @@ Used by ``rov run`` and, later, ``rov study``; the node tests use it through
 ``python -m <module> --ros-args ...`` with an environment that keeps DDS on loopback
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, the shipped Fast DDS profile), puts every child
 into one new process group, forwards SIGINT/SIGTERM to that group, and on shutdown sends SIGINT,
-then SIGTERM, then SIGKILL after timeouts. Fast DDS shared-memory files in ``/dev/shm`` that
+then SIGTERM, then SIGKILL after timeouts. The node modules (:data:`NODE_MODULES`) start with
+SIGINT and SIGTERM blocked until their stop handler is in place (:mod:`rov_control.nodes.process`),
+so a signal at any moment stops them cleanly. Fast DDS shared-memory files in ``/dev/shm`` that
 appeared while the graph ran and that no live process still uses are removed afterwards.
 """
 
@@ -27,6 +29,12 @@ from rov_control.paths import config_file
 SHM_DIR = Path('/dev/shm')
 SHM_PREFIX = 'fastrtps_'
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# modules that install rov_control.nodes.process's stop handler first and then unblock the
+# STOP_SIGNALS, so NodeGraph may start them with those signals blocked
+NODE_MODULES = frozenset({'rov_sim.plant_node', 'rov_control.nodes.controller_node',
+                          'rov_control.nodes.reference_node', 'rov_control.nodes.recorder_node',
+                          'rov_control.nodes.replay_node'})
 
 
 def ros_environment(*, domain_id: int | None = None, base: Mapping[str, str] | None = None,
@@ -69,6 +77,13 @@ def node_argv(module: str, *, name: str | None = None, namespace: str | None = N
     for key, value in parameters.items():
         argv += ['-p', f'{key}:={yaml_value(value)}']
     return argv
+
+
+def installs_stop_handler(argv: Sequence[str]) -> bool:
+    """Whether ``argv`` runs one of :data:`NODE_MODULES` (``... -m <module> ...``)."""
+    argv = list(argv)
+    return any(arg == '-m' and argv[i + 1:i + 2] and argv[i + 1] in NODE_MODULES
+               for i, arg in enumerate(argv))
 
 
 def yaml_value(value: object) -> str:
@@ -178,10 +193,19 @@ class NodeGraph:
             child.log_path = self.log_dir / f'{name}.log'
             child.log = open(child.log_path, 'wb')
             out = child.log
-        child.process = subprocess.Popen(
-            child.argv, env=self.env, cwd=self.cwd or SOURCE_ROOT, stdin=subprocess.DEVNULL,
-            stdout=out, stderr=subprocess.STDOUT if out is not None else None,
-            process_group=0 if self.pgid is None else self.pgid)
+        # A node module starts with SIGINT/SIGTERM blocked (the mask is inherited and survives
+        # exec) and unblocks them once its stop handler is installed: a signal in the first
+        # milliseconds (interpreter start-up) is then a clean stop, not a KeyboardInterrupt.
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if installs_stop_handler(
+            child.argv) else None
+        try:
+            child.process = subprocess.Popen(
+                child.argv, env=self.env, cwd=self.cwd or SOURCE_ROOT, stdin=subprocess.DEVNULL,
+                stdout=out, stderr=subprocess.STDOUT if out is not None else None,
+                process_group=0 if self.pgid is None else self.pgid)
+        finally:
+            if mask is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         if self.pgid is None:
             self.pgid = child.process.pid
         self.children.append(child)

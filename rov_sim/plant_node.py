@@ -32,6 +32,10 @@ The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``subs
 
 from __future__ import annotations
 
+if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.nodes import process
+    process.install()
+
 from dataclasses import dataclass
 import struct
 import time
@@ -48,6 +52,7 @@ from std_srvs.srv import Trigger
 
 from rov_control.nodes import conversions as conv
 from rov_control.nodes import diagnostics as diag
+from rov_control.nodes import process
 from rov_control.nodes import validation as val
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
 from rov_sim import plant_options
@@ -162,8 +167,9 @@ class PlantNode(Node):
         self._x = cfg.initial_position[None].copy()
         self._v = cfg.initial_velocity[None].copy()
         self._tau = np.zeros((1, len(names)))
-        advance_batch(self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b, 0.01,
-                      1)                     # load the compiled kernel before the first step
+        if process.stop_requested() is None:     # load the compiled kernel before the first step
+            advance_batch(self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b,
+                          0.01, 1)
         self._lockstep = cfg.mode == 'lockstep'
         self._period_ns = cfg.period_ns
         self._end_ns = conv.seconds_to_ns(cfg.duration) if cfg.duration > 0 else None
@@ -431,4 +437,4 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    process.end(main())

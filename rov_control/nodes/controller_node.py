@@ -35,6 +35,10 @@ clock, so a lockstep run is deterministic.
 
 from __future__ import annotations
 
+if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.nodes import process
+    process.install()
+
 from dataclasses import dataclass
 import struct
 import time
@@ -58,6 +62,7 @@ from rov_control.bag.errors import BagFormatError
 from rov_control.nodes import controller_options
 from rov_control.nodes import conversions as conv
 from rov_control.nodes import diagnostics as diag
+from rov_control.nodes import process
 from rov_control.nodes import validation as val
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
 from rov_control.reference import Knots, quintic_coefficients
@@ -310,7 +315,10 @@ class ControllerNode(Node):
             self.get_logger().info(f'options {changed} applied')
 
     def _warm_up(self) -> None:
-        """Load the compiled kernels now, not in the first control cycle."""
+        """Load the compiled kernels now, not in the first control cycle (not at all if the
+        process is already asked to stop: it would end right after)."""
+        if process.stop_requested() is not None:
+            return
         n = len(self._slots)
         zeros = np.zeros((1, n))
         control_batch(self._law, zeros, zeros, zeros, zeros, zeros, self._is_angle, self._kp,
@@ -448,4 +456,4 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    process.end(main())

@@ -17,7 +17,9 @@ from typing import Any, Callable, Generic, Iterable, Mapping, Sequence, TYPE_CHE
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
+from rov_control.nodes import process
 from rov_sim.validation import ConfigError
 
 if TYPE_CHECKING:
@@ -161,15 +163,23 @@ def run_node(name: str, build: Callable[[Any], Node], args: Sequence[str] | None
 
     ``build(context)`` creates the node; a ConfigError (or a parameter type/format error from
     rclpy) at start-up prints ``<name>: invalid parameter ...`` and gives exit status 2.
-    SIGINT and SIGTERM set ``node.done``, which ends the spin loop cleanly (exit status 0).
+    SIGINT and SIGTERM (:mod:`rov_control.nodes.process`) never raise: before the node exists
+    they are remembered (a node stopped while importing or compiling ends right after, without
+    spinning), afterwards they set ``node.done``, which ends the spin loop; either way the node
+    is destroyed, the context shut down, and the exit status is 0.
     """
+    with process.handling():
+        if process.stop_requested() is not None:     # while importing: nothing to undo
+            return process.EXIT_STOPPED
+        return _run(name, build, args, spin)
+
+
+def _run(name: str, build: Callable[[Any], Node], args: Sequence[str] | None,
+         spin: Callable[[Node], None] | None) -> int:
     import rclpy
     from rclpy.context import Context
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
-
-    import signal
-    from rclpy.signals import SignalHandlerOptions
 
     context = Context()
     try:
@@ -179,24 +189,10 @@ def run_node(name: str, build: Callable[[Any], Node], args: Sequence[str] | None
         print(f'{name}: cannot start: {" ".join(str(error).split())}', file=sys.stderr)
         return EXIT_CONFIG
     node = None
-    stop = {'requested': False}
-
-    def on_signal(signum: int, frame: object) -> None:
-        # SIGINT/SIGTERM end the spin loop between callbacks (no exception inside a callback)
-        stop['requested'] = True
-        if node is not None:
-            node.done = True  # type: ignore[attr-defined]
-            wake = getattr(node, 'wake_executor', None)
-            if wake is not None:
-                wake()
-        elif signum == signal.SIGINT:
-            raise KeyboardInterrupt
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    forget: Callable[[], None] | None = None
     try:
-        node = build(context)
-        if stop['requested']:
-            node.done = True  # type: ignore[attr-defined]
+        node = built = build(context)   # may load or compile numba kernels: takes a while
+        forget = process.on_stop(lambda: request_stop(built))  # now if already requested
         (spin or spin_events)(node)
     except (ConfigError, ParameterException) as error:
         print(f'{name}: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
@@ -204,12 +200,20 @@ def run_node(name: str, build: Callable[[Any], Node], args: Sequence[str] | None
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        if forget is not None:
+            forget()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
     return getattr(node, 'exit_status', 0)
+
+
+def request_stop(node: Node) -> None:
+    """End the node's spin loop (from a signal handler: sets ``node.done``, wakes the loop)."""
+    node.done = True  # type: ignore[attr-defined]
+    wake = getattr(node, 'wake_executor', None)
+    if wake is not None:
+        wake()
 
 
 def spin_events(node: Node) -> None:

@@ -23,6 +23,10 @@ was already flushed and the exit status is 1. An existing output is refused (exi
 
 from __future__ import annotations
 
+if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.nodes import process
+    process.install()
+
 from dataclasses import dataclass
 import importlib
 from pathlib import Path
@@ -43,6 +47,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from rov_control import recording as rec
 from rov_control.bag import BagError, BagExistsError, BagWriter
+from rov_control.nodes import process
 from rov_control.nodes.params import declare, plain, Spec
 from rov_control.yaml_io import load_yaml_file
 from rov_sim.validation import ConfigError
@@ -424,23 +429,19 @@ def main(args: Sequence[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     argv = list(sys.argv if args is None else args)
+    process.install()               # SIGINT/SIGTERM: a request to stop, never an exception
+    if process.stop_requested() is not None:
+        return process.EXIT_STOPPED
     context = Context()
     rclpy.init(args=argv, context=context,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node: RecorderNode | None = None
-
-    def stop(signum: int, frame: object) -> None:
-        if node is not None:
-            node.done = True
-        else:
-            raise KeyboardInterrupt
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, stop)
     if hasattr(signal, 'SIGXFSZ'):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)   # "file too large" as an OSError
     status = 0
     try:
-        node = RecorderNode(context=context)
+        node = built = RecorderNode(context=context)
+        process.on_stop(lambda: setattr(built, 'done', True))
         spin(node)
     except BagExistsError as error:
         print(f'recorder: {error} (set parameter overwrite:=true to replace it)',
@@ -463,4 +464,4 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    process.end(main())

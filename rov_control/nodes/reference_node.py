@@ -15,6 +15,10 @@ receives". The message is published again whenever a parameter changes (after va
 
 from __future__ import annotations
 
+if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.nodes import process
+    process.install()
+
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -138,4 +142,4 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    process.end(main())

@@ -18,10 +18,13 @@ cost more than the publishing), and gives the executor a non-blocking turn every
 
 from __future__ import annotations
 
+if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.nodes import process
+    process.install()
+
 from dataclasses import dataclass
 import importlib
 from pathlib import Path
-import signal
 import sys
 import time
 from typing import Any, Callable, Iterator, Sequence
@@ -38,6 +41,7 @@ from rosgraph_msgs.msg import Clock
 from rov_control import recording as rec
 from rov_control.bag import BagError, BagReader
 from rov_control.nodes import diagnostics as diag
+from rov_control.nodes import process
 from rov_control.nodes.params import declare, Spec
 from rov_sim.validation import ConfigError
 
@@ -262,21 +266,18 @@ def main(args: Sequence[str] | None = None) -> int:
     """The ``replay`` executable: 0 at the end of the bag or on a signal, 2 on a bad option."""
     from rclpy.exceptions import ParameterException
 
+    process.install()               # SIGINT/SIGTERM: a request to stop, never an exception
+    if process.stop_requested() is not None:
+        return process.EXIT_STOPPED
     context = Context()
     rclpy.init(args=list(sys.argv if args is None else args), context=context,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node: ReplayNode | None = None
     executor: SingleThreadedExecutor | None = None
-
-    def stop(signum: int, frame: object) -> None:
-        if node is None:
-            raise KeyboardInterrupt
-        node.done = True
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, stop)
     status = 0
     try:
-        node = ReplayNode(context=context)
+        node = built = ReplayNode(context=context)
+        process.on_stop(lambda: setattr(built, 'done', True))
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         node.play(executor)
@@ -298,4 +299,4 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    process.end(main())
