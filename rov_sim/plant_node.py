@@ -5,8 +5,10 @@ Subscribes ``cmd_wrench`` (geometry_msgs/WrenchStamped, body frame), publishes `
 The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``substeps`` RK4).
 
 - ``realtime``: a wall-clock timer at ``rate`` [Hz] advances one period with the latest command
-  and publishes odometry stamped with the node clock. After ``command_timeout`` [s] without a
-  command the thrust is zero (logged once, and again once when commands resume). A cycle whose
+  and publishes odometry stamped with the node clock. The thrust is zero until the first
+  command arrives (a graph that is starting is no fault: no warning, no flag), and after
+  ``command_timeout`` [s] without a valid command once commands have arrived (logged once,
+  flagged on /diagnostics, and logged again once when commands resume). A cycle whose
   command has not arrived by the next tick is counted as dropped; a tick that comes whole
   periods late counts them as overruns and advances them too (simulated time stays locked to
   the elapsed wall-clock time). The latency from odometry stamp to command receipt is measured
@@ -18,6 +20,7 @@ The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``subs
   either waited on (``lockstep_on_timeout: wait``, deterministic) or the step advances with the
   held command (``hold``). Waiting for the very first command is not a miss.
 - ``duration`` [s] > 0 ends the run after that much simulated time (the process exits 0).
+- The time from process start to the first command received is logged once (info).
 - ``~/reset`` (std_srvs/Trigger) puts the vehicle back to its initial state (time goes on).
 - Bad commands (:func:`rov_control.nodes.validation.check_wrench`): non-finite, beyond
   ``max_thrust`` per DOF, a frame other than the body frame, an out-of-order stamp or (realtime)
@@ -182,6 +185,8 @@ class PlantNode(Node):
         self._n_latency = 0
         self._misses = self._dropped = self._overruns = self._commands = 0
         self._last_cmd_ns = -1
+        self._cmd_wall_ns: int | None = None    # monotonic [ns] of the last valid command
+        self._first_cmd_s: float | None = None   # process start -> first command [s]
         self._status = diag.NodeStatus(self.get_fully_qualified_name())
         # hot path in CDR: commands taken raw into a reused view, odometry and /clock published
         # as bytes (rclpy's message conversions cost more than the whole step otherwise)
@@ -205,7 +210,6 @@ class PlantNode(Node):
         else:
             self._sent_ns = -1
             self._answered_ns = -1
-            self._last_cmd_wall = time.monotonic()
             self._timed_out = False
             self._wall0: int | None = None     # monotonic [ns] of the first tick
             self.create_timer(1.0 / cfg.rate, self._on_tick)
@@ -289,6 +293,7 @@ class PlantNode(Node):
 
     def _on_cmd_cdr(self, data: bytes) -> None:
         """Serialized cmd_wrench: decoded into the reused view, then :meth:`_on_cmd`."""
+        self._arrived(time.monotonic_ns())
         try:
             view = self._cmd_view.decode(data)
         except (struct.error, UnicodeDecodeError) as error:
@@ -297,7 +302,20 @@ class PlantNode(Node):
             return
         self._on_cmd(view)
 
-    def _on_cmd(self, msg: WrenchStamped | conv.WrenchView) -> None:
+    def _arrived(self, now: int) -> None:
+        """A cmd_wrench (valid or not) arrived at the monotonic time ``now`` [ns]: the first
+        one starts the command watchdog and is logged."""
+        if self._first_cmd_s is not None:
+            return
+        self._first_cmd_s = process.seconds_since_start()
+        self._cmd_wall_ns = now
+        self.get_logger().info(f'first cmd_wrench received {self._first_cmd_s:.3f} s after '
+                               'process start')
+
+    def _on_cmd(self, msg: WrenchStamped | conv.WrenchView, now: int | None = None) -> None:
+        """A decoded command received at the monotonic time ``now`` [ns] (default: now)."""
+        now = time.monotonic_ns() if now is None else now
+        self._arrived(now)
         ns = conv.stamp_to_ns(msg.header.stamp)
         if self._lockstep:
             if ns != self._t_ns or self.done:
@@ -320,7 +338,7 @@ class PlantNode(Node):
             self._answered_ns = ns
         conv.read_wrench(msg, self._slots, self._tau[0])
         self._commands += 1
-        self._last_cmd_wall = time.monotonic()
+        self._cmd_wall_ns = now
         if self._timed_out:
             self._timed_out = False
             self._status.set_flag('command_timeout', False)
@@ -344,14 +362,17 @@ class PlantNode(Node):
         if self._sent_ns >= 0 and self._answered_ns != self._sent_ns:
             self._dropped += 1
         timeout = self._cfg.command_timeout
-        if not self._timed_out and timeout > 0 and now / 1e9 - self._last_cmd_wall > timeout:
+        # before the first command the graph is still starting: zero thrust, but no fault
+        last = self._cmd_wall_ns
+        if (not self._timed_out and last is not None and timeout > 0
+                and now - last > timeout * conv.NS_PER_S):
             self._timed_out = True
             self.get_logger().warn(f'no cmd_wrench for {self._cfg.command_timeout} s: '
                                    'applying zero thrust')
             self._status.set_flag('command_timeout', True, message='no valid cmd_wrench for '
                                   f'{timeout:g} s: zero thrust')
             self.publish_diagnostics()
-        if self._timed_out:
+        if self._timed_out or last is None:
             self._tau[:] = 0.0
         for step in range(steps):
             if self.done:

@@ -31,6 +31,8 @@ clock, so a lockstep run is deterministic.
   valid odometry clears it. A restarted plant may restart its stamps: after a stale period any
   stamp is accepted, and a reference that started on receipt restarts with it when time went
   backwards (lockstep); a realtime plant's wall-clock stamps just continue.
+- The time from process start to the first command published is logged once (info); numba
+  loading (or, with a cold cache, compiling) the kernels takes most of it.
 """
 
 from __future__ import annotations
@@ -253,6 +255,7 @@ class ControllerNode(Node):
         self._last_ns = -1
         self._prev_ns = -1                       # last accepted stamp, kept across staleness
         self._last_odom_wall: float | None = None
+        self._first_cmd_s: float | None = None   # process start -> first command [s]
         self._status = diag.NodeStatus(self.get_fully_qualified_name())
         self._apply(cfg, ())
         self._opts: controller_options.ControllerOptionState | None = None
@@ -418,6 +421,10 @@ class ControllerNode(Node):
         self._last_ns = ns
         self._status.count('cmd_wrench')
         self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau[0]))   # plant steps
+        if self._first_cmd_s is None:
+            self._first_cmd_s = process.seconds_since_start()
+            self.get_logger().info(f'first cmd_wrench published {self._first_cmd_s:.3f} s after '
+                                   'process start')
         self._error_pub.publish(self._error_cdr.encode(ns, dx[0], dv[0], tau[0]))
         self._estimates_pub.publish(self._estimates_cdr.encode(self._psi_hat[0]))
         # the same as message objects (retransmission, introspection)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import time
+from typing import Any, Iterator
+
+from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import pytest
 import rclpy
@@ -44,3 +48,105 @@ def test_a_late_tick_delays_the_reading_by_plant_steps(ros_session, late_ticks):
         late.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+class Logs:
+    """Stands in for ``node.get_logger()``: keeps (level, message) of what the node logs."""
+
+    def __init__(self) -> None:
+        self.lines: list[tuple[str, str]] = []
+
+    def _log(self, level: str, message: str, **kwargs: Any) -> None:
+        self.lines.append((level, message))
+
+    def info(self, message: str, **kwargs: Any) -> None:
+        self._log('info', message)
+
+    def warn(self, message: str, **kwargs: Any) -> None:
+        self._log('warn', message)
+
+    warning = warn
+
+    def error(self, message: str, **kwargs: Any) -> None:
+        self._log('error', message)
+
+    def at(self, level: str, text: str) -> list[str]:
+        return [m for lv, m in self.lines if lv == level and text in m]
+
+
+@pytest.fixture
+def context(ros_session) -> Iterator[Context]:
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def _watched_plant(context: Context, name: str) -> tuple[PlantNode, Logs]:
+    """A realtime surge plant with the default command_timeout (0.5 s), its log captured."""
+    plant = PlantNode(context=context, node_name=name, parameter_overrides=[
+        Parameter('dof_names', value=['surge']), Parameter('mode', value='realtime'),
+        Parameter('rate', value=100.0), Parameter('command_timeout', value=0.5)])
+    logs = Logs()
+    plant.get_logger = lambda: logs  # type: ignore[method-assign]
+    return plant, logs
+
+
+def _command(plant: PlantNode, surge: float, frame: str = 'base_link_fsd') -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.stamp = plant.get_clock().now().to_msg()
+    msg.header.frame_id = frame
+    msg.wrench.force.x = surge
+    return msg
+
+
+def _ticks(plant: PlantNode, start: int, n: int) -> int:
+    """``n`` ticks one period apart from the monotonic time ``start`` [ns]; the next time."""
+    for k in range(n):
+        plant.tick(start + k * PERIOD_NS)
+    return start + n * PERIOD_NS
+
+
+def test_no_command_timeout_before_the_first_command(context):
+    """A graph that is starting (the controller still loading numba) is not a fault: no warning
+    and no flag however long the first command takes, zero thrust meanwhile; once commands
+    have arrived, their stopping is warned and flagged (so these checks can fail)."""
+    plant, logs = _watched_plant(context, 'starting')
+    t = _ticks(plant, time.monotonic_ns(), 300)           # 3 s, 6 x command_timeout
+    assert logs.at('warn', 'cmd_wrench') == []
+    assert not plant._status.flag('command_timeout')
+    assert plant._tau[0, 0] == 0.0 and plant._v[0, 0] == 0.0   # zero thrust: at rest
+
+    plant._on_cmd(_command(plant, 50.0), now=t)
+    [first] = logs.at('info', 'first cmd_wrench received')
+    assert 's after process start' in first
+    t = _ticks(plant, t + PERIOD_NS, 10)                  # 0.1 s later: the command applies
+    assert plant._tau[0, 0] == 50.0 and logs.at('warn', 'cmd_wrench') == []
+
+    t = _ticks(plant, t, 50)                              # commands stopped 0.6 s ago
+    assert len(logs.at('warn', 'no cmd_wrench for 0.5 s')) == 1
+    assert plant._status.flag('command_timeout') and plant._tau[0, 0] == 0.0
+
+    plant._on_cmd(_command(plant, 20.0), now=t)           # resumed; still one first-command log
+    _ticks(plant, t + PERIOD_NS, 1)
+    assert logs.at('info', 'cmd_wrench resumed') and plant._tau[0, 0] == 20.0
+    assert not plant._status.flag('command_timeout')
+    assert len(logs.at('info', 'first cmd_wrench received')) == 1
+    plant.destroy_node()
+
+
+def test_only_rejected_commands_time_out_after_the_first_arrival(context):
+    """A command that arrives but is rejected (wrong frame) starts the watchdog: no valid
+    command for command_timeout after it is a fault, counted from that arrival."""
+    plant, logs = _watched_plant(context, 'rejected')
+    t = _ticks(plant, time.monotonic_ns(), 100)
+    plant._on_cmd(_command(plant, 50.0, frame='map'), now=t)
+    assert logs.at('warn', 'frame') and plant._tau[0, 0] == 0.0
+    t = _ticks(plant, t + PERIOD_NS, 40)                  # 0.4 s after it: not yet
+    assert logs.at('warn', 'no cmd_wrench') == []
+    _ticks(plant, t, 20)                                  # 0.6 s after it: timed out
+    assert len(logs.at('warn', 'no cmd_wrench for 0.5 s')) == 1
+    assert plant._status.flag('command_timeout')
+    plant.destroy_node()
