@@ -31,9 +31,15 @@ clock, so a lockstep run is deterministic.
   valid odometry clears it. A restarted plant may restart its stamps: after a stale period any
   stamp is accepted, and a reference that started on receipt restarts with it when time went
   backwards (lockstep); a realtime plant's wall-clock stamps just continue.
+- The time from process start to the first command published is logged once (info); numba
+  loading (or, with a cold cache, compiling) the kernels takes most of it.
 """
 
 from __future__ import annotations
+
+if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.nodes import process
+    process.install()
 
 from dataclasses import dataclass
 import struct
@@ -58,6 +64,7 @@ from rov_control.bag.errors import BagFormatError
 from rov_control.nodes import controller_options
 from rov_control.nodes import conversions as conv
 from rov_control.nodes import diagnostics as diag
+from rov_control.nodes import process
 from rov_control.nodes import validation as val
 from rov_control.nodes.params import declare, nested, run_node, Spec, Validated
 from rov_control.reference import Knots, quintic_coefficients
@@ -249,6 +256,7 @@ class ControllerNode(Node):
         self._last_ns = -1
         self._prev_ns = -1                       # last accepted stamp, kept across staleness
         self._last_odom_wall: float | None = None
+        self._first_cmd_s: float | None = None   # process start -> first command [s]
         self._status = diag.NodeStatus(self.get_fully_qualified_name())
         self._apply(cfg, ())
         self._opts: controller_options.ControllerOptionState | None = None
@@ -312,7 +320,10 @@ class ControllerNode(Node):
             self.get_logger().info(f'options {changed} applied')
 
     def _warm_up(self) -> None:
-        """Load the compiled kernels now, not in the first control cycle."""
+        """Load the compiled kernels now, not in the first control cycle (not at all if the
+        process is already asked to stop: it would end right after)."""
+        if process.stop_requested() is not None:
+            return
         n = len(self._slots)
         zeros = np.zeros((1, n))
         control_batch(self._law, zeros, zeros, zeros, zeros, zeros, self._is_angle, self._kp,
@@ -427,6 +438,10 @@ class ControllerNode(Node):
         self._last_ns = ns
         self._status.count('cmd_wrench')
         self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau[0]))   # plant steps
+        if self._first_cmd_s is None:
+            self._first_cmd_s = process.seconds_since_start()
+            self.get_logger().info(f'first cmd_wrench published {self._first_cmd_s:.3f} s after '
+                                   'process start')
         self._error_pub.publish(self._error_cdr.encode(ns, dx[0], dv[0], tau[0]))
         self._estimates_pub.publish(self._estimates_cdr.encode(self._psi_hat[0]))
         # the same as message objects (retransmission, introspection)
@@ -465,4 +480,4 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    process.end(main())
