@@ -4,12 +4,27 @@ The core is written once, in plain numpy/Python arithmetic. When numba is instal
 kernels are compiled to machine code (about as fast as a C loop); without numba the very same
 functions run as ordinary Python, slower but with identical results. ``ROV_CONTROL_NO_JIT=1``
 forces the pure-Python path (used by tests that check both paths agree).
+
+The compiled code is cached on disk (``cache=True``). numba looks for a writable place in this
+order: ``NUMBA_CACHE_DIR`` if set, the ``__pycache__`` next to the source, then the user-wide
+``$XDG_CACHE_HOME/numba`` (``~/.cache/numba``). An install the user cannot write (a colcon
+install owned by root) therefore caches in ``~/.cache/numba``. If none of them is writable (no
+writable home, as for a system user) numba refuses to decorate the function at all
+(``RuntimeError: cannot cache function ...: no locator available``, i.e. the node cannot even be
+imported); then :func:`jit` caches into a private fallback directory,
+``$TMPDIR/rov_control-numba-<uid>`` (mode 0700, owned by the user: a cache entry is a pickle,
+so nobody else may write there), and if that is not possible either, compiles without a cache
+(each process compiles again; a RuntimeWarning says so).
 """
 
 from __future__ import annotations
 
+import inspect
 import os
+import stat
+import tempfile
 from typing import Any, Callable, TypeVar
+import warnings
 
 F = TypeVar('F', bound=Callable[..., Any])
 
@@ -29,14 +44,97 @@ def jit(function: F) -> F:
     """Compile ``function`` in nopython mode (cached on disk) when numba is available."""
     if _numba is None:
         return function
-    return _numba.njit(cache=True, fastmath=False, nogil=True)(function)
+    return _njit(function, fastmath=False, nogil=True)
 
 
 def jit_parallel(function: F) -> F:
     """Like :func:`jit`, with ``prange`` loops spread over the machine's cores."""
     if _numba is None:
         return function
-    return _numba.njit(cache=True, fastmath=False, nogil=True, parallel=True)(function)
+    return _njit(function, fastmath=False, nogil=True, parallel=True)
+
+
+def _njit(function: F, **options: Any) -> F:
+    """``numba.njit(cache=True, **options)``, with the cache directory of :func:`cache_dir`."""
+    assert _numba is not None
+    directory = cache_dir(inspect.getfile(function))
+    if directory is None:
+        return _numba.njit(cache=False, **options)(function)
+    config = _numba.config
+    explicit = config.CACHE_DIR
+    if directory:
+        config.CACHE_DIR = directory     # numba picks the locator while decorating, so the
+    try:                                 # fallback applies to this function only
+        return _numba.njit(cache=True, **options)(function)
+    finally:
+        config.CACHE_DIR = explicit
+
+
+_CHOICES: dict[str, str | None] = {}
+
+
+def cache_dir(source: str) -> str | None:
+    """Where the compiled code of the functions of ``source`` is cached: ``''`` where numba
+    finds a writable place itself, the fallback directory if it finds none, None if there is no
+    fallback either (no cache). Decided once per source directory."""
+    folder = os.path.dirname(os.path.abspath(source))
+    if folder not in _CHOICES:
+        _CHOICES[folder] = _choose(folder)
+    return _CHOICES[folder]
+
+
+def _choose(folder: str) -> str | None:
+    assert _numba is not None
+    candidates = [_numba.config.CACHE_DIR] if _numba.config.CACHE_DIR else []
+    candidates += [os.path.join(folder, '__pycache__'), _user_wide_dir()]
+    if any(_writable(path) for path in candidates):
+        return ''
+    fallback = fallback_dir()
+    if fallback is None:
+        warnings.warn(f'no writable numba cache directory for {folder} (tried {candidates} and '
+                      'a private one in the temp dir): compiling without a cache; set '
+                      'NUMBA_CACHE_DIR to a writable directory', RuntimeWarning, stacklevel=4)
+    return fallback
+
+
+def _user_wide_dir() -> str:
+    """numba's UserWideCacheLocator directory (``$XDG_CACHE_HOME/numba``)."""
+    try:
+        from numba.misc.appdirs import AppDirs
+        return str(AppDirs(appname='numba', appauthor=False).user_cache_dir)
+    except ImportError:  # pragma: no cover - numba moved it
+        base = os.environ.get('XDG_CACHE_HOME') or os.path.expanduser('~/.cache')
+        return os.path.join(base, 'numba')
+
+
+def _writable(path: str) -> bool:
+    """numba's test of a cache directory: it can be created and a file written in it."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    return True
+
+
+def fallback_dir() -> str | None:
+    """``$TMPDIR/rov_control-numba-<uid>``: created 0700; None unless it is a real directory
+    of this user that nobody else can write, and writable."""
+    uid = os.getuid() if hasattr(os, 'getuid') else None
+    path = os.path.join(tempfile.gettempdir(), f'rov_control-numba-{uid}')
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError:
+        return None
+    try:
+        info = os.lstat(path)
+    except OSError:
+        return None
+    private = stat.S_ISDIR(info.st_mode) and not info.st_mode & 0o022 and (
+        uid is None or info.st_uid == uid)
+    return path if private and _writable(path) else None
 
 
 def prange(*args: int) -> range:
