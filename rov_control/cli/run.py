@@ -118,7 +118,9 @@ def run(args: argparse.Namespace) -> int:
         plant_params['duration'] = float(args.duration)
     overrides = {
         'plant': plant_params,
-        'controller': {'control_period': 1.0 / rate, 'wait_for_reference': mode == 'lockstep'},
+        'controller': {'control_period': 1.0 / rate, 'wait_for_reference': mode == 'lockstep',
+                       # lockstep: the plant waits for the controller, odometry is never stale
+                       **({'odom_timeout': 0.0} if mode == 'lockstep' else {})},
         'reference': {},
     }
     modules = {'plant': 'rov_sim.plant_node', 'controller': 'rov_control.nodes.controller_node',
@@ -174,6 +176,10 @@ def run(args: argparse.Namespace) -> int:
         plant = next(c for c in graph.children if c.name == 'plant')
         ended = graph.wait_any(None)
         code = ended.returncode() if ended is not None else 0
+        if ended is not plant and ended.name == 'recorder' and code == 0 and expected:
+            # it had every counted step before the plant process was done exiting
+            graph.wait(30.0, [plant])
+            ended, code = plant, plant.returncode()
         if ended is plant and code == 0:
             print('rov run: the plant finished; stopping the others', file=sys.stderr)
             if 'recorder' in modules:
