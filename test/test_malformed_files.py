@@ -161,9 +161,9 @@ def make_bag_files(root: Path, kind: str, rng: np.random.Generator, bases: list[
                                 name = 'std_msgs/msg/Float64MultiArray'
                             text = msgdef(name)          # a known type, not the payloads'
                     sid = w.register_schema(name, encoding, text.encode())
-                    channels[topic] = w.register_channel(topic, message_encoding, sid)
-                for topic in topics:
-                    for log, data in good[topic]:
+                    channels[topic] = w.register_channel('/' + topic, message_encoding, sid)
+                for topic in topics:                # stored fully qualified, as rosbag2 does
+                    for log, data in good['/' + topic]:
                         if topic == bad_topic and variant == 4:   # payloads of another kind
                             data = payloads[int(rng.integers(0, len(payloads)))]
                         w.add_message(channels[topic], log, data, log)
@@ -188,7 +188,7 @@ def make_bag_files(root: Path, kind: str, rng: np.random.Generator, bases: list[
                     if choice == 4:
                         sid = w.register_schema('nav_msgs/msg/Odometry', 'ros2msg',
                                                 msgdef('nav_msgs/msg/Odometry').encode())
-                        w.register_channel('odom', 'cdr', sid)
+                        w.register_channel('/odom', 'cdr', sid)
                     w.finish()
         else:  # not_a_bag
             choice = i % 7
