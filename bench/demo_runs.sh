@@ -23,7 +23,8 @@ for i in $(seq 1 "$runs"); do
     wall=$(python3 -c "import time; print(f'{time.time() - $start:.0f}')")
     study=$(grep -o 'done in [0-9.]* s: [0-9]*/[0-9]* claims PASS' "$work/run$i.log" | tail -1)
     if [ "$code" = 0 ]; then pass=$((pass + 1)); verdict=pass; else verdict="FAIL ($code)"; fi
-    echo "run $i: $verdict, make demo ${wall} s wall; ${study:-$(tail -1 "$work/run$i.log")}"
+    load=$(cut -d' ' -f1-3 /proc/loadavg)
+    echo "run $i: $verdict, make demo ${wall} s wall; ${study:-$(tail -1 "$work/run$i.log")}; load $load"
     rm -rf "$clone/.venv" "$clone/study/bags"
 done
 echo "$pass of $runs passed"

@@ -24,8 +24,10 @@ itself once it has written them all, and the study then reads the counts from th
 ``metadata.yaml``. Only if the recorder never gets there (DDS dropped messages it could not
 take in time; the publishers and the recorder keep a history of 10000 messages) is it stopped:
 after its ``/diagnostics`` counts have not moved for SETTLED s, or DRAIN_TIMEOUT at the latest,
-and that law runs again, once. The recorder logs in simulated time (``use_sim_time``), so the
-bag's span is the simulated one.
+and that law runs again, once. The study's recorder logs receipt (wall-clock) time: its bags
+are read by their stamps, and logging in simulated time would put ``/clock`` on the recorder,
+which costs the lockstep loop about a tenth of its speed (``rov run --record`` and the launch
+file, which record ``/clock`` anyway, log in simulated time).
 
 A child that fails, a graph that makes no progress, and SIGINT/SIGTERM to this process end
 every graph (SIGINT, SIGTERM, SIGKILL by PID) and remove the Fast DDS shared-memory files
@@ -109,7 +111,7 @@ def graph_parameters(scenario: Scenario, bag: Path, scenario_file: Path,
         'output': str(bag), 'topics': list(topics),
         'topic_types': [f'{name}={msgtype}' for name, msgtype in topics.items()],
         'overwrite': True, 'scenario': str(scenario_file), 'status_period': STATUS_PERIOD,
-        'compression': 'zstd', 'qos_depth': QOS_DEPTH, 'use_sim_time': True,
+        'compression': 'zstd', 'qos_depth': QOS_DEPTH,
         'stop_after': [f'{topic}={scenario.n_steps}' for topic in COMPLETE if topic in topics]}
     return params
 
@@ -364,8 +366,11 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
             pending = [(i, s, 1) for i, s in enumerate(scenarios)]
             while pending or active:
                 # ``jobs`` graphs run the loop; one more starts its processes meanwhile, so
-                # its start-up overlaps their run.
-                while pending and len(active) < jobs + 1:
+                # its start-up overlaps their run. A graph starts only once the ones before it
+                # are up: on a cold numba cache the first compiles the nodes' kernels alone and
+                # the others load them, instead of every controller compiling at once.
+                while (pending and len(active) < jobs + 1
+                       and not any(g.state == 'discovering' for g in active)):
                     i, scenario, attempt = pending.pop(0)
                     graph = LawGraph(scenario, out, base + i, Path(tmp), progress,
                                      topics=topics)
