@@ -19,10 +19,12 @@ claims about the continuous-time loop), and :mod:`rov_control.report` writes ``r
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import os
 from pathlib import Path
+import pickle
 import shutil
+import subprocess
 import sys
 import time
 from typing import Any, Callable, Mapping, Sequence, TextIO
@@ -267,30 +269,42 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
              f'{first.duration:g} s at T = {first.control_period:g} s; '
              f'{"offline" if options.offline else "ROS lockstep + offline"} -> {out}')
 
-    t0 = time.monotonic()
-    progress(f'offline: simulating {len(laws)} laws x {len(first.dof_names)} DOFs x '
-             f'{first.duration:g} s (and at T/2 for the claims)')
-    offline = simulate(scenarios, final_window=options.window)
-    half = simulate(half_scenarios, final_window=options.window)
-    timing['offline_simulation_s'] = time.monotonic() - t0
-    offline_bags: dict[str, Path] = {}
-    if options.offline:
-        t0 = time.monotonic()
-        from rov_control.bag_export import write_simulation_bags
-        offline_paths = write_simulation_bags(offline, out / 'offline', overwrite=True,
-                                              extra_metadata={'source': 'rov study --offline'})
-        offline_bags = {s.label: p for s, p in zip(scenarios, offline_paths)}
-        timing['offline_bags_s'] = time.monotonic() - t0
-    for s in scenarios:
-        progress(f'offline {s.label} [{", ".join(s.dof_names)}]: t = {s.duration:g} / '
-                 f'{s.duration:g} s simulated')
-    progress(f'offline: done in {time.monotonic() - t_start:.1f} s')
+    def run_offline() -> tuple[SimulationResult, SimulationResult, dict[str, Path]]:
+        t0 = start = time.monotonic()
+        progress(f'offline: simulating {len(laws)} laws x {len(first.dof_names)} DOFs x '
+                 f'{first.duration:g} s (and at T/2 for the claims)')
+        offline = simulate(scenarios, final_window=options.window)
+        half = simulate(half_scenarios, final_window=options.window)
+        timing['offline_simulation_s'] = time.monotonic() - t0
+        offline_bags: dict[str, Path] = {}
+        if options.offline:
+            t0 = time.monotonic()
+            from rov_control.bag_export import write_simulation_bags
+            offline_paths = write_simulation_bags(
+                offline, out / 'offline', overwrite=True,
+                extra_metadata={'source': 'rov study --offline'})
+            offline_bags = {s.label: p for s, p in zip(scenarios, offline_paths)}
+            timing['offline_bags_s'] = time.monotonic() - t0
+        for s in scenarios:
+            progress(f'offline {s.label} [{", ".join(s.dof_names)}]: t = {s.duration:g} / '
+                     f'{s.duration:g} s simulated')
+        progress(f'offline: done in {time.monotonic() - start:.1f} s')
+        return offline, half, offline_bags
 
     by_law = {s.label: s for s in scenarios}
     from rov_control import report
+    # A ROS study simulates offline after the graphs: a child compiles the offline kernel
+    # meanwhile (about 10 s on a cold numba cache, while the graphs' processes compile theirs),
+    # so that it is only loaded then.
+    warm_up = None if options.offline else start_offline_warm_up(options)
+    if options.offline:
+        offline, half, offline_bags = run_offline()
     with report.FigureWriter(out / 'figures', progress=progress) as figures:
         ros_runs, ros_data, ros_bags = _ros_runs(options, scenarios, out, progress, figures,
                                                  timing)
+        if not options.offline:
+            finish_offline_warm_up(warm_up)
+            offline, half, offline_bags = run_offline()
         t0 = time.monotonic()
         if options.offline:
             runs = {law: load_run(offline_bags[law], namespace='/', label=law) for law in laws}
@@ -325,6 +339,37 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
     progress(f'done in {timing["total_s"]:.1f} s: {passed}/{len(claims)} claims PASS; '
              f'{out / "report.md"}')
     return result
+
+
+def start_offline_warm_up(options: StudyOptions) -> subprocess.Popen[bytes] | None:
+    """A child that runs the offline simulator on a two-step version of the study (same array
+    types, so the same compiled kernel) to fill the numba cache; None if numba is absent."""
+    from rov_sim.jit import JIT_AVAILABLE
+    if not JIT_AVAILABLE:
+        return None
+    period = study_scenarios(options)[0].control_period
+    short = replace(options, duration=2 * period, window=period)
+    code = ('import pickle, sys\n'
+            'from rov_control.study import simulate, study_scenarios\n'
+            'options = pickle.loads(bytes.fromhex(sys.argv[1]))\n'
+            'for scale in (1.0, 0.5):\n'
+            '    simulate(study_scenarios(options, period_scale=scale), '
+            'final_window=options.window)\n')
+    return subprocess.Popen([sys.executable, '-c', code, pickle.dumps(short).hex()],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def finish_offline_warm_up(child: subprocess.Popen[bytes] | None) -> None:
+    """Wait for the warm-up child (it is done long before the graphs; a failed one only means
+    the offline run compiles the kernel itself)."""
+    if child is None:
+        return
+    try:
+        child.wait(120.0)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
 
 
 def _ros_runs(options: StudyOptions, scenarios: Sequence[Scenario], out: Path,
