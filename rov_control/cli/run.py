@@ -144,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
             overrides['recorder']['use_sim_time'] = True
             plant_params['lockstep_wait_odom'] = 1 + (recording.resolve_name('odom', ns)
                                                       in early)
-            plant_params['lockstep_wait_clock'] = int('/clock' in early)
+            # the recording subscription and the recorder's own sim-time clock subscription
+            plant_params['lockstep_wait_clock'] = 2 if '/clock' in early else 1
             if args.duration is not None:
                 n = lockstep_steps(args.duration, rate)
                 expected = {t: n for t in (recording.resolve_name(x, ns) for x in STEPPED)
