@@ -29,11 +29,11 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'plant = rov_control.nodes.entry:plant',
-            'controller = rov_control.nodes.entry:controller',
-            'reference = rov_control.nodes.entry:reference',
-            'recorder = rov_control.nodes.entry:recorder',
-            'replay = rov_control.nodes.entry:replay',
+            'plant = rov_control.ros.entry:plant',
+            'controller = rov_control.ros.entry:controller',
+            'reference = rov_control.ros.entry:reference',
+            'recorder = rov_control.ros.entry:recorder',
+            'replay = rov_control.ros.entry:replay',
             'rov = rov_control.cli.main:main',
         ],
     },

@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rov_control.bag import (  # noqa: E402
-    BagReader, BagWriter, encode_odometry, msgdef, type_hash)
+                             BagReader, BagWriter, encode_odometry, msgdef, type_hash)
 
 TOPIC = '/rov/odom'
 

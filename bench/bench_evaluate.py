@@ -34,8 +34,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from rov_control.bag import BagReader, BagWriter, cdr  # noqa: E402
-from rov_control.frames import split_dofs, yaw_to_quaternion  # noqa: E402
+from rov_control.bag import BagReader, BagWriter  # noqa: E402
+from rov_control.codec import cdr  # noqa: E402
+from rov_control.core.frames import split_dofs, yaw_to_quaternion  # noqa: E402
 
 DOFS = ('surge', 'sway', 'heave', 'yaw')
 TOPICS = {

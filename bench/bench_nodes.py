@@ -29,7 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 import harness  # noqa: E402
-from rov_control import bringup  # noqa: E402
+from rov_control.ros import bringup  # noqa: E402
 
 CONFIG = REPO / 'config'
 BARE = [sys.executable, str(REPO / 'bench' / 'bare_nodes.py')]
@@ -97,14 +97,14 @@ def realtime_run(session: harness.Session, probe: harness.Probe, ns: str, bare: 
         if bare:
             answer = [bare_responder(graph, ns)]
         else:
-            answer = [harness.node(graph, 'rov_control.nodes.controller_node',
+            answer = [harness.node(graph, 'rov_control.ros.controller_node',
                                    name='controller', namespace=ns,
                                    params_files=[CONFIG / 'controller.yaml'],
                                    parameters={'control_period': 0.001})]
-            harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+            harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                          namespace=ns, params_files=[CONFIG / 'reference.yaml'])
         probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                              params_files=[CONFIG / 'jhu_rov.yaml'],
                              parameters={'mode': 'realtime', 'rate': 1000.0})
         probe.wait_for(lambda: bool(statuses) and int(status_values(statuses[-1])['commands'])
@@ -159,15 +159,15 @@ def lockstep_run(session: harness.Session, probe: harness.Probe, ns: str, kind: 
                     done_at.append(time.monotonic())
             statuses = probe.collect(DiagnosticArray, f'/{ns}/plant/status', 100, on_status)
             if kind == 'ours':
-                answer = harness.node(graph, 'rov_control.nodes.controller_node',
+                answer = harness.node(graph, 'rov_control.ros.controller_node',
                                       name='controller', namespace=ns,
                                       params_files=[CONFIG / 'controller.yaml'],
                                       parameters={'wait_for_reference': True})
-                harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+                harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                              namespace=ns, params_files=[CONFIG / 'reference.yaml'])
             else:
                 answer = bare_responder(graph, ns)
-            plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+            plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                                  params_files=[CONFIG / 'jhu_rov.yaml'],
                                  parameters={'mode': 'lockstep', 'duration': steps * period})
             poller.watch('plant', plant.pid)

@@ -51,7 +51,7 @@ def publish(namespace: str, rate: float, duration: float, counts_file: Path,
     from rosgraph_msgs.msg import Clock
 
     sys.path.insert(0, str(REPO))
-    from rov_control.nodes import conversions as conv
+    from rov_control.ros import conversions as conv
 
     context = Context()
     rclpy.init(context=context)
@@ -145,14 +145,14 @@ def proc_sample(pid: int) -> tuple[float, float]:
 
 def ros_env(tmp: Path, domain: int) -> dict[str, str]:
     sys.path.insert(0, str(REPO))
-    from rov_control.bringup import ros_environment
+    from rov_control.ros.bringup import ros_environment
     return ros_environment(domain_id=domain, log_dir=tmp / 'ros')
 
 
 def recorder_argv(namespace: str, bag: Path, *, executor: str, compression: str,
                   extra: Sequence[str] = ()) -> list[str]:
     types = [f'{t}={m}' for t, m in TOPIC_TYPES.items()]
-    return [sys.executable, '-m', 'rov_control.nodes.recorder_node', '--ros-args',
+    return [sys.executable, '-m', 'rov_control.ros.recorder_node', '--ros-args',
             '-r', f'__ns:=/{namespace}', '-p', f'output:={bag}',
             '-p', f'topics:=[{", ".join(TOPIC_TYPES)}]',
             '-p', f'topic_types:=[{", ".join(types)}]', '-p', f'executor:={executor}',
@@ -171,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
     namespace = 'bench'
     bag = tmp / 'bag'
     counts_file = tmp / 'published.json'
-    from rov_control.bringup import cleanup_shm, shm_files
+    from rov_control.ros.bringup import cleanup_shm, shm_files
     shm_before = shm_files()
     recorder = subprocess.Popen(
         recorder_argv(namespace, bag, executor=args.executor, compression=args.compression,

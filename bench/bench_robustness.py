@@ -1,4 +1,4 @@
-"""Benchmark of the robustness study's kernel (rov_control.batch_kernel).
+"""Benchmark of the robustness study's kernel (rov_control.sim.kernel).
 
 Target (issue 6): 10,000 runs of 300 s at 100 Hz on four DOFs -- 1.2e9 DOF-steps -- in at most
 2 minutes on the 2-core machine. A *DOF-step* is one control period of one DOF of one run.
@@ -59,9 +59,9 @@ def timed(function, repeat: int) -> tuple[float, float, Any]:
 
 
 def bench_cases(runs: int, duration: float, repeat: int) -> list[dict[str, Any]]:
-    from rov_control.scenario import scenarios_from_document
-    from rov_control.simulator import simulate
-    from rov_control.yaml_io import load_yaml_file
+    from rov_control.sim.scenario import scenarios_from_document
+    from rov_control.sim.simulator import simulate
+    from rov_control.core.yaml_io import load_yaml_file
 
     base = load_yaml_file(SCENARIOS / 'section4.yaml')
     base.update(duration=duration, plant_substeps=1)
@@ -84,7 +84,7 @@ def bench_cases(runs: int, duration: float, repeat: int) -> list[dict[str, Any]]
 
 
 def bench_study() -> dict[str, Any]:
-    from rov_control.robustness import load_study, Progress, run_study
+    from rov_control.analysis.robustness import load_study, Progress, run_study
 
     cfg = load_study(SCENARIOS / 'robustness.yaml')
     n_batches = sum(2 * len(v) for v in cfg.levels.values())

@@ -10,7 +10,7 @@ In the same invocation this script
 1. builds ``bench/c/sampled_anl_rk4.c`` with ``cc -O2 -march=native`` and ``-O3`` (each single
    threaded and with ``-fopenmp``) into ``bench/_build/``, plus an ``-ffp-contract=off`` build
    that must agree with numba bit for bit;
-2. times :func:`rov_control.simulator.simulate` (``record=False``; best of 3 after a warm-up)
+2. times :func:`rov_control.sim.simulator.simulate` (``record=False``; best of 3 after a warm-up)
    at batch 1, 100, 1000 and 10,000 with durations chosen so that each call does a few million
    DOF-steps, and runs the C loop on exactly the same arrays, checking that its metrics match
    numba's to 1e-9 (relative) and printing both checksums (sum of every metric);
@@ -43,10 +43,10 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from rov_control.batch_kernel import METRICS  # noqa: E402
-from rov_control.scenario import Scenario, scenarios_from_document  # noqa: E402
-from rov_control.simulator import (batch_arrays, DIVERGENCE_LIMIT, sample_references,  # noqa: E402
-                                   simulate)
+from rov_control.sim.kernel import METRICS  # noqa: E402
+from rov_control.sim.scenario import Scenario, scenarios_from_document  # noqa: E402
+from rov_control.sim.simulator import (  # noqa: E402
+    batch_arrays, DIVERGENCE_LIMIT, sample_references, simulate)
 
 C_SOURCE = ROOT / 'bench' / 'c' / 'sampled_anl_rk4.c'
 BUILD_DIR = ROOT / 'bench' / '_build'
@@ -90,8 +90,8 @@ C_BUILDS = {
 STARTUP_CODE = r'''
 import json, sys, time
 t0 = time.perf_counter()
-from rov_control.scenario import scenarios_from_document
-from rov_control.simulator import simulate
+from rov_control.sim.scenario import scenarios_from_document
+from rov_control.sim.simulator import simulate
 t1 = time.perf_counter()
 scenarios = scenarios_from_document(json.loads(sys.argv[1]))
 t2 = time.perf_counter()
@@ -270,9 +270,9 @@ def measure_startup(repeat_warm: int = 1) -> dict[str, Any]:
 
 def measure_bag(result: Any) -> dict[str, Any]:
     try:
-        from rov_control.bag_export import write_simulation_bags
+        from rov_control.bag.export import write_simulation_bags
     except ImportError as error:
-        return {'skipped': f'rov_control.bag_export not available ({error})'}
+        return {'skipped': f'rov_control.bag.export not available ({error})'}
     out = Path(tempfile.mkdtemp(prefix='rov_bench_bag_'))
     try:
         started = time.perf_counter()

@@ -1,4 +1,4 @@
-# Controller node parameters (rov_control.nodes.controller_node). Arrays are per DOF in the order
+# Controller node parameters (rov_control.ros.controller_node). Arrays are per DOF in the order
 # of dof_names. Units: kp [N/m | N m/rad], kd [N s/m | N m s/rad], epsilon [1/s], model/psi_hat0
 # as in config/jhu_rov.yaml (Table 3), gamma in (parameter unit)^2 per (N m/s) consistent units.
 # Write floats as floats (300.0, not 300): the parameters are typed.

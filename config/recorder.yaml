@@ -1,4 +1,4 @@
-# Recorder node parameters (rov_control.nodes.recorder_node). All are read at start-up.
+# Recorder node parameters (rov_control.ros.recorder_node). All are read at start-up.
 # Relative topic and node names resolve in the recorder's namespace (run it in the vehicle's).
 /**/recorder:
   ros__parameters:

@@ -1,4 +1,4 @@
-# Reference node parameters (rov_control.nodes.reference_node): the trajectory to track.
+# Reference node parameters (rov_control.ros.reference_node): the trajectory to track.
 # Sinusoids per DOF, x_d = offset + amplitude sin(2 pi t / period + phase); the paper does not
 # print its trajectory, these are low-speed manoeuvres of the JHU ROV's working range
 # (peak speed 2 pi A / T: 0.21 m/s in surge/sway, 0.10 m/s in heave, 0.10 rad/s in yaw).

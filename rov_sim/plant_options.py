@@ -18,11 +18,11 @@ parameter                   meaning                                             
 ``current_time_constant``   its correlation time T_c per DOF [s]                    1
 ==========================  ======================================================  =======
 
-Per plant step k (the lockstep step, = one control period; :mod:`rov_control.batch_kernel`
+Per plant step k (the lockstep step, = one control period; :mod:`rov_control.sim.kernel`
 documents the same order for the offline simulator):
 
 1. the odometry published for t_k is a *measurement*: x~_k = x_k + sigma_x n_k and
-   v~_k = v_k + sigma_v n'_k (:mod:`rov_control.sensing`, stream (seed, 0, DOF, sensor), draw k),
+   v~_k = v_k + sigma_v n'_k (:mod:`rov_sim.sensing`, stream (seed, 0, DOF, sensor), draw k),
    and with a delay d the reading of step k - d (the first reading until d steps have passed);
    its stamp is still t_k (the controller answers it as the step-k odometry). The true state
    (x, v) stays the plant's;
@@ -31,7 +31,7 @@ documents the same order for the offline simulator):
 3. the plant integrates over [t_k, t_k + T) with u_k and the current d_k = d_c + g_k held: with
    a lag through :func:`rov_sim.thrusters.hold_and_integrate_lag` (the applied thrust is a plant
    state), else :func:`rov_sim.dynamics.hold_and_integrate` with u_k + d_k;
-4. g_{k+1} = a g_k + sigma sqrt(1 - a^2) n_{k+1} (:mod:`rov_control.disturbance`, stream
+4. g_{k+1} = a g_k + sigma sqrt(1 - a^2) n_{k+1} (:mod:`rov_sim.disturbance`, stream
    (seed, 0, DOF, current)).
 
 In realtime mode the same happens per plant period; when a late tick advances several periods
@@ -48,9 +48,9 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from rov_control.disturbance import DisturbanceConfig, gauss_markov_step
-from rov_control.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, MAX_DELAY, normal_pair,
-                                 stream_key)
+from rov_sim.disturbance import DisturbanceConfig, gauss_markov_step
+from rov_sim.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, MAX_DELAY, normal_pair,
+                             stream_key)
 from rov_sim.dynamics import hold_and_integrate
 from rov_sim.jit import jit
 from rov_sim.thrusters import (actuate_batch, check_lag_and_band, hold_and_integrate_lag,
@@ -61,7 +61,7 @@ MAX_SEED = 2 ** 63 - 1
 
 
 class Row(NamedTuple):
-    """A parameter of the node, as the fields of :class:`rov_control.nodes.params.Spec`."""
+    """A parameter of the node, as the fields of :class:`rov_control.ros.params.Spec`."""
 
     name: str
     default: Any

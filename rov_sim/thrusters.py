@@ -9,7 +9,7 @@ Per DOF, for the command tau_c,k of sample k (held over [t_k, t_k + T)):
     tau_a' = (u_k - tau_a) / T_th                first-order lag T_th [s] (T_th = 0: tau_a = u_k)
 
 and the plant integrates m v' = tau_a + d - d_Q v|v| - d_L v - b (d: the disturbance of
-:mod:`rov_control.disturbance`). The lag state tau_a is plant state: it is integrated by the
+:mod:`rov_sim.disturbance`). The lag state tau_a is plant state: it is integrated by the
 same RK4 sub-steps as (x, v). Since rate limit and saturation are applied in this order, both
 bounds hold together: |u_k| <= L and |u_k - u_{k-1}| <= r T at every step (clipping onto
 [-L, L], which holds u_{k-1}, can only shorten the step). For a constant input RK4 advances the

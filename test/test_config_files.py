@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from rov_control.nodes.param_files import _node_parts, check_parameter_file, read_parameter_file
-from rov_control.nodes.params import Spec
+from rov_control.ros.param_files import _node_parts, check_parameter_file, read_parameter_file
+from rov_control.ros.params import Spec
 from rov_sim.params import DOF_NAMES
 from rov_sim.validation import ConfigError
 
@@ -30,7 +30,7 @@ FILES = {'plant': 'jhu_rov.yaml', 'controller': 'controller.yaml',
 
 def declared(node: str) -> dict[str, Spec]:
     if node == 'recorder':
-        from rov_control.nodes.recorder_node import parameter_specs
+        from rov_control.ros.recorder_node import parameter_specs
         specs = parameter_specs()
     else:
         specs_of, _, by_names = _node_parts(node)
@@ -95,8 +95,8 @@ def test_the_pre_flight_check_validates_option_parameters(tmp_path):
 def test_a_scenario_refuses_plant_options_it_would_not_read(tmp_path):
     """The plant node reads thrust_limit from its file; a scenario takes options from its own
     sections, so a plant file with options on is refused rather than silently run without."""
-    from rov_control.scenario import scenarios_from_document
-    from rov_control.yaml_io import load_yaml_file
+    from rov_control.sim.scenario import scenarios_from_document
+    from rov_control.core.yaml_io import load_yaml_file
     doc = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
     text = (CONFIG / 'jhu_rov.yaml').read_text()
     assert scenarios_from_document({**doc, 'plant': str(CONFIG / 'jhu_rov.yaml')})

@@ -36,11 +36,11 @@ import numpy as np
 import pytest
 import yaml
 
-from rov_control import bringup
+from rov_control.ros import bringup
 from mcap.writer import CompressionType, Writer
 
-from rov_control.bag import cdr
-from rov_control.bag.msgdefs import msgdef
+from rov_control.codec import cdr
+from rov_control.codec.msgdefs import msgdef
 from rov_control.cli.main import main
 
 REPO = Path(__file__).resolve().parents[1]

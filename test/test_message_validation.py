@@ -1,4 +1,4 @@
-"""Message validation (rov_control.nodes.validation) and the /diagnostics bookkeeping, pure.
+"""Message validation (rov_control.ros.validation) and the /diagnostics bookkeeping, pure.
 
 No ``rclpy.init``: messages are built from the message packages, trajectories encoded to CDR and
 decoded as the controller does. Each bad case names the reason it must be rejected for.
@@ -13,11 +13,11 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 
-from rov_control.bag.cdr import decode_multidof_trajectory, encode_multidof_trajectory
-from rov_control.nodes import conversions as conv
-from rov_control.nodes import validation as val
-from rov_control.nodes.diagnostics import NodeStatus
-from rov_control.reference import Knots
+from rov_control.codec.cdr import decode_multidof_trajectory, encode_multidof_trajectory
+from rov_control.ros import conversions as conv
+from rov_control.ros import validation as val
+from rov_control.ros.diagnostics import NodeStatus
+from rov_control.core.reference import Knots
 
 ALL = conv.dof_slots(['surge', 'sway', 'heave', 'yaw'])
 W, B = 'odom_ned', 'base_link_fsd'

@@ -17,13 +17,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rov_control.bringup import scenario_node_parameters
-from rov_control.nodes import controller_options as copt
-from rov_control.sampled_data import control_batch
-from rov_control.scenario import scenarios_from_document
-from rov_control.sensing import CHANNEL_SENSOR, normals
-from rov_control.simulator import simulate
-from rov_control.yaml_io import load_yaml_file
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.ros import controller_options as copt
+from rov_control.core.sampled_data import control_batch
+from rov_control.sim.scenario import scenarios_from_document
+from rov_sim.sensing import CHANNEL_SENSOR, normals
+from rov_control.sim.simulator import simulate
+from rov_control.core.yaml_io import load_yaml_file
 from rov_sim import plant_options as popt
 from rov_sim.validation import ConfigError
 

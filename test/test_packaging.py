@@ -58,7 +58,7 @@ def test_installed_rov_finds_its_share_directory(install: Path, tmp_path: Path) 
     site = next((install / 'lib').glob('python3*/site-packages'))
     env = {**os.environ, 'PYTHONPATH': str(site), 'AMENT_PREFIX_PATH': str(install)}
     scenario = install / 'share' / 'rov_control' / 'config' / 'scenarios' / 'section4.yaml'
-    code = ('import rov_control.paths as p, sys; print(p.share_dir()); '
+    code = ('import rov_control.core.paths as p, sys; print(p.share_dir()); '
             'sys.argv = ["rov"] + sys.argv[1:]; '
             'from rov_control.cli.main import main; sys.exit(main())')
     result = subprocess.run(

@@ -1,4 +1,4 @@
-"""Pure logic of the recorder and the replay (rov_control.recording), without ROS."""
+"""Pure logic of the recorder and the replay (rov_control.ros.recording), without ROS."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import yaml
 
-from rov_control import recording as rec
+from rov_control.ros import recording as rec
 
 
 def test_module_imports_no_ros() -> None:
-    code = ('import sys, rov_control.recording\n'
+    code = ('import sys, rov_control.ros.recording\n'
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy' or "
             "m.split('.')[0].endswith('_msgs')))")
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

@@ -23,8 +23,8 @@ import time
 
 import pytest
 
-from rov_control import bringup
-from rov_control.claims import PASS
+from rov_control.ros import bringup
+from rov_control.analysis.claims import PASS
 
 REPO = Path(__file__).resolve().parents[1]
 CLAIM_KEYS = ['pd_bounded', 'pd_lasting', 'el_zero', 'nl_dv', 'nl_dx', 'ael_dv', 'ael_psi',

@@ -11,7 +11,7 @@ does.
 
 from __future__ import annotations
 
-from .cdr import (
+from rov_control.codec.cdr import (
     ClockArrays,
     decode_clock,
     decode_float64_multiarray,
@@ -32,13 +32,13 @@ from .cdr import (
     TrajectoryPoints,
     WrenchArrays,
 )
-from .errors import (BagError, BagExistsError, BagFormatError, BagNotFoundError, BagTopicError,
-                     BagWriteError)
-from .msgdefs import msgdef, register_msg, type_hash
-from .names import qualify, resolve_topics, ResolvedTopics
-from .reader import BagReader, read_bag, TopicArrays, TopicInfo
-from .recover import recover_bag, RecoveryReport
-from .writer import BagWriter, qos_profile_yaml
+from rov_control.bag.errors import (BagError, BagExistsError, BagFormatError, BagNotFoundError,
+                                    BagTopicError, BagWriteError)
+from rov_control.codec.msgdefs import msgdef, register_msg, type_hash
+from rov_control.bag.names import qualify, resolve_topics, ResolvedTopics
+from rov_control.bag.reader import BagReader, read_bag, TopicArrays, TopicInfo
+from rov_control.bag.recover import recover_bag, RecoveryReport
+from rov_control.bag.writer import BagWriter, qos_profile_yaml
 
 __all__ = [
     'BagError',

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import re
 from typing import Iterable, Mapping, Sequence
 
-from .errors import BagTopicError
+from rov_control.bag.errors import BagTopicError
 
 ROOT = '/'
 _TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*\Z')

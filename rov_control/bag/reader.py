@@ -25,9 +25,9 @@ import numpy as np
 import yaml
 import zstandard
 
-from .cdr import CdrBatch, CdrSegments, DECODERS, gather_rows
-from .errors import BagError, BagFormatError, BagNotFoundError
-from .writer import custom_data_from_records, MCAP_MAGIC, ROSBAG2_RECORD
+from rov_control.codec.cdr import CdrBatch, CdrSegments, DECODERS, gather_rows
+from rov_control.bag.errors import BagError, BagFormatError, BagNotFoundError
+from rov_control.bag.writer import custom_data_from_records, MCAP_MAGIC, ROSBAG2_RECORD
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Iterator

@@ -15,9 +15,9 @@ from pathlib import Path
 import struct
 from typing import NamedTuple, TYPE_CHECKING
 
-from . import msgdefs
-from .errors import BagError, BagFormatError, BagNotFoundError
-from .reader import (
+from rov_control.codec import msgdefs
+from rov_control.bag.errors import BagError, BagFormatError, BagNotFoundError
+from rov_control.bag.reader import (
     _Body,
     _Malformed,
     BagReader,
@@ -27,7 +27,7 @@ from .reader import (
     ScanResult,
     SchemaInfo,
 )
-from .writer import (
+from rov_control.bag.writer import (
     bag_information,
     custom_data_from_records,
     dump_bag_information,

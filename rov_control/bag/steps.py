@@ -15,7 +15,7 @@ import os
 import struct
 from typing import Iterable, Mapping
 
-from .reader import BagReader
+from rov_control.bag.reader import BagReader
 
 # Types whose CDR body starts with a stamp (sec int32, nanosec uint32) after the 4-byte
 # encapsulation header.

@@ -53,8 +53,8 @@ import numpy as np
 import yaml
 import zstandard
 
-from . import msgdefs
-from .errors import BagExistsError, BagWriteError
+from rov_control.codec import msgdefs
+from rov_control.bag.errors import BagExistsError, BagWriteError
 
 if TYPE_CHECKING:
     from collections.abc import Mapping

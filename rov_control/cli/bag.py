@@ -89,7 +89,7 @@ def vehicle_namespaces(stored: list[str]) -> dict[str, list[str]]:
     from dataclasses import astuple
 
     from rov_control.bag.names import namespaces_with, qualify, stored_absolute
-    from rov_control.evaluation.loading import TopicNames
+    from rov_control.analysis.evaluation.loading import TopicNames
 
     relative = astuple(TopicNames())
     absolute = {stored_absolute(name) for name in stored}

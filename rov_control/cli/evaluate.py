@@ -8,8 +8,8 @@ Topic names are resolved as ROS resolves them (:mod:`rov_control.bag.names`): a 
 only namespace of each bag that has ``controller/error`` or ``odom`` + ``reference``; an
 absolute name (``/rov1/odom``) as given.
 
-Metrics (see :mod:`rov_control.evaluation.metrics`): RMS, max and final-window |dx| and |dv|,
-mean |tau| and integral tau^2 dt, time share in saturation (with ``--tau-limit``), the final
+Metrics (see :mod:`rov_control.analysis.evaluation.metrics`): RMS, max and final-window |dx| and
+|dv|, mean |tau| and integral tau^2 dt, time share in saturation (with ``--tau-limit``), the final
 adaptive estimates and their drift rate.
 """
 
@@ -23,7 +23,7 @@ import sys
 from typing import Sequence, TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from rov_control.evaluation.metrics import RunMetrics
+    from rov_control.analysis.evaluation.metrics import RunMetrics
 
 UNITS = {'yaw': ('rad', 'rad/s', 'N m')}
 LINEAR_UNITS = ('m', 'm/s', 'N')
@@ -95,8 +95,8 @@ def write_csv(metrics: Sequence[RunMetrics], path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rov_control.cli.errors import CliError
-    from rov_control.evaluation import evaluate_run, load_runs, TopicNames
-    from rov_control.evaluation.loading import DOF_NAMES
+    from rov_control.analysis.evaluation import evaluate_run, load_runs, TopicNames
+    from rov_control.analysis.evaluation.loading import DOF_NAMES
 
     if not args.final_window > 0:
         raise CliError(f'--final-window must be > 0 s (got {args.final_window})')
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
                for r in runs]
     figures: list[Path] = []
     if args.plot:
-        from rov_control.evaluation.plots import write_figures
+        from rov_control.analysis.evaluation.plots import write_figures
         figures = write_figures(runs, args.plot)
     if args.csv:
         write_csv(metrics, args.csv)

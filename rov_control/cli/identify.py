@@ -26,7 +26,7 @@ from typing import Sequence, TYPE_CHECKING
 if TYPE_CHECKING:
     import numpy as np
 
-    from rov_control.identification import IdentificationResult
+    from rov_control.analysis.identification import IdentificationResult
 
 UNIT_PHYSICAL = {'linear': ('kg', 'kg/m', 'kg/s', 'N'),
                  'yaw': ('kg m^2', 'kg m^2', 'kg m^2/s', 'N m')}
@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     from numpy.linalg import LinAlgError
 
     from rov_control.cli.errors import CliError
-    from rov_control import identification as ident
+    from rov_control.analysis import identification as ident
 
     if args.experiment is not None:
         if args.out is None:

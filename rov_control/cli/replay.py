@@ -1,5 +1,5 @@
 """``rov replay BAG_DIR``: publish a bag's topics again with their recorded timing (the
-``replay`` node, see :mod:`rov_control.nodes.replay_node`)."""
+``replay`` node, see :mod:`rov_control.ros.replay_node`)."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def node_arguments(args: argparse.Namespace) -> list[str]:
     """The ``--ros-args`` of the replay node for the parsed options."""
-    from rov_control.bringup import yaml_value
+    from rov_control.ros.bringup import yaml_value
 
     params = {'bag': str(args.bag), 'rate': float(args.rate), 'start': float(args.start),
               'loop': bool(args.loop), 'clock': float(args.clock),
@@ -54,7 +54,7 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rov_control import recording as rec
+    from rov_control.ros import recording as rec
 
     options = rec.ReplayOptions(rate=args.rate, start=args.start, clock=args.clock,
                                 topics=tuple(args.topics), remap=rec.parse_remaps(args.remap),
@@ -64,5 +64,5 @@ def run(args: argparse.Namespace) -> int:
     from rov_control.bag import BagReader
     with BagReader(args.bag) as reader:
         options.plan(reader.topics)         # topic names resolved in the bag, before ROS too
-    from rov_control.nodes.replay_node import main as replay_main
+    from rov_control.ros.replay_node import main as replay_main
     return replay_main(['rov'] + node_arguments(args))

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 import time
 
-from rov_control.paths import config_dir
+from rov_control.core.paths import config_dir
 
 FAMILIES = ('noise', 'saturation', 'model_error')
 
@@ -55,8 +55,8 @@ def parse_levels(items: list[str], defaults) -> tuple[list[str], dict[str, tuple
 
 def run(args: argparse.Namespace) -> int:
     from rov_control.cli.errors import CliError
-    from rov_control.robustness import load_study, Progress, run_study
-    from rov_control.robustness_report import format_table, write_outputs
+    from rov_control.analysis.robustness import load_study, Progress, run_study
+    from rov_control.analysis.robustness_report import format_table, write_outputs
 
     path = args.study or config_dir() / 'scenarios' / 'robustness.yaml'
     cfg = load_study(path)

@@ -30,12 +30,13 @@ import sys
 import time
 from typing import Any, Mapping
 
-from rov_control import bringup, recording
+from rov_control.ros import bringup
+from rov_control.ros import recording
 from rov_control.cli.errors import CliError
-from rov_control.graph_watch import DiscoveryTimeout
-from rov_control.paths import config_file
-from rov_control.scenario import ros_parameters
-from rov_control.yaml_io import load_yaml_file
+from rov_control.ros.graph_watch import DiscoveryTimeout
+from rov_control.core.paths import config_file
+from rov_control.sim.scenario import ros_parameters
+from rov_control.core.yaml_io import load_yaml_file
 
 
 def register(subparsers: Any) -> None:
@@ -123,13 +124,14 @@ def run(args: argparse.Namespace) -> int:
                        **({'odom_timeout': 0.0} if mode == 'lockstep' else {})},
         'reference': {},
     }
-    modules = {'plant': 'rov_sim.plant_node', 'controller': 'rov_control.nodes.controller_node',
-               'reference': 'rov_control.nodes.reference_node'}
+    modules = {'plant': 'rov_control.ros.plant_node',
+               'controller': 'rov_control.ros.controller_node',
+               'reference': 'rov_control.ros.reference_node'}
     bag = Path()
     if args.record is not None:
-        if importlib.util.find_spec('rov_control.nodes.recorder_node') is None:
+        if importlib.util.find_spec('rov_control.ros.recorder_node') is None:
             raise CliError('--record: the recorder node is not available in this version')
-        modules['recorder'] = 'rov_control.nodes.recorder_node'
+        modules['recorder'] = 'rov_control.ros.recorder_node'
         bag = Path(args.record or recording.default_output()).resolve()
         overrides['recorder'] = {'output': str(bag)}
     ns = args.namespace or ''
@@ -154,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
                                                            '/controller/estimates'))]
                 if exact:
                     overrides['recorder']['stop_after'] = [f'{t}={n}' for t in exact]
-    from rov_control.nodes.param_files import check_parameter_file
+    from rov_control.ros.param_files import check_parameter_file
     for name in ('plant', 'controller', 'reference'):   # one line and status 2, not a dead node
         check_parameter_file(name, files[name], overrides[name])
     env = bringup.ros_environment(domain_id=args.domain_id)
@@ -223,7 +225,7 @@ def _alive(graph: bringup.NodeGraph) -> None:
 
 
 def _watch(env: Mapping[str, str], ns: str) -> Any:
-    from rov_control.graph_watch import GraphWatch
+    from rov_control.ros.graph_watch import GraphWatch
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)           # the watcher joins the children's domain and profile
     try:

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from rov_control.laws import LAW_KEYS
+from rov_control.core.laws import LAW_KEYS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,8 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rov_control.scenario import load_scenarios
-    from rov_control.simulator import simulate
+    from rov_control.sim.scenario import load_scenarios
+    from rov_control.sim.simulator import simulate
 
     from rov_control.bag.names import normalize_namespace
 
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if np.any(result.diverged):
         print(f'warning: {int(result.diverged.sum())} run/DOF loop(s) diverged')
     if not args.no_bag:
-        from rov_control.bag_export import write_simulation_bags
+        from rov_control.bag.export import write_simulation_bags
         paths = write_simulation_bags(result, args.out, overwrite=args.overwrite,
                                       compression=args.compression, namespace=namespace)
         for path in paths:

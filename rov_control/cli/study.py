@@ -15,8 +15,8 @@ import signal
 from typing import Any
 
 from rov_control.cli.errors import CliError
-from rov_control.laws import LAW_KEYS
-from rov_control.paths import config_file
+from rov_control.core.laws import LAW_KEYS
+from rov_control.core.paths import config_file
 from rov_sim.params import DOF_NAMES
 
 
@@ -46,7 +46,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rov_control.study import default_jobs, run_study, StudyError, StudyOptions
+    from rov_control.analysis.study import default_jobs, run_study, StudyError, StudyOptions
 
     scenario = args.scenario or config_file('scenarios/section4.yaml')
     if not Path(scenario).is_file():

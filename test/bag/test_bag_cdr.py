@@ -8,7 +8,7 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
-from rov_control.bag import cdr
+from rov_control.codec import cdr
 from rov_control.bag.errors import BagFormatError
 
 NAMES = ['surge', 'sway', 'heave', 'yaw']

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rov_control.bag import BagReader, BagWriter, cdr
+from rov_control.bag import BagReader, BagWriter
+from rov_control.codec import cdr
 from rov_control.bag.errors import BagError, BagFormatError, BagNotFoundError
 
 

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from rov_control.bag import BagReader, BagWriter, cdr, recover_bag
+from rov_control.bag import BagReader, BagWriter, recover_bag
+from rov_control.codec import cdr
 from rov_control.bag.errors import BagFormatError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -28,7 +29,8 @@ MS = 1_000_000
 CHILD = r'''
 import sys, time
 import numpy as np
-from rov_control.bag import BagWriter, cdr
+from rov_control.bag import BagWriter
+from rov_control.codec import cdr
 writer = BagWriter(sys.argv[1], flush_period_s=0.05, chunk_size=1 << 20)
 writer.add_topic('/odom', 'nav_msgs/msg/Odometry')
 writer.set_metadata('scenario', {'yaml': 'kill: 9\n'})

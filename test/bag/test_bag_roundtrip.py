@@ -13,13 +13,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 import yaml
 
-from rov_control.bag import (
-    BagReader,
-    BagWriter,
-    cdr,
-    qos_profile_yaml,
-    read_bag,
-)
+from rov_control.bag import BagReader, BagWriter, qos_profile_yaml, read_bag
+from rov_control.codec import cdr
 from rov_control.bag.errors import BagError, BagExistsError, BagWriteError
 
 N = 2000

@@ -13,9 +13,9 @@ from rosbags.highlevel import AnyReader
 import yaml
 
 from rov_control.cli.main import main
-from rov_control.laws import LAW_KEYS
-from rov_control.scenario import load_scenarios
-from rov_control.simulator import simulate
+from rov_control.core.laws import LAW_KEYS
+from rov_control.sim.scenario import load_scenarios
+from rov_control.sim.simulator import simulate
 
 SCENARIO = """
 name: short

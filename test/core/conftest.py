@@ -19,9 +19,9 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
-from rov_control.scenario import Scenario, scenarios_from_document
-from rov_control.simulator import simulate, SimulationResult
-from rov_control.yaml_io import load_yaml_file
+from rov_control.sim.scenario import Scenario, scenarios_from_document
+from rov_control.sim.simulator import simulate, SimulationResult
+from rov_control.core.yaml_io import load_yaml_file
 
 SECTION4 = Path(__file__).resolve().parents[2] / 'config' / 'scenarios' / 'section4.yaml'
 

@@ -7,14 +7,16 @@ import subprocess
 import sys
 
 CORE_MODULES = ('rov_sim.params', 'rov_sim.dynamics', 'rov_sim.validation', 'rov_sim.jit',
-                'rov_sim.thrusters', 'rov_sim.plant_options', 'rov_control.laws',
-                'rov_control.reference', 'rov_control.sampled_data', 'rov_control.batch_kernel',
-                'rov_control.simulator', 'rov_control.scenario', 'rov_control.control_config',
-                'rov_control.options', 'rov_control.sensing', 'rov_control.disturbance',
-                'rov_control.safeguards', 'rov_control.frames', 'rov_control.claims',
-                'rov_control.robustness', 'rov_control.bag', 'rov_control.bag_export',
-                'rov_control.evaluation', 'rov_control.evaluation.plots',
-                'rov_control.identification', 'rov_control.nodes.controller_options',
+                'rov_sim.thrusters', 'rov_sim.plant_options', 'rov_control.core.laws',
+                'rov_control.core.reference', 'rov_control.core.sampled_data',
+                'rov_control.sim.kernel',
+                'rov_control.sim.simulator', 'rov_control.sim.scenario', 'rov_control.core.config',
+                'rov_control.sim.options', 'rov_sim.sensing', 'rov_sim.disturbance',
+                'rov_control.core.safeguards', 'rov_control.core.frames',
+                'rov_control.analysis.claims',
+                'rov_control.analysis.robustness', 'rov_control.bag', 'rov_control.bag.export',
+                'rov_control.analysis.evaluation', 'rov_control.analysis.evaluation.plots',
+                'rov_control.analysis.identification', 'rov_control.ros.controller_options',
                 'rov_control.cli.simulate', 'rov_control.cli.evaluate',
                 'rov_control.cli.identify', 'rov_control.cli.bag', 'rov_control.cli.robustness')
 

@@ -25,10 +25,10 @@ RECORDS = ('t', 'x', 'v', 'tau', 'dx', 'dv', 'psi_hat', 'reference')
 CHILD = r'''
 import json, sys
 import numpy as np
-from rov_control.laws import LAW_KEYS
-from rov_control.batch_kernel import METRICS
-from rov_control.scenario import scenarios_from_document
-from rov_control.simulator import simulate
+from rov_control.core.laws import LAW_KEYS
+from rov_control.sim.kernel import METRICS
+from rov_control.sim.scenario import scenarios_from_document
+from rov_control.sim.simulator import simulate
 from rov_sim.jit import JIT_AVAILABLE
 
 psi = lambda m, q, l, b: {'mass': m, 'quadratic_drag': q, 'linear_drag': l, 'buoyancy': b}

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rov_control import laws
-from rov_control.laws import Law
-from rov_control.sampled_data import control_batch
+from rov_control.core import laws
+from rov_control.core.laws import Law
+from rov_control.core.sampled_data import control_batch
 from rov_sim.dynamics import acceleration
 
 RNG = np.random.default_rng(11)

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rov_control.laws import (lyapunov_adaptive, lyapunov_el, lyapunov_el_as_printed,
-                              lyapunov_nl)
-from rov_control.scenario import plant_from_file
-from rov_control.yaml_io import load_yaml_file
+from rov_control.core.laws import (lyapunov_adaptive, lyapunov_el, lyapunov_el_as_printed,
+                                   lyapunov_nl)
+from rov_control.sim.scenario import plant_from_file
+from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.params import DOF_NAMES
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'

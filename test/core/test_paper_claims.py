@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rov_control.laws import lyapunov_adaptive
+from rov_control.core.laws import lyapunov_adaptive
 from rov_sim.params import DOF_NAMES
 
 DOFS = list(range(len(DOF_NAMES)))

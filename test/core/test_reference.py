@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rov_control.reference import Knots, reference_from_mapping, Sinusoid, waypoints
+from rov_control.core.reference import Knots, reference_from_mapping, Sinusoid, waypoints
 from rov_sim.validation import ConfigError
 
 

@@ -25,12 +25,12 @@ import numpy as np
 import pytest
 import yaml
 
-from rov_control.disturbance import gauss_markov_step
-from rov_control.robustness import load_study, run_study, summarise, Scales
-from rov_control.scenario import scenarios_from_document
-from rov_control.sensing import normals
-from rov_control.simulator import simulate
-from rov_control.yaml_io import load_yaml_file
+from rov_sim.disturbance import gauss_markov_step
+from rov_control.analysis.robustness import load_study, run_study, summarise, Scales
+from rov_control.sim.scenario import scenarios_from_document
+from rov_sim.sensing import normals
+from rov_control.sim.simulator import simulate
+from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.validation import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -50,8 +50,8 @@ def section4(duration: float = 60.0, **options) -> dict:
 def node_path(scenarios: list, n_steps: int) -> dict[str, np.ndarray]:
     """The paper's sampled-data loop as the ROS nodes run it: the controller's control_batch,
     then the plant's advance_batch (tau held, RK4), one control period at a time."""
-    from rov_control.control_config import stack_controllers
-    from rov_control.sampled_data import control_batch
+    from rov_control.core.config import stack_controllers
+    from rov_control.core.sampled_data import control_batch
     from rov_sim.dynamics import advance_batch
 
     c = stack_controllers([s.controller for s in scenarios])
@@ -174,9 +174,9 @@ def test_divergence_is_detected_and_not_averaged() -> None:
 CHILD = r'''
 import json, sys
 import numpy as np
-from rov_control.scenario import scenarios_from_document
-from rov_control.simulator import simulate
-from rov_control.yaml_io import load_yaml_file
+from rov_control.sim.scenario import scenarios_from_document
+from rov_control.sim.simulator import simulate
+from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.validation import ConfigError
 from rov_sim.jit import JIT_AVAILABLE
 doc = load_yaml_file(sys.argv[1])
@@ -254,7 +254,7 @@ def test_the_study_is_reproducible_from_its_seed(tiny_study) -> None:
 
 def test_the_cli_writes_tables_plots_and_summary(tmp_path, tiny_study, monkeypatch) -> None:
     from rov_control.cli.main import main
-    import rov_control.robustness as study
+    import rov_control.analysis.robustness as study
     monkeypatch.setattr(study, 'load_study', lambda path: tiny_study)
     status = main(['robustness', '--out', str(tmp_path), '--levels', 'noise=0,0.05',
                    'saturation'])
@@ -270,7 +270,7 @@ def test_the_cli_writes_tables_plots_and_summary(tmp_path, tiny_study, monkeypat
 
 
 def test_the_ros_bring_up_maps_the_options_onto_node_parameters() -> None:
-    from rov_control.bringup import scenario_node_parameters
+    from rov_control.ros.bringup import scenario_node_parameters
 
     plain = scenarios_from_document(section4(5.0), base_dir=SCENARIOS)[0]
     assert scenario_node_parameters(plain)['plant']['dof_names']

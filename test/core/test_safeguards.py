@@ -1,4 +1,4 @@
-"""Adaptive safeguards (rov_control.safeguards): projection, dead zone, sigma-modification,
+"""Adaptive safeguards (rov_control.core.safeguards): projection, dead zone, sigma-modification,
 freeze while saturated. Each is checked on a case with a known answer, and against the same
 run without it (so that the test cannot pass whatever the code does)."""
 
@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rov_control.scenario import scenarios_from_document
-from rov_control.simulator import simulate
+from rov_control.sim.scenario import scenarios_from_document
+from rov_control.sim.simulator import simulate
 from rov_sim.validation import ConfigError
 
 PERIOD = 0.01
@@ -135,7 +135,7 @@ def test_safeguards_do_not_touch_the_fixed_laws() -> None:
 def test_batch_helpers_for_the_nodes_match_the_kernel() -> None:
     """guard_batch / actuate_batch (for the controller and plant nodes) reproduce the kernel's
     freeze + projection + leakage on the very same run."""
-    from rov_control.safeguards import guard_batch
+    from rov_control.core.safeguards import guard_batch
     from rov_sim.thrusters import actuate_batch
 
     guards = {'projection': BOUNDS, 'sigma': [0.05], 'freeze_when_saturated': True}

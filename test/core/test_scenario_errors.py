@@ -14,9 +14,9 @@ from typing import Any, Callable
 import pytest
 import yaml
 
-from rov_control import simulator
-from rov_control.scenario import load_scenarios, ScenarioError
-from rov_control.yaml_io import load_yaml_file
+from rov_control.sim import simulator
+from rov_control.sim.scenario import load_scenarios, ScenarioError
+from rov_control.core.yaml_io import load_yaml_file
 
 SECTION4 = Path(__file__).resolve().parents[2] / 'config' / 'scenarios' / 'section4.yaml'
 NAN = float('nan')

@@ -1,4 +1,4 @@
-"""Sensing (rov_control.sensing): white noise, delay, position-only velocity, the generator.
+"""Sensing (rov_sim.sensing): white noise, delay, position-only velocity, the generator.
 
 Known answers: noise of sigma has a measured standard deviation ~ sigma and mean ~ 0; the same
 seed reproduces a run bit for bit, another seed does not; a delay of k steps shifts what the
@@ -13,9 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from rov_control.scenario import scenarios_from_document
-from rov_control.sensing import normal_pair, normals, stream_key, velocity_estimate
-from rov_control.simulator import simulate
+from rov_control.sim.scenario import scenarios_from_document
+from rov_sim.sensing import normal_pair, normals, stream_key, velocity_estimate
+from rov_control.sim.simulator import simulate
 from rov_sim.validation import ConfigError
 
 PERIOD = 0.01

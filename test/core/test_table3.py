@@ -7,8 +7,8 @@ from decimal import Decimal
 import numpy as np
 import pytest
 
-from rov_control.paths import config_file
-from rov_control.scenario import plant_from_file
+from rov_control.core.paths import config_file
+from rov_control.sim.scenario import plant_from_file
 
 # Table 3 exactly as printed: lumped rows (alpha, beta, mu, nu) and physical rows (m, dQ, dL, b).
 LUMPED_PRINTED = [

@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from rov_control.scenario import scenarios_from_document
-from rov_control.simulator import simulate
+from rov_control.sim.scenario import scenarios_from_document
+from rov_control.sim.simulator import simulate
 from rov_sim.thrusters import (dead_band, hold_and_integrate_lag, rate_limit, rk4_lag_factor,
                                saturate)
 from rov_sim.validation import ConfigError

@@ -36,9 +36,9 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
 import harness
-from rov_control.bringup import scenario_node_parameters
-from rov_control.nodes.conversions import stamp_to_ns
-from rov_control.scenario import load_scenarios
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.ros.conversions import stamp_to_ns
+from rov_control.sim.scenario import load_scenarios
 from rov_sim.dynamics import advance_batch
 
 REPO = Path(__file__).resolve().parents[2]
@@ -59,9 +59,9 @@ def loop_parameters() -> dict[str, dict[str, Any]]:
 
 
 def start_loop(graph: Any, probe: harness.Probe, ns: str, params: dict[str, Any]) -> Any:
-    harness.node(graph, 'rov_control.nodes.reference_node', name='reference', namespace=ns,
+    harness.node(graph, 'rov_control.ros.reference_node', name='reference', namespace=ns,
                  parameters=params['reference'])
-    controller = harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+    controller = harness.node(graph, 'rov_control.ros.controller_node', name='controller',
                               namespace=ns, parameters=params['controller'])
     probe.wait_for_publishers(f'/{ns}/reference', timeout=60.0)
     probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
@@ -69,7 +69,7 @@ def start_loop(graph: Any, probe: harness.Probe, ns: str, params: dict[str, Any]
 
 
 def start_plant(graph: Any, ns: str, params: dict[str, Any]) -> Any:
-    return harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+    return harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                         parameters=params['plant'])
 
 
@@ -196,7 +196,7 @@ def recorder(graph: Any, ns: str, bag: Path, wrapper: list[str] | None = None,
     types = ['odom=nav_msgs/msg/Odometry', 'cmd_wrench=geometry_msgs/msg/WrenchStamped',
              'controller/error=sensor_msgs/msg/JointState']
     argv = harness.bringup.node_argv(
-        'rov_control.nodes.recorder_node', name='recorder', namespace=ns,
+        'rov_control.ros.recorder_node', name='recorder', namespace=ns,
         parameters={'output': str(bag), 'topics': [t.split('=')[0] for t in types],
                     'topic_types': types, **parameters}, python=sys.executable)
     return graph.start(f'{ns}-recorder', (wrapper or []) + argv)

@@ -7,9 +7,9 @@ from pathlib import Path
 from offline_bags import LAWS, SCENARIO
 import pytest
 
-from rov_control.bag_export import write_simulation_bags
-from rov_control.scenario import load_scenarios_text
-from rov_control.simulator import simulate, SimulationResult
+from rov_control.bag.export import write_simulation_bags
+from rov_control.sim.scenario import load_scenarios_text
+from rov_control.sim.simulator import simulate, SimulationResult
 
 
 @pytest.fixture(scope='session')

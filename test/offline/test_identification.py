@@ -15,10 +15,10 @@ import pytest
 
 from rov_control.bag import BagReader
 from rov_control.cli.main import main
-from rov_control.identification import (adaptive_identify, least_squares_identify,
-                                        load_experiment, physical_to_lumped,
-                                        read_identification_bag, run_experiment)
-from rov_control.paths import config_dir
+from rov_control.analysis.identification import (adaptive_identify, least_squares_identify,
+                                                 load_experiment, physical_to_lumped,
+                                                 read_identification_bag, run_experiment)
+from rov_control.core.paths import config_dir
 
 EXPERIMENT = config_dir() / 'scenarios' / 'identification.yaml'
 METHODS = {'adaptive': adaptive_identify, 'lsq': least_squares_identify}

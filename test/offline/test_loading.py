@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rov_control.evaluation import EvaluationError, evaluate_run, load_run, TopicNames
-from rov_control.evaluation.loading import wrap_angle
-from rov_control.simulator import SimulationResult
+from rov_control.analysis.evaluation import EvaluationError, evaluate_run, load_run, TopicNames
+from rov_control.analysis.evaluation.loading import wrap_angle
+from rov_control.sim.simulator import SimulationResult
 
 from offline_bags import LAWS, write_reference_bag
 
@@ -74,8 +74,8 @@ def test_wrap_angle() -> None:
 def test_reference_messages_replace_each_other_and_stamps_set_the_start() -> None:
     """A second trajectory replaces the first from the first odometry logged after it; a
     non-zero header stamp is its start time, zero means the next odometry's stamp."""
-    from rov_control.evaluation.loading import held_values, reference_errors
-    from rov_control.reference import Knots
+    from rov_control.analysis.evaluation.loading import held_values, reference_errors
+    from rov_control.core.reference import Knots
 
     stamps = np.arange(10, dtype=np.int64) * 1_000_000_000     # odometry at 0..9 s
     x = np.zeros((10, 1))

@@ -6,9 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from rov_control.bag import BagWriter, cdr
-from rov_control.evaluation import evaluate_run, load_run, tracking_metrics
-from rov_control.evaluation.metrics import drift_rate, sample_weights
+from rov_control.bag import BagWriter
+from rov_control.codec import cdr
+from rov_control.analysis.evaluation import evaluate_run, load_run, tracking_metrics
+from rov_control.analysis.evaluation.metrics import drift_rate, sample_weights
 
 
 def test_sinusoid_rms_max_and_final_window() -> None:

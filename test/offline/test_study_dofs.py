@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from rov_control.study import StudyError, study_scenarios, StudyOptions
-from rov_control.yaml_io import load_yaml_file
+from rov_control.analysis.study import StudyError, study_scenarios, StudyOptions
+from rov_control.core.yaml_io import load_yaml_file
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 

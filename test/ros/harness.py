@@ -3,7 +3,7 @@
 - :class:`Session`: one per pytest session; owns a ``ROS_DOMAIN_ID`` of its own, the child
   environment (LOCALHOST discovery, the shipped Fast DDS profile, logs in a temp dir) and the
   /dev/shm bookkeeping (files created by the session are removed at the end).
-- :meth:`Session.graph` gives a :class:`rov_control.bringup.NodeGraph` whose children are
+- :meth:`Session.graph` gives a :class:`rov_control.ros.bringup.NodeGraph` whose children are
   stopped (SIGINT -> SIGTERM -> SIGKILL, by PID) when the ``with`` block ends.
 - :class:`Probe`: a node in the test process on a private ``rclpy.context.Context``: subscribe
   and collect, wait for a condition with a timeout (spinning, never sleeping), call services,
@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
-from rov_control import bringup
+from rov_control.ros import bringup
 
 REPO = Path(__file__).resolve().parents[2]
 T = TypeVar('T')
@@ -99,15 +99,15 @@ def run_lockstep(session: Session, probe: Probe, ns: str, params: dict[str, dict
     errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
     estimates = probe.collect(Float64MultiArray, f'/{ns}/controller/estimates', 5000)
     with session.graph(ns) as graph:
-        plant = node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        plant = node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                      parameters=params['plant'])
-        node(graph, 'rov_control.nodes.controller_node', name='controller', namespace=ns,
+        node(graph, 'rov_control.ros.controller_node', name='controller', namespace=ns,
              parameters=params['controller'])
         # The controller waits for the reference and the plant for the controller: start the
         # reference only once this probe sees the controller's publishers, so no step is missed.
         probe.wait_for_publishers(f'/{ns}/controller/error')
         probe.wait_for_publishers(f'/{ns}/controller/estimates')
-        node(graph, 'rov_control.nodes.reference_node', name='reference', namespace=ns,
+        node(graph, 'rov_control.ros.reference_node', name='reference', namespace=ns,
              parameters=params['reference'])
         probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
                        plant.returncode() not in (None, 0), timeout, f'{n} control cycles')

@@ -18,9 +18,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 import harness
-from rov_control.bag.cdr import encode_multidof_trajectory
-from rov_control.nodes import conversions as conv
-from rov_control.nodes.controller_node import REFERENCE_QOS
+from rov_control.codec.cdr import encode_multidof_trajectory
+from rov_control.ros import conversions as conv
+from rov_control.ros.controller_node import REFERENCE_QOS
 
 ALL = conv.dof_slots(['surge', 'sway', 'heave', 'yaw'])
 W, B = 'odom_ned', 'base_link_fsd'
@@ -78,7 +78,7 @@ def test_controller_rejects_bad_odometry_and_references_and_watches_staleness(
     ref_pub = probe.node.create_publisher(MultiDOFJointTrajectory, f'/{ns}/reference',
                                           REFERENCE_QOS)
     with ros_session.graph('bad-controller') as graph:
-        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+        harness.node(graph, 'rov_control.ros.controller_node', name='controller',
                      namespace=ns, parameters={'law': 'pd', 'odom_timeout': 1.0,
                                                'max_thrust': [50.0, 50.0, 50.0, 50.0]})
         probe.wait_for(lambda: odom_pub.get_subscription_count() >= 1
@@ -155,7 +155,7 @@ def test_plant_never_integrates_a_bad_command(ros_session, probe):
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics', 100)
     cmd_pub = probe.node.create_publisher(WrenchStamped, f'/{ns}/cmd_wrench', RELIABLE)
     with ros_session.graph('bad-plant') as graph:
-        harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                      parameters={'mode': 'realtime', 'rate': 50.0, 'command_timeout': 0.0})
         probe.wait_for(lambda: cmd_pub.get_subscription_count() >= 1 and len(odometry) > 0,
                        60.0, 'the plant')

@@ -8,8 +8,8 @@ import numpy as np
 import rclpy
 from rclpy.context import Context
 
-from rov_control.nodes import conversions as conv
-from rov_control.nodes.controller_node import ControllerNode
+from rov_control.ros import conversions as conv
+from rov_control.ros.controller_node import ControllerNode
 
 SURGE = conv.dof_slots(['surge'])
 

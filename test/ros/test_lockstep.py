@@ -2,7 +2,7 @@
 
 Plant, controller and reference run as three processes over DDS; the test records what the
 controller publishes (controller/error: dx, dv, tau; controller/estimates: Psi^_k) and compares
-every step with :func:`rov_control.simulator.simulate` on the same scenario, to 1e-9. The
+every step with :func:`rov_control.sim.simulator.simulate` on the same scenario, to 1e-9. The
 reference node sends the sinusoid as knots one control period apart, so every control sample
 falls on a knot and the controller's quintic Hermite returns the knot's exact x_d, v_d, vd';
 what remains is the time of a sample, [ns] / 1e9 over ROS vs k * T offline (1 ulp).
@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 import harness
-from rov_control.bringup import scenario_node_parameters
-from rov_control.nodes.conversions import read_estimates, stamp_to_ns
-from rov_control.scenario import load_scenarios
-from rov_control.simulator import simulate
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.ros.conversions import read_estimates, stamp_to_ns
+from rov_control.sim.scenario import load_scenarios
+from rov_control.sim.simulator import simulate
 
 TOLERANCE = 1e-9
 

@@ -20,13 +20,14 @@ def test_two_namespaced_vehicles(ros_session, probe):
     plants = {}
     with ros_session.graph('two-vehicles') as graph:
         for ns, target in TARGETS.items():
-            harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+            harness.node(graph, 'rov_control.ros.controller_node', name='controller',
                          namespace=ns, parameters={**CONTROLLER, 'wait_for_reference': True})
             probe.wait_for_publishers(f'/{ns}/controller/error')
-            harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+            harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                          namespace=ns, parameters={'dof_names': ['surge'], 'type': 'setpoint',
                                                    'position': [target]})
-            plants[ns] = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+            plants[ns] = harness.node(graph, 'rov_control.ros.plant_node', name='plant',
+                                      namespace=ns,
                                       parameters={'dof_names': ['surge'],
                                                   **{k: [v] for k, v in MODEL.items()},
                                                   'initial_position': [0.0],

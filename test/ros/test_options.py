@@ -19,12 +19,12 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 import harness
-from rov_control.bringup import scenario_node_parameters
-from rov_control.nodes.conversions import read_estimates, stamp_to_ns
-from rov_control.scenario import scenarios_from_document
-from rov_control.sensing import CHANNEL_SENSOR, normals
-from rov_control.simulator import simulate
-from rov_control.yaml_io import load_yaml_file
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.ros.conversions import read_estimates, stamp_to_ns
+from rov_control.sim.scenario import scenarios_from_document
+from rov_sim.sensing import CHANNEL_SENSOR, normals
+from rov_control.sim.simulator import simulate
+from rov_control.core.yaml_io import load_yaml_file
 
 TOLERANCE = 1e-9
 OPTIONS = {
@@ -85,7 +85,7 @@ def odometry_stream(ros_session, probe, ns: str, seed: int) -> np.ndarray:
 
     probe.collect(Odometry, f'/{ns}/odom', 100, callback=answer)
     with ros_session.graph(f'noise-{ns}') as graph:
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                              parameters={**REST, 'noise_seed': seed,
                                          'duration': STEPS * 0.01})
         probe.wait_exit(plant, 40.0)
@@ -123,9 +123,9 @@ def test_invalid_options_are_refused_and_the_nodes_keep_running(ros_session, pro
     ns = 'opt_refuse'
     with ros_session.graph('options-refuse') as graph:
         children = {
-            'plant': harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+            'plant': harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                                   parameters={'dof_names': ['surge'], 'mode': 'lockstep'}),
-            'controller': harness.node(graph, 'rov_control.nodes.controller_node',
+            'controller': harness.node(graph, 'rov_control.ros.controller_node',
                                        name='controller', namespace=ns,
                                        parameters={'dof_names': ['surge']})}
         for node, name, value, reason, old in REFUSALS:
@@ -160,13 +160,13 @@ def test_realtime_run_with_every_option(ros_session, probe, scenario_path):
     ns = 'opt_realtime'
     errors = probe.collect(JointState, f'/{ns}/controller/error', 1000)
     with ros_session.graph('options-realtime') as graph:
-        controller = harness.node(graph, 'rov_control.nodes.controller_node',
+        controller = harness.node(graph, 'rov_control.ros.controller_node',
                                   name='controller', namespace=ns,
                                   parameters=params['controller'])
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+        harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                      namespace=ns, parameters=params['reference'])
         probe.wait_for_publishers(f'/{ns}/controller/error')
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                              parameters=params['plant'])
         assert probe.wait_exit(plant, 30.0) == 0, plant.output()
         assert controller.returncode() is None, controller.output()

@@ -13,8 +13,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 import harness
-from rov_control.nodes.controller_node import REFERENCE_QOS
-from rov_control.nodes.conversions import read_estimates
+from rov_control.ros.controller_node import REFERENCE_QOS
+from rov_control.ros.conversions import read_estimates
 
 KP, KD = 300.0, 600.0
 MODEL = {'mass': 266.3, 'quadratic_drag': 1173.4, 'linear_drag': 0.0, 'buoyancy': -1.96}
@@ -47,13 +47,14 @@ def test_live_law_switch_and_refusals(ros_session, probe):
     estimates = probe.collect(Float64MultiArray, f'/{ns}/controller/estimates', 10000)
     odom = probe.collect(Odometry, f'/{ns}/odom', 10)
     with ros_session.graph('params') as graph:
-        controller = harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+        controller = harness.node(graph, 'rov_control.ros.controller_node', name='controller',
                                   namespace=ns, parameters=CONTROLLER)
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+        harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                      namespace=ns, parameters=REFERENCE)
         probe.wait_for_publishers(f'/{ns}/controller/error')
         probe.wait_for_publishers(f'/{ns}/controller/estimates')
-        harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns, parameters=PLANT)
+        harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
+                     parameters=PLANT)
         probe.wait_for_messages(errors, 100, 30.0, 'control cycles under EL')
         fqn = f'/{ns}/controller'
 
@@ -149,13 +150,13 @@ def test_bad_yaml_stops_nodes_with_a_clear_message(ros_session, tmp_path):
     bad_plant.write_text((harness.REPO / 'config' / 'jhu_rov.yaml').read_text().replace(
         'mass: [266.3,', 'mass: [-266.3,'))
     with ros_session.graph('bad-yaml') as graph:
-        children = {name: harness.node(graph, 'rov_control.nodes.controller_node',
+        children = {name: harness.node(graph, 'rov_control.ros.controller_node',
                                        name='controller', namespace=f'bad_{name}',
                                        params_files=[path]) for name, path in files.items()}
-        children['broken'] = harness.node(graph, 'rov_control.nodes.controller_node',
+        children['broken'] = harness.node(graph, 'rov_control.ros.controller_node',
                                           name='controller', namespace='bad_broken',
                                           params_files=[broken])
-        children['plant'] = harness.node(graph, 'rov_sim.plant_node', name='plant',
+        children['plant'] = harness.node(graph, 'rov_control.ros.plant_node', name='plant',
                                          namespace='bad_plant', params_files=[bad_plant])
         for child in children.values():
             harness.wait_exit(child, 30.0)

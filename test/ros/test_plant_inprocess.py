@@ -12,7 +12,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
-from rov_sim.plant_node import PlantNode
+from rov_control.ros.plant_node import PlantNode
 
 PERIOD_NS = 10_000_000
 V0 = 0.5                        # [m/s], no drag, no thrust: x = V0 t exactly

@@ -19,9 +19,9 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 import harness
-from rov_control.bringup import scenario_node_parameters
-from rov_control.nodes.conversions import stamp_to_ns
-from rov_control.scenario import load_scenarios
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.ros.conversions import stamp_to_ns
+from rov_control.sim.scenario import load_scenarios
 
 BOUND = 1e-2   # [m], see the module docstring
 RUN = 15.0     # [s] of wall-clock time
@@ -35,15 +35,15 @@ def test_realtime_el_tracks_sinusoid(ros_session, probe, scenario_path):
     ns = 'realtime'
     errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
     with ros_session.graph('realtime') as graph:
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+        harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                      namespace=ns, parameters=params['reference'])
-        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+        harness.node(graph, 'rov_control.ros.controller_node', name='controller',
                      namespace=ns, parameters=params['controller'])
         # the plant runs RUN seconds of wall-clock time from its start: start it once the
         # controller (and the reference) are up, so that the loop is closed all along
         probe.wait_for_publishers(f'/{ns}/reference', timeout=60.0)
         probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                              parameters=params['plant'])
         assert probe.wait_exit(plant, RUN + 30.0) == 0, plant.output()
         probe.wait_for(lambda: len(errors) > 0, 5.0, 'controller/error')

@@ -23,11 +23,11 @@ from rosbags.highlevel import AnyReader
 import yaml
 
 import harness
-from rov_control.bringup import scenario_node_parameters
-from rov_control.scenario import load_scenarios
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.sim.scenario import load_scenarios
 
 REPO = Path(__file__).resolve().parents[2]
-RECORDER = 'rov_control.nodes.recorder_node'
+RECORDER = 'rov_control.ros.recorder_node'
 BENCH_TYPES = ['odom=nav_msgs/msg/Odometry', 'cmd_wrench=geometry_msgs/msg/WrenchStamped',
                'controller/error=sensor_msgs/msg/JointState',
                'controller/estimates=std_msgs/msg/Float64MultiArray',
@@ -99,11 +99,11 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
         rec = recorder(graph, ns, bag, discovery_period=0.1,
                        scenario=str(scenario_file), executor=executor)
         wait_output(probe, rec, 'recording', 40.0)
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference', namespace=ns,
+        harness.node(graph, 'rov_control.ros.reference_node', name='reference', namespace=ns,
                      parameters=params['reference'])
-        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+        harness.node(graph, 'rov_control.ros.controller_node', name='controller',
                      namespace=ns, parameters=params['controller'])
-        harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                      parameters=params['plant'])
         for topic in ('odom', 'cmd_wrench', 'reference', 'controller/error',
                       'controller/estimates'):

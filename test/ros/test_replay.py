@@ -19,8 +19,8 @@ from rosgraph_msgs.msg import Clock
 
 import harness
 from rov_control.bag import BagWriter, encode_clock, encode_odometry
-from rov_control.bringup import scenario_node_parameters
-from rov_control.scenario import load_scenarios
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.sim.scenario import load_scenarios
 
 REPO = Path(__file__).resolve().parents[2]
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -128,7 +128,7 @@ def test_recorder_with_sim_time_logs_the_replayed_clock(ros_session, probe, tmp_
     out = tmp_path / 'simtime'
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics', 100)
     with ros_session.graph('replay-simtime') as graph:
-        rec = harness.node(graph, 'rov_control.nodes.recorder_node', name='recorder',
+        rec = harness.node(graph, 'rov_control.ros.recorder_node', name='recorder',
                            namespace='simt', parameters={
                                'output': str(out), 'topics': ['odom'], 'use_sim_time': True,
                                'status_period': 0.1,
@@ -178,7 +178,7 @@ def test_replay_refuses_bad_input(tmp_path):
 
 
 def _recorder(graph: Any, ns: str, bag: Path) -> Any:
-    return harness.node(graph, 'rov_control.nodes.recorder_node', name='recorder',
+    return harness.node(graph, 'rov_control.ros.recorder_node', name='recorder',
                         namespace=ns, parameters={
                             'output': str(bag), 'topic_types': TYPES, 'status_period': 0.1,
                             'topics': [t.split('=')[0] for t in TYPES]})
@@ -220,15 +220,15 @@ def test_controller_driven_by_a_replay_matches_the_original(ros_session, probe, 
     bag_a, bag_b = tmp_path / 'original', tmp_path / 'again'
     with ros_session.graph('replay-original') as graph:
         rec = _recorder(graph, 'orig', bag_a)
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+        harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                      namespace='orig', parameters=params['reference'])
         probe.wait_for(lambda: _count(diagnostics, '/orig/recorder', '/orig/reference') >= 1,
                        30.0, 'the recorder to hold the reference')
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace='orig',
+        plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace='orig',
                              parameters=params['plant'])
         probe.wait_for(lambda: _count(diagnostics, '/orig/recorder', '/orig/odom') >= 1, 30.0,
                        'the recorder to receive the first odometry')
-        harness.node(graph, 'rov_control.nodes.controller_node', name='controller',
+        harness.node(graph, 'rov_control.ros.controller_node', name='controller',
                      namespace='orig', parameters=params['controller'])
         assert harness.wait_exit(plant, 60.0) == 0, plant.output()
         # the first few errors may go out before DDS has matched the controller's new writer
@@ -245,7 +245,7 @@ def test_controller_driven_by_a_replay_matches_the_original(ros_session, probe, 
         odom_start = (first_odom - reader.start_time) / 1e9 - 0.001
     with ros_session.graph('replay-again') as graph:
         rec = _recorder(graph, 'again', bag_b)
-        controller = harness.node(graph, 'rov_control.nodes.controller_node',
+        controller = harness.node(graph, 'rov_control.ros.controller_node',
                                   name='controller', namespace='again',
                                   parameters=params['controller'])
         # the reference first; then the odometry from just before its first message, at half

@@ -12,7 +12,7 @@ from __future__ import annotations
 import harness
 from std_msgs.msg import String
 
-from rov_control import bringup
+from rov_control.ros import bringup
 
 
 def _segments(names: set[str]) -> set[str]:

@@ -1,13 +1,13 @@
 """SIGINT and SIGTERM end every node cleanly, whatever it is doing (real processes).
 
 Each node (plant, controller, reference, recorder, replay) is started as ``python -m <module>``
-by a :class:`rov_control.bringup.NodeGraph` and sent SIGINT or SIGTERM (seeded random choice)
+by a :class:`rov_control.ros.bringup.NodeGraph` and sent SIGINT or SIGTERM (seeded random choice)
 at a random moment of one of its phases: interpreter start-up (the first 50 ms, before any of
 its code runs), importing numpy/numba/rclpy and building the node, and running (after its
 output publisher appeared), plus the controller while numba compiles with a cold cache; about
 half the trials get the signal a second time up to 0.5 s later (a second Ctrl-C, or NodeGraph's
 SIGINT after a forwarded one: it lands in the teardown). The node must exit within a bounded
-time with status 0 (rov_control.nodes.process.EXIT_STOPPED) and print no 'Traceback' and no
+time with status 0 (rov_control.ros.process.EXIT_STOPPED) and print no 'Traceback' and no
 'Exception ignored'. The five nodes of a round run at once.
 """
 
@@ -26,7 +26,7 @@ import numpy as np
 
 import harness
 from rov_control.bag import BagWriter, encode_odometry
-from rov_control.nodes import process
+from rov_control.ros import process
 
 SEED = 11
 EXIT_TIMEOUT = 30.0             # [s] after the signal (a cold compile is not interrupted)
@@ -66,12 +66,13 @@ def problems(child: Any, status: int | None) -> list[str]:
 def node_specs(ns: str, tmp: Path, bag: Path) -> dict[str, tuple[str, dict[str, Any], str]]:
     """node -> (module, parameters, topic its node publishes once built)."""
     return {
-        'plant': ('rov_sim.plant_node', {'mode': 'realtime', 'rate': 100.0}, f'/{ns}/odom'),
-        'controller': ('rov_control.nodes.controller_node', {}, f'/{ns}/cmd_wrench'),
-        'reference': ('rov_control.nodes.reference_node', {}, f'/{ns}/reference'),
-        'recorder': ('rov_control.nodes.recorder_node',
+        'plant': ('rov_control.ros.plant_node', {'mode': 'realtime', 'rate': 100.0},
+                  f'/{ns}/odom'),
+        'controller': ('rov_control.ros.controller_node', {}, f'/{ns}/cmd_wrench'),
+        'reference': ('rov_control.ros.reference_node', {}, f'/{ns}/reference'),
+        'recorder': ('rov_control.ros.recorder_node',
                      {'output': str(tmp / f'{ns}-bag'), 'topics': ['odom']}, '/diagnostics'),
-        'replay': ('rov_control.nodes.replay_node',
+        'replay': ('rov_control.ros.replay_node',
                    {'bag': str(bag), 'loop': True, 'remap': [f'/sig/odom:=/{ns}/odom']},
                    f'/{ns}/odom'),
     }
@@ -214,7 +215,7 @@ def test_stop_while_numba_compiles(ros_session, probe, tmp_path):
             return True
         trial.due = compiling
         failures += run_round(ros_session, probe, [trial], lambda t, ns=ns: (
-            'rov_control.nodes.controller_node', {}, ns), env=cold)
+            'rov_control.ros.controller_node', {}, ns), env=cold)
         assert any((tmp_path / f'numba-{ns}').rglob('*.nbi')), 'nothing was compiled'
     assert not failures, '\n\n'.join(failures)
 

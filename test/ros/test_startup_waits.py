@@ -9,8 +9,8 @@ once the missing node appears the run goes on to its end.
 from __future__ import annotations
 
 import harness
-from rov_control.bringup import scenario_node_parameters
-from rov_control.scenario import load_scenarios
+from rov_control.ros.bringup import scenario_node_parameters
+from rov_control.sim.scenario import load_scenarios
 
 
 def test_a_lockstep_graph_names_the_missing_reference_then_runs(ros_session, probe,
@@ -20,10 +20,10 @@ def test_a_lockstep_graph_names_the_missing_reference_then_runs(ros_session, pro
     params['plant']['duration'] = 1.0
     ns = 'startup_wait'
     with ros_session.graph(ns) as graph:
-        controller = harness.node(graph, 'rov_control.nodes.controller_node',
+        controller = harness.node(graph, 'rov_control.ros.controller_node',
                                   name='controller', namespace=ns,
                                   parameters=params['controller'])
-        plant = harness.node(graph, 'rov_sim.plant_node', name='plant', namespace=ns,
+        plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                              parameters=params['plant'])
         probe.wait_for(lambda: f'waiting for a reference on /{ns}/reference'
                        in controller.output(), 60.0, 'the controller to name its wait')
@@ -31,7 +31,7 @@ def test_a_lockstep_graph_names_the_missing_reference_then_runs(ros_session, pro
                        in plant.output(), 60.0, 'the plant to name its wait')
         assert 'WARN' not in plant.output() and 'ERROR' not in plant.output(), plant.output()
         assert plant.returncode() is None
-        harness.node(graph, 'rov_control.nodes.reference_node', name='reference',
+        harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                      namespace=ns, parameters=params['reference'])
         assert probe.wait_exit(plant, 60.0) == 0, plant.output()
         assert 'misses=0' in plant.output(), plant.output()

@@ -1,0 +1,378 @@
+"""Bring-up of a ROS node graph as child processes in one process group (no rclpy import here).
+
+Used by ``rov run`` and, later, ``rov study``; the node tests use it through
+``test/ros/harness.py``. A :class:`NodeGraph` starts each node as
+``python -m <module> --ros-args ...`` with an environment that keeps DDS on loopback
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, the shipped Fast DDS profile), puts every child
+into one new process group, forwards SIGINT/SIGTERM to that group, and on shutdown sends SIGINT,
+then SIGTERM, then SIGKILL after timeouts. The node modules (:data:`NODE_MODULES`) start with
+SIGINT and SIGTERM blocked until their stop handler is in place (:mod:`rov_control.ros.process`),
+so a signal at any moment stops them cleanly. Fast DDS shared-memory files in ``/dev/shm`` that
+appeared while the graph ran and that no live process still uses are removed afterwards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+from typing import IO, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from rov_control.core.paths import config_file
+
+SHM_DIR = Path('/dev/shm')
+SHM_PREFIX = 'fastrtps_'
+SOURCE_ROOT = Path(__file__).resolve().parents[2]
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# modules that install rov_control.ros.process's stop handler first and then unblock the
+# STOP_SIGNALS, so NodeGraph may start them with those signals blocked
+NODE_MODULES = frozenset({'rov_control.ros.plant_node', 'rov_control.ros.controller_node',
+                          'rov_control.ros.reference_node', 'rov_control.ros.recorder_node',
+                          'rov_control.ros.replay_node'})
+
+
+def ros_environment(*, domain_id: int | None = None, base: Mapping[str, str] | None = None,
+                    log_dir: str | Path | None = None) -> dict[str, str]:
+    """The environment of a child node: the caller's, plus loopback-only discovery, the Fast DDS
+    profile, the source root on PYTHONPATH and (optionally) a domain id and log directory."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    profile = config_file('fastdds_localhost.xml')
+    if profile.is_file():
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+    if log_dir is not None:
+        env['ROS_LOG_DIR'] = str(log_dir)
+        env['ROS_HOME'] = str(log_dir)
+    paths = [str(SOURCE_ROOT)] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
+    env['PYTHONPATH'] = os.pathsep.join(dict.fromkeys(paths))
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    return env
+
+
+def node_argv(module: str, *, name: str | None = None, namespace: str | None = None,
+              params_files: Sequence[str | Path] = (), parameters: Mapping[str, object] = {},
+              remaps: Mapping[str, str] = {}, python: str = sys.executable) -> list[str]:
+    """``python -m module --ros-args ...`` for a node with its name, namespace and parameters.
+
+    ``parameters`` values are written in YAML syntax (lists as ``[a, b]``, strings quoted).
+    """
+    argv = [python, '-m', module, '--ros-args']
+    if name:
+        argv += ['-r', f'__node:={name}']
+    if namespace:
+        argv += ['-r', f'__ns:={namespace if namespace.startswith("/") else "/" + namespace}']
+    for source, target in remaps.items():
+        argv += ['-r', f'{source}:={target}']
+    for file in params_files:
+        argv += ['--params-file', str(file)]
+    for key, value in parameters.items():
+        argv += ['-p', f'{key}:={yaml_value(value)}']
+    return argv
+
+
+def installs_stop_handler(argv: Sequence[str]) -> bool:
+    """Whether ``argv`` runs one of :data:`NODE_MODULES` (``... -m <module> ...``)."""
+    argv = list(argv)
+    return any(arg == '-m' and argv[i + 1:i + 2] and argv[i + 1] in NODE_MODULES
+               for i, arg in enumerate(argv))
+
+
+def yaml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(yaml_value(v) for v in value) + ']'
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
+    return str(value)
+
+
+def shm_files() -> set[str]:
+    """Fast DDS files in /dev/shm: segments, port files and their ``sem.`` mutexes."""
+    try:
+        return {p.name for p in SHM_DIR.iterdir()
+                if p.name.startswith(SHM_PREFIX) or p.name.startswith('sem.' + SHM_PREFIX)}
+    except OSError:
+        return set()
+
+
+def shm_files_in_use(pids: Iterable[int] | None = None) -> set[str]:
+    """Names of /dev/shm files opened or mapped by ``pids`` (default: every process we can
+    inspect)."""
+    used: set[str] = set()
+    candidates = [int(p) for p in os.listdir('/proc') if p.isdigit()] if pids is None else pids
+    for pid in candidates:
+        try:
+            for fd in os.listdir(f'/proc/{pid}/fd'):
+                target = os.readlink(f'/proc/{pid}/fd/{fd}')
+                if target.startswith('/dev/shm/'):
+                    used.add(target[9:].split(' ')[0])
+            with open(f'/proc/{pid}/maps') as maps:
+                for line in maps:
+                    at = line.find('/dev/shm/')
+                    if at >= 0:
+                        used.add(line[at + 9:].split(' ')[0].strip())
+        except OSError:
+            continue
+    return used
+
+
+def shm_family(name: str) -> str:
+    """The segment a Fast DDS file belongs to: ``fastrtps_X``, ``fastrtps_X_el`` (its liveness
+    lock) and ``sem.fastrtps_X_mutex`` (a port's mutex) are one family ``fastrtps_X``."""
+    if name.startswith('sem.'):
+        name = name[4:]
+    for suffix in ('_el', '_mutex'):
+        if name.endswith(suffix):
+            return name[:-len(suffix)]
+    return name
+
+
+def cleanup_shm(before: set[str]) -> list[str]:
+    """Remove Fast DDS files created since ``before`` that no live process uses; return them.
+
+    A live participant keeps only the ``_el`` lock file of each of its segments and ports
+    open; the segment itself and the port's ``sem.*_mutex`` are mapped or opened on demand,
+    so they are judged by their family: a family is kept whole while any process holds one of
+    its files. (Judging each file on its own removed the live segments of graphs still
+    running, which then silently lost every message sent to them: ``rov study``'s monitor saw
+    no recorder status once another graph had finished.)
+    """
+    new = shm_files() - before
+    if not new:
+        return []
+    live = {shm_family(name) for name in shm_files_in_use()}
+    removed = []
+    for name in sorted(new):
+        if shm_family(name) in live:
+            continue
+        try:
+            (SHM_DIR / name).unlink()
+            removed.append(name)
+        except OSError:
+            pass
+    return removed
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    process: subprocess.Popen | None = None
+    log: IO[bytes] | None = None
+    log_path: Path | None = None
+
+    @property
+    def pid(self) -> int:
+        assert self.process is not None
+        return self.process.pid
+
+    def returncode(self) -> int | None:
+        return None if self.process is None else self.process.poll()
+
+    def output(self) -> str:
+        if self.log_path is None or not self.log_path.exists():
+            return ''
+        return self.log_path.read_text(errors='replace')
+
+
+@dataclass
+class NodeGraph:
+    """Child processes sharing one process group; use as a context manager.
+
+    ``log_dir``: each child's stdout+stderr go to ``<log_dir>/<name>.log`` (else inherited).
+    """
+
+    env: dict[str, str]
+    log_dir: Path | None = None
+    cwd: Path | None = None
+    children: list[Child] = field(default_factory=list)
+    pgid: int | None = None
+    removed_shm: list[str] = field(default_factory=list)
+    received_signal: int | None = None
+
+    def __post_init__(self) -> None:
+        self._shm_before = shm_files()
+        self._old_handlers: dict[int, object] = {}
+
+    def start(self, name: str, argv: Sequence[str]) -> Child:
+        child = Child(name, list(argv))
+        out: int | IO[bytes] | None = None
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            child.log_path = self.log_dir / f'{name}.log'
+            child.log = open(child.log_path, 'wb')
+            out = child.log
+        # A node module starts with SIGINT/SIGTERM blocked (the mask is inherited and survives
+        # exec) and unblocks them once its stop handler is installed: a signal in the first
+        # milliseconds (interpreter start-up) is then a clean stop, not a KeyboardInterrupt.
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if installs_stop_handler(
+            child.argv) else None
+        try:
+            child.process = subprocess.Popen(
+                child.argv, env=self.env, cwd=self.cwd or SOURCE_ROOT, stdin=subprocess.DEVNULL,
+                stdout=out, stderr=subprocess.STDOUT if out is not None else None,
+                process_group=0 if self.pgid is None else self.pgid)
+        finally:
+            if mask is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        if self.pgid is None:
+            self.pgid = child.process.pid
+        self.children.append(child)
+        return child
+
+    def running(self) -> list[Child]:
+        return [c for c in self.children if c.returncode() is None]
+
+    def send_signal(self, signum: int) -> None:
+        """Send ``signum`` to every child still running (by PID; the group is only ours)."""
+        for child in self.running():
+            try:
+                os.kill(child.pid, signum)
+            except ProcessLookupError:
+                pass
+
+    def wait(self, timeout: float, children: Sequence[Child] | None = None) -> bool:
+        """Wait until the children (default: all) have exited; False on timeout."""
+        deadline = time.monotonic() + timeout
+        for child in children or self.children:
+            assert child.process is not None
+            try:
+                child.process.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                return False
+        return True
+
+    def wait_any(self, timeout: float | None) -> Child | None:
+        """Block until some child exits (None on timeout)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            for child in self.children:
+                if child.returncode() is not None:
+                    return child
+            if deadline is not None and time.monotonic() >= deadline:
+                return None
+            time.sleep(0.05)
+
+    def shutdown(self, *, timeout: float = 10.0, kill_timeout: float = 3.0,
+                 first: int = signal.SIGINT, clean_shm: bool = True) -> dict[str, int]:
+        """``first`` (SIGINT), then SIGTERM after ``timeout`` [s], then SIGKILL after
+        ``kill_timeout``; close the logs, clean /dev/shm (unless ``clean_shm`` is False: a
+        caller with other graphs starting meanwhile cleans once they are all down); return the
+        exit codes by name."""
+        forwarded = self.received_signal       # the children have it already: do not repeat
+        for signum, wait in ((first, timeout), (signal.SIGTERM, kill_timeout),
+                             (signal.SIGKILL, kill_timeout)):
+            if not self.running():
+                break
+            if signum != forwarded:
+                self.send_signal(signum)
+            forwarded = None
+            self.wait(wait, self.running())
+        for child in self.children:
+            if child.log is not None:
+                child.log.close()
+        if clean_shm:
+            self.removed_shm = cleanup_shm(self._shm_before)
+        return {c.name: c.returncode() for c in self.children}  # type: ignore[misc]
+
+    def forward_signals(self) -> None:
+        """Install SIGINT/SIGTERM handlers: the signal is forwarded to every child and
+        KeyboardInterrupt is raised in the caller, which then calls :meth:`shutdown` (that
+        escalates to SIGTERM and SIGKILL for children that do not stop)."""
+        def forward(signum: int, frame: object) -> None:
+            self.received_signal = signum
+            self.send_signal(signum)
+            raise KeyboardInterrupt
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._old_handlers[signum] = signal.signal(signum, forward)
+
+    def restore_signals(self) -> None:
+        for signum, handler in self._old_handlers.items():
+            signal.signal(signum, handler)  # type: ignore[arg-type]
+        self._old_handlers.clear()
+
+    def __enter__(self) -> NodeGraph:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.restore_signals()
+        self.shutdown()
+
+
+def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
+                             knot_spacing: float | None = None) -> dict[str, dict[str, object]]:
+    """ROS parameters of plant, controller and reference that reproduce a Scenario.
+
+    A sinusoid is sent as knots ``knot_spacing`` apart (default: the control period, so that
+    every control sample falls on a knot and the controller gets the sinusoid's exact x_d, v_d
+    and vd'; at 0.05 s spacing vd' is off by ~1e-10, i.e. m vd' by ~1e-8 N).
+
+    The reference must be a sinusoid, setpoint or knots (waypoints/csv) of the core; the
+    controller waits for the reference (the lockstep plant waits for the controller), so the
+    trajectory starts at simulated time 0 exactly as in the offline simulator.
+    """
+    from rov_control.core.reference import Knots, Setpoint, Sinusoid
+    from rov_sim.params import PARAM_NAMES
+
+    s = scenario
+    options = getattr(s, 'options', None)
+    names = list(s.dof_names)  # type: ignore[attr-defined]
+    plant = s.plant  # type: ignore[attr-defined]
+    ctl = s.controller  # type: ignore[attr-defined]
+    lists = {name: [float(v) for v in col] for name, col in zip(PARAM_NAMES, plant.psi_columns())}
+    plant_params: dict[str, object] = {
+        'dof_names': names, **lists, 'mode': mode, 'rate': 1.0 / s.control_period,  # type: ignore
+        'substeps': int(s.plant_substeps), 'duration': float(s.duration),  # type: ignore
+        'initial_position': [float(v) for v in s.initial_position],  # type: ignore
+        'initial_velocity': [float(v) for v in s.initial_velocity]}  # type: ignore
+    controller: dict[str, object] = {
+        'dof_names': names, 'law': ctl.laws[0].key,
+        # per-DOF overrides only when the laws differ, so that setting `law` live switches all
+        'law_per_dof': ([''] * len(names) if len(set(ctl.laws)) == 1
+                        else [law.key for law in ctl.laws]),
+        'kp': [float(v) for v in ctl.kp],
+        'kd': [float(v) for v in ctl.kd], 'epsilon': [float(v) for v in ctl.epsilon],
+        'control_period': float(s.control_period),  # type: ignore[attr-defined]
+        'wait_for_reference': mode == 'lockstep',
+        # lockstep: the plant waits for the controller, so odometry is never stale
+        **({'odom_timeout': 0.0} if mode == 'lockstep' else {})}
+    for p, name in enumerate(PARAM_NAMES):
+        for key, table in (('model', ctl.model), ('gamma', ctl.gamma),
+                           ('psi_hat0', ctl.psi_hat0)):
+            controller[f'{key}.{name}'] = [float(v) for v in table[:, p]]
+    if options is not None and options.active:   # thrusters, sensing, current, safeguards
+        from rov_control.ros.controller_options import options_parameters as controller_options
+        from rov_sim.plant_options import options_parameters as plant_options
+        plant_params.update(plant_options(options))
+        controller.update(controller_options(options))
+    ref = s.reference  # type: ignore[attr-defined]
+    reference: dict[str, object] = {'dof_names': names}
+    if isinstance(ref, Sinusoid):
+        reference.update(type='sinusoid', amplitude=[float(v) for v in ref.amplitude],
+                         period=[float(v) for v in ref.period],
+                         phase=[float(v) for v in ref.phase],
+                         offset=[float(v) for v in ref.offset],
+                         duration=float(s.duration) + 1.0,  # type: ignore[attr-defined]
+                         knot_spacing=float(knot_spacing or s.control_period))  # type: ignore
+    elif isinstance(ref, Setpoint):
+        reference.update(type='setpoint', position=[float(v) for v in ref.position])
+    elif isinstance(ref, Knots):
+        if np.any(ref.velocities) or np.any(ref.accelerations):
+            raise ValueError('only rest-to-rest knots (waypoints) can be sent as parameters')
+        reference.update(type='waypoints', times=[float(t) for t in ref.times],
+                         positions=[float(v) for v in ref.positions.ravel()])
+    else:
+        raise ValueError(f'reference {type(ref).__name__} cannot be sent to the reference node')
+    return {'plant': plant_params, 'controller': controller, 'reference': reference}

@@ -1,0 +1,483 @@
+"""``controller``: the six laws of Section 3 as a ROS 2 node (a thin adapter of the core).
+
+Subscribes ``odom`` (nav_msgs/Odometry) and ``reference`` (trajectory_msgs/
+MultiDOFJointTrajectory, transient local); for every odometry message it calls
+:func:`rov_control.core.sampled_data.control_batch` once and publishes ``cmd_wrench`` stamped like
+that odometry, then ``controller/error`` (dx, dv, tau) and ``controller/estimates`` (Psi^_k, the
+estimates tau_k was computed with). Time is taken from message stamps only, never from the wall
+clock, so a lockstep run is deterministic.
+
+- Reference timing: ``header.stamp`` is the start time; a zero stamp starts the trajectory at
+  the stamp of the next odometry. Before any reference the pose of the first odometry is held.
+- Live parameter changes are validated (refused with a reason); ``law`` switches live. The
+  adaptive estimates Psi^ are state: they are kept across a law switch, so switching to an
+  adaptive law starts from the current Psi^ (Psi^(0) until an adaptive law has run); setting any
+  ``psi_hat0.*`` resets Psi^ to it.
+- tau is never non-finite: a non-finite result is replaced by zero thrust with a warning.
+- A repeated odometry stamp (the lockstep plant retransmits while it waits) is answered with
+  the command already computed for it; the estimates do not advance twice.
+- Bad input (:mod:`rov_control.ros.validation`): an odometry or reference that is non-finite,
+  beyond ``max_position``/``max_velocity``, has a non-unit quaternion, a wrong frame, an
+  out-of-order stamp (or one farther than ``max_clock_skew`` from the node clock, if set), or a
+  reference without points, with non-increasing times or wrong array lengths, is rejected: a
+  throttled warning, a counter per reason on ``/diagnostics``, and the state (Psi^, reference,
+  held pose) stays as it was; a rejected odometry is answered with zero wrench.
+- tau is clipped to +-``max_thrust`` per DOF (counted), so no out-of-limit command leaves.
+- Beyond the paper, off by default (:mod:`rov_control.ros.controller_options`): the
+  safeguards of the adaptive update (``safeguards.*``) and position-only sensing
+  (``velocity_from_position_cutoff_hz``).
+- Stale odometry: none received for ``odom_timeout`` [s] (steady clock; 0: off) -> zero wrench
+  is commanded every 0.1 s, the ``odom_stale`` flag raised (ERROR) and logged once; the next
+  valid odometry clears it. A restarted plant may restart its stamps: after a stale period any
+  stamp is accepted, and a reference that started on receipt restarts with it when time went
+  backwards (lockstep); a realtime plant's wall-clock stamps just continue.
+- The time from process start to the first command published is logged once (info); numba
+  loading (or, with a cold cache, compiling) the kernels takes most of it.
+"""
+
+from __future__ import annotations
+
+if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.ros import process
+    process.install()
+
+from dataclasses import dataclass
+import struct
+import time
+from typing import Any, Mapping, Sequence
+
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from rov_control.core.config import controller_from_mapping, ControllerConfig
+from rov_control.core.laws import LAW_KEYS
+from rov_control.codec.cdr import decode_multidof_trajectory
+from rov_control.bag.errors import BagFormatError
+from rov_control.ros import controller_options
+from rov_control.ros import conversions as conv
+from rov_control.ros import diagnostics as diag
+from rov_control.ros import process
+from rov_control.ros import validation as val
+from rov_control.ros.params import declare, nested, run_node, Spec, Validated
+from rov_control.core.reference import Knots, quintic_coefficients
+from rov_control.core.sampled_data import control_batch
+from rov_sim.jit import jit
+from rov_sim.params import DOF_NAMES, PARAM_NAMES
+from rov_sim.validation import as_float, ConfigError, float_list
+
+# Table 3 of the paper: the default model of EL/NL [m, d_Q, d_L, b] per DOF.
+TABLE3 = {'mass': (266.3, 424.6, 1603.3, 98.04), 'quadratic_drag': (1173.4, 2120.9, 1766.84,
+          187.1), 'linear_drag': (0.0, 0.0, 0.0, 0.0), 'buoyancy': (-1.96, 1.73, -31.01, 0.1197)}
+REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# History of the output publishers (reliable, keep-last): a reliable reader that falls this many
+# messages behind loses the oldest. In lockstep the loop runs as fast as the CPU allows, so a
+# recorder starved of CPU for a moment lags; 10000 messages is ~3 s of a 1000 steps/s loop
+# (a history of 10 lost messages in `rov study` on a loaded machine).
+OUTPUT_DEPTH = 10000
+REFERENCE_GRACE = 10.0   # [s] of odometry without a reference before it is a warning
+
+
+@dataclass(frozen=True)
+class ControllerNodeConfig:
+    """The parsed parameters: controlled DOFs, the law configuration, period [s], frames."""
+
+    dof_names: tuple[str, ...]
+    controller: ControllerConfig
+    control_period: float
+    wait_for_reference: bool
+    body_frame: str
+    world_frame: str = 'odom_ned'
+    odom_timeout: float = 0.5
+    max_thrust: np.ndarray | None = None
+    limits: val.Limits = val.Limits()
+
+    @property
+    def slots(self) -> np.ndarray:
+        return conv.dof_slots(self.dof_names)
+
+
+def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
+    """Every parameter of the node; per-DOF defaults for the DOFs in ``dof_names``."""
+    idx = [DOF_NAMES.index(n) for n in dof_names]
+    n = len(idx)
+    specs = [
+        Spec('law', 'el', f'control law for every DOF, one of {list(LAW_KEYS)}'),
+        Spec('law_per_dof', [], "optional per-DOF override of law ('' keeps law)",
+             element=str),
+        Spec('kp', [[300.0, 400.0, 1600.0, 100.0][i] for i in idx],
+             'position gain k_p per DOF [N/m | N m/rad], > 0'),
+        Spec('kd', [[600.0, 800.0, 3200.0, 200.0][i] for i in idx],
+             'velocity gain k_d per DOF [N s/m | N m s/rad], > 0'),
+        Spec('epsilon', [0.0] * n, 'eANL cross-term eps per DOF [1/s], >= 0 (> 0 for eANL)'),
+        Spec('control_period', 0.01, 'control period T [s] of the Euler update of Psi^; must '
+             'equal the plant step', minimum=1e-6, maximum=10.0),
+        Spec('wait_for_reference', False, 'answer no odometry before a reference arrived '
+             '(lockstep: the plant waits, so the run starts on the reference)'),
+        Spec('body_frame', 'base_link_fsd', 'frame_id of cmd_wrench', read_only=True),
+        Spec('world_frame', 'odom_ned', 'expected frame_id of odom and reference',
+             read_only=True),
+        Spec('odom_timeout', 0.5, 'stale odometry: zero wrench after this long without one '
+             '[s]; 0: off', minimum=0.0, maximum=3600.0),
+        Spec('max_thrust', [1.0e5] * n, 'tau is clipped to +-max_thrust per DOF [N | N m], > 0'),
+        Spec('max_position', 1.0e4, 'odom/reference |position| above this is rejected [m]',
+             minimum=1e-3, maximum=1e9),
+        Spec('max_velocity', 50.0, 'odom/reference |velocity| above this is rejected '
+             '[m/s | rad/s]', minimum=1e-3, maximum=1e9),
+        Spec('max_clock_skew', 0.0, 'odom stamps farther than this from the node clock are '
+             'rejected [s]; 0: off (time comes from the stamps)', minimum=0.0, maximum=1e9),
+    ]
+    for name in PARAM_NAMES:
+        specs.append(Spec(f'model.{name}', [TABLE3[name][i] for i in idx],
+                          f'{name} per DOF believed by EL/NL (Table 3 units)'))
+        specs.append(Spec(f'gamma.{name}', [0.0] * n,
+                          f'adaptation gain gamma for {name} per DOF, >= 0'))
+        specs.append(Spec(f'psi_hat0.{name}', [0.0] * n,
+                          f'initial estimate of {name} per DOF (setting it resets Psi^)'))
+    return specs
+
+
+def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> ControllerNodeConfig:
+    """The node's flat parameter values -> ControllerNodeConfig; ConfigError names the key."""
+    tree = nested(values)
+    mapping: dict[str, Any] = {k: tree[k] for k in ('law', 'kp', 'kd', 'epsilon', 'gamma',
+                                                    'model', 'psi_hat0')}
+    per_dof = tree.get('law_per_dof')
+    if per_dof and any(entry != '' for entry in per_dof):
+        mapping['law_per_dof'] = list(per_dof)
+    controller = controller_from_mapping(mapping, None, len(dof_names), prefix='')
+    period = as_float(tree['control_period'], 'control_period', strictly_positive=True)
+    limits = val.Limits(
+        max_position=as_float(tree['max_position'], 'max_position', strictly_positive=True),
+        max_velocity=as_float(tree['max_velocity'], 'max_velocity', strictly_positive=True),
+        max_clock_skew=as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0))
+    return ControllerNodeConfig(
+        tuple(dof_names), controller, period, bool(tree['wait_for_reference']),
+        str(tree['body_frame']), str(tree['world_frame']),
+        as_float(tree['odom_timeout'], 'odom_timeout', minimum=0.0),
+        float_list(tree['max_thrust'], 'max_thrust', len(dof_names), strictly_positive=True),
+        limits)
+
+
+@jit
+def _hermite_at(times, coeff, first, last, t, out):
+    """[x_d, v_d, vd'] (D, 3) at time t [s]: :meth:`Knots.sample` for one time, compiled.
+
+    ``coeff`` (K-1, D, 6) are the segments' quintic coefficients from the core's
+    :func:`quintic_coefficients`; the evaluation (clamping, Horner order) is the one of
+    Knots.sample, so both give the same numbers (checked in test/test_conversions.py).
+    """
+    k = times.shape[0]
+    if t < times[0]:
+        out[:, :] = first
+        return out
+    if k == 1 or t > times[k - 1]:
+        out[:, 0] = last
+        out[:, 1] = 0.0
+        out[:, 2] = 0.0
+        return out
+    seg = np.searchsorted(times, t, side='right') - 1
+    seg = min(max(seg, 0), k - 2)
+    h = times[seg + 1] - times[seg]
+    s = min(max(t - times[seg], 0.0), h)
+    for j in range(out.shape[0]):
+        c0, c1, c2, c3, c4, c5 = (coeff[seg, j, 0], coeff[seg, j, 1], coeff[seg, j, 2],
+                                  coeff[seg, j, 3], coeff[seg, j, 4], coeff[seg, j, 5])
+        out[j, 0] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+        out[j, 1] = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
+        out[j, 2] = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
+    return out
+
+
+class ReferenceSampler:
+    """[x_d, v_d, vd'] (D, 3) at odometry stamps [ns] from Knots started at ``start_ns``.
+
+    The per-segment quintic coefficients are computed once (vectorised core call); one sample
+    then costs about a microsecond instead of ~75 us for a one-element Knots.sample.
+    """
+
+    def __init__(self, knots: Knots, start_ns: int) -> None:
+        self.knots = knots
+        self.start_ns = start_ns
+        self._times = np.ascontiguousarray(knots.times)
+        if len(knots.times) > 1:
+            h = np.diff(knots.times)[:, None]
+            p, v, a = knots.positions, knots.velocities, knots.accelerations
+            coeff = quintic_coefficients(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:])
+        else:
+            coeff = np.zeros((0, knots.n_dofs, 6))
+        self._coeff = np.ascontiguousarray(coeff)
+        self._first = np.ascontiguousarray(np.stack([knots.positions[0], knots.velocities[0],
+                                                     knots.accelerations[0]], axis=-1))
+        self._last = np.ascontiguousarray(knots.positions[-1])
+        self._out = np.zeros((knots.n_dofs, 3))
+
+    def at(self, ns: int) -> np.ndarray:
+        """The samples at stamp ``ns``; the returned array is reused by the next call."""
+        return _hermite_at(self._times, self._coeff, self._first, self._last,
+                           (ns - self.start_ns) / conv.NS_PER_S, self._out)
+
+
+class ControllerNode(Node):
+    """The controller adapter; topic names are constructor arguments (relative by default)."""
+
+    def __init__(self, *, context: Context | None = None, node_name: str = 'controller',
+                 odom_topic: str = 'odom', cmd_topic: str = 'cmd_wrench',
+                 reference_topic: str = 'reference', error_topic: str = 'controller/error',
+                 estimates_topic: str = 'controller/estimates', **kwargs: Any) -> None:
+        super().__init__(node_name, context=context, **kwargs)
+        names = self.declare_parameter(
+            'dof_names', list(DOF_NAMES), Spec('dof_names', list(DOF_NAMES),
+                                               'controlled DOFs (others get zero wrench)',
+                                               read_only=True).descriptor()).value
+        conv.dof_slots(names)
+        values = declare(self, parameter_specs(names))
+        option_values = declare(self, [Spec(*row) for row in controller_options.parameter_rows(
+            len(names))])    # safeguards, velocity from position: nodes.controller_options
+        self._params = Validated(self, values, lambda v: parse_config(v, names), self._apply)
+        cfg = self._params.config
+        n = len(names)
+        self._slots = cfg.slots
+        self._x, self._v = np.zeros((1, n)), np.zeros((1, n))
+        self._is_angle = np.array([name == 'yaw' for name in names])
+        self._psi_hat = cfg.controller.psi_hat0[None].copy()
+        self._hold: np.ndarray | None = None
+        self._sampler: ReferenceSampler | None = None
+        self._pending: Knots | None = None       # a zero-stamp reference awaiting its start
+        self._on_receipt: Knots | None = None    # the zero-stamp reference once started
+        self._last_ns = -1
+        self._prev_ns = -1                       # last accepted stamp, kept across staleness
+        self._last_odom_wall: float | None = None
+        self._first_cmd_s: float | None = None   # process start -> first command [s]
+        self._status = diag.NodeStatus(self.get_fully_qualified_name())
+        self._apply(cfg, ())
+        self._opts: controller_options.ControllerOptionState | None = None
+        self._options = Validated(
+            self, {**values, **option_values},
+            lambda v: controller_options.parse_node_options(v, n), self._apply_options)
+        self._apply_options(self._options.config, ())
+        self._warm_up()
+        self._cmd = conv.wrench_message(cfg.body_frame)
+        self._zero_cmd = conv.wrench_message(cfg.body_frame)
+        self._zeros = np.zeros(n)
+        self._error = conv.error_message(names)
+        self._estimates = conv.estimates_message(n)
+        # hot path in CDR: odometry taken raw into a reused view, outputs published as bytes
+        # (rclpy's conversion of an Odometry to Python alone costs ~50 us per message)
+        self._odom_view = conv.OdometryView()
+        self._cmd_cdr = conv.WrenchCdr(cfg.body_frame)
+        self._error_cdr = conv.ErrorCdr(names)
+        self._estimates_cdr = conv.EstimatesCdr(n)
+        self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, OUTPUT_DEPTH)
+        self._error_pub = self.create_publisher(JointState, error_topic, OUTPUT_DEPTH)
+        self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic,
+                                                    OUTPUT_DEPTH)
+        self.create_subscription(MultiDOFJointTrajectory, reference_topic, self._on_reference,
+                                 REFERENCE_QOS, raw=True)
+        self.create_subscription(Odometry, odom_topic, self._on_odom_cdr, 10, raw=True)
+        self._odom_topic, self._reference_topic = odom_topic, reference_topic
+        self._reference_wait_since: float | None = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.1, self._watchdog, clock=self._steady)
+        self.publish_status = diag.attach(self, self._status, before=self._status_values)
+        self.get_logger().info(f'controller: laws {[law.key for law in cfg.controller.laws]} '
+                               f'on {list(names)}')
+
+    def _apply(self, cfg: ControllerNodeConfig, changed: Sequence[str]) -> None:
+        """Post-set: install the batch arrays of the new configuration (Psi^ is kept)."""
+        c = cfg.controller
+        self._law, self._kp, self._kd = c.law_codes[None], c.kp[None], c.kd[None]
+        self._eps, self._gamma, self._model = c.epsilon[None], c.gamma[None], c.model[None]
+        self._period = cfg.control_period
+        self._wait = cfg.wait_for_reference
+        self._cfg = cfg
+        self._max_tau = cfg.max_thrust[None]
+        if any(name.startswith('psi_hat0.') for name in changed):
+            self._psi_hat = c.psi_hat0[None].copy()
+        if changed:
+            self.get_logger().info(f'parameters {list(changed)} applied; laws now '
+                                   f'{[law.key for law in c.laws]}')
+
+    def _apply_options(self, options: controller_options.ControllerOptions,
+                       changed: Sequence[str]) -> None:
+        """Post-set of the option parameters; Psi^(0) is projected onto the bounds at start and
+        whenever psi_hat0 is set (after :meth:`_apply` reset Psi^ to it)."""
+        self._opts = controller_options.ControllerOptionState.install(
+            self._opts, options, self._cfg.control_period, self._is_angle)
+        if self._opts is not None and (not changed or any(
+                name.startswith('psi_hat0.') for name in changed)):
+            self._psi_hat = self._opts.project(self._law, self._psi_hat)
+        changed = [name for name in changed if name in controller_options.PARAMETER_NAMES]
+        if changed:
+            self.get_logger().info(f'options {changed} applied')
+
+    def _warm_up(self) -> None:
+        """Load the compiled kernels now, not in the first control cycle (not at all if the
+        process is already asked to stop: it would end right after)."""
+        if process.stop_requested() is not None:
+            return
+        n = len(self._slots)
+        zeros = np.zeros((1, n))
+        control_batch(self._law, zeros, zeros, zeros, zeros, zeros, self._is_angle, self._kp,
+                      self._kd, self._eps, self._gamma, self._model, self._psi_hat, 0.01)
+        ReferenceSampler(Knots(np.arange(2.0), np.zeros((2, n)), np.zeros((2, n)),
+                               np.zeros((2, n))), 0).at(1)
+
+    def _on_reference(self, data: bytes) -> None:
+        """A valid new reference (raw CDR: decoded in one pass) replaces the current one."""
+        try:
+            points = decode_multidof_trajectory(data)
+        except BagFormatError as error:
+            rejection: val.Rejection | None = val.Rejection(val.DECODE, str(error))
+        else:
+            rejection = val.check_trajectory(points, world_frame=self._cfg.world_frame,
+                                             limits=self._cfg.limits)
+        if rejection is None:
+            try:
+                start, knots = conv.knots_from_points(points, self._slots)
+            except ConfigError as error:
+                rejection = val.Rejection(val.ARRAY_LENGTH, str(error))
+        if rejection is not None:
+            diag.reject(self, self._status, self._reference_topic, rejection)
+            return
+        self._status.count('reference')
+        if start == 0:
+            self._pending, self._sampler, self._on_receipt = knots, None, knots
+        else:
+            self._pending, self._sampler = None, ReferenceSampler(knots, start)
+            self._on_receipt = None
+        self.get_logger().info(f'reference: {len(knots.times)} points over '
+                               f'{knots.times[-1] - knots.times[0]:.3f} s')
+
+    def _on_odom_cdr(self, data: bytes) -> None:
+        """Serialized odometry: decoded into the reused view, then :meth:`_on_odom`."""
+        try:
+            view = self._odom_view.decode(data)
+        except (struct.error, UnicodeDecodeError) as error:
+            diag.reject(self, self._status, self._odom_topic,
+                        val.Rejection(val.DECODE, f'cannot decode: {error}'))
+            return
+        self._on_odom(view)
+
+    def _log_reference_wait(self) -> None:
+        """Odometry arrives but no reference yet (``wait_for_reference``): no command is sent.
+        Normal while a graph starts (info); a warning once it has lasted REFERENCE_GRACE s."""
+        now = time.monotonic()
+        if self._reference_wait_since is None:
+            self._reference_wait_since = now
+            self.get_logger().info(f'odometry arriving; waiting for a reference on '
+                                   f'{self.resolve_topic_name(self._reference_topic)}')
+        elif now - self._reference_wait_since > REFERENCE_GRACE:
+            self.get_logger().warn(
+                f'no reference on {self.resolve_topic_name(self._reference_topic)} after '
+                f'{now - self._reference_wait_since:.0f} s of odometry: no command is sent '
+                '(wait_for_reference is set)', throttle_duration_sec=REFERENCE_GRACE)
+
+    def _on_odom(self, msg: Odometry | conv.OdometryView) -> None:
+        ns = conv.stamp_to_ns(msg.header.stamp)
+        if ns == self._last_ns:                     # retransmission: same answer, no new step
+            self._cmd_pub.publish(self._cmd)
+            return
+        cfg = self._cfg
+        rejection = val.check_odometry(
+            msg, world_frame=cfg.world_frame, body_frame=cfg.body_frame, limits=cfg.limits,
+            last_ns=self._last_ns,
+            now_ns=self.get_clock().now().nanoseconds if cfg.limits.max_clock_skew else None)
+        if rejection is not None:
+            diag.reject(self, self._status, self._odom_topic, rejection)
+            conv.write_wrench(self._zero_cmd, ns, self._slots, self._zeros)
+            self._cmd_pub.publish(self._zero_cmd)
+            return
+        self._status.count('odom')
+        self._last_odom_wall = time.monotonic()
+        if self._status.flag('odom_stale'):
+            self._status.set_flag('odom_stale', False)
+            self.get_logger().info('odometry resumed')
+            if ns < self._prev_ns and self._on_receipt is not None:   # the plant restarted
+                self._pending, self._sampler = self._on_receipt, None
+        self._prev_ns = ns
+        if self._wait and self._sampler is None and self._pending is None:
+            self._log_reference_wait()
+            return
+        conv.read_odometry(msg, self._slots, self._x[0], self._v[0])
+        if self._opts is not None:          # position-only sensing: v <- v^ (filtered diff.)
+            self._opts.estimate_velocity(self._x, self._v)
+        if self._pending is not None:
+            self._sampler, self._pending = ReferenceSampler(self._pending, ns), None
+        if self._sampler is not None:
+            ref = self._sampler.at(ns)
+        else:
+            if self._hold is None:
+                self._hold = np.zeros((len(self._slots), 3))
+                self._hold[:, 0] = self._x[0]
+            ref = self._hold
+        tau, dx, dv, psi_next = control_batch(
+            self._law, self._x, self._v, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
+            self._is_angle, self._kp, self._kd, self._eps, self._gamma, self._model,
+            self._psi_hat, self._period)
+        if not (np.isfinite(tau).all() and np.isfinite(psi_next).all()):
+            tau[:] = 0.0
+            psi_next = self._psi_hat
+            self.get_logger().warn('non-finite state, reference or thrust: publishing zero '
+                                   'wrench', throttle_duration_sec=5.0)
+        if (np.abs(tau) > self._max_tau).any():
+            tau = np.clip(tau, -self._max_tau, self._max_tau)
+            self._status.count('tau_clipped')
+        if self._opts is not None:          # safeguards of the adaptive update
+            psi_next = self._opts.guard(self._law, self._psi_hat, psi_next,
+                                        self._cfg.controller.psi_hat0[None], tau, dx, dv,
+                                        self._eps)
+        self._last_ns = ns
+        self._status.count('cmd_wrench')
+        self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau[0]))   # plant steps
+        if self._first_cmd_s is None:
+            self._first_cmd_s = process.seconds_since_start()
+            self.get_logger().info(f'first cmd_wrench published {self._first_cmd_s:.3f} s after '
+                                   'process start')
+        self._error_pub.publish(self._error_cdr.encode(ns, dx[0], dv[0], tau[0]))
+        self._estimates_pub.publish(self._estimates_cdr.encode(self._psi_hat[0]))
+        # the same as message objects (retransmission, introspection)
+        conv.write_wrench(self._cmd, ns, self._slots, tau[0])
+        conv.write_error(self._error, ns, dx[0], dv[0], tau[0])
+        conv.write_estimates(self._estimates, self._psi_hat[0])
+        self._psi_hat = psi_next
+
+    def _watchdog(self) -> None:
+        """Stale odometry -> zero wrench (every tick while stale), flagged and logged once."""
+        timeout = self._cfg.odom_timeout
+        if timeout <= 0 or self._last_odom_wall is None:
+            return
+        age = time.monotonic() - self._last_odom_wall
+        if age <= timeout:
+            return
+        if self._status.set_flag('odom_stale', True, level=diag.ERROR,
+                                 message=f'no valid odometry for more than {timeout:g} s'):
+            self.get_logger().warn(f'no valid odometry for {age:.2f} s (odom_timeout '
+                                   f'{timeout:g} s): commanding zero wrench')
+            self._last_ns = -1                  # a restarted plant may restart its stamps
+            self.publish_status()
+        conv.write_wrench(self._zero_cmd, self.get_clock().now().nanoseconds, self._slots,
+                          self._zeros)
+        self._cmd_pub.publish(self._zero_cmd)
+        self._status.count('zero_wrench_stale')
+
+    def _status_values(self, status: diag.NodeStatus) -> None:
+        status.values['law'] = ','.join(law.key for law in self._cfg.controller.laws)
+        status.values['reference'] = ('active' if self._sampler is not None else 'pending'
+                                      if self._pending is not None else 'holding pose')
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node('controller', lambda context: ControllerNode(context=context), args)
+
+
+if __name__ == '__main__':
+    process.end(main())

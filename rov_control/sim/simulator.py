@@ -1,0 +1,119 @@
+"""The offline simulator: a batch of scenarios run as one vectorised sampled-data computation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+import numpy as np
+
+from rov_control.core.config import stack_controllers
+from rov_control.sim.kernel import run_arrays, scenario_arrays
+from rov_control.sim.scenario import Scenario, ScenarioError
+
+DIVERGENCE_LIMIT = 1.0e6
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Records (M, B, D[, 4]) at times ``t`` (M,) and metrics (B, D) per name in
+    :data:`rov_control.sim.kernel.ALL_METRICS` (plus ``final_steps``).
+
+    ``tau[k]`` is the commanded thrust of sample k and ``tau_applied[k]`` what the thrusters
+    apply at t_k (equal without a thruster model); ``psi_hat[k]`` the estimates used for tau_k.
+    """
+
+    scenarios: tuple[Scenario, ...]
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    dx: np.ndarray
+    dv: np.ndarray
+    psi_hat: np.ndarray
+    reference: np.ndarray
+    metrics: dict[str, np.ndarray]
+    tau_applied: np.ndarray
+
+    @property
+    def diverged(self) -> np.ndarray:
+        return self.metrics['diverged_at'] > 0
+
+    def rms(self, name: str, final: bool = False) -> np.ndarray:
+        key = f'final_sum_{name}2' if final else f'sum_{name}2'
+        steps = self.metrics['final_steps'] if final else self.metrics['steps']
+        return np.sqrt(self.metrics[key] / np.maximum(steps, 1))
+
+
+def check_batch(scenarios: Sequence[Scenario]) -> None:
+    """A batch shares DOFs, period, sub-steps and duration; say which run differs."""
+    if not scenarios:
+        raise ScenarioError('no scenario to run')
+    first = scenarios[0]
+    for s in scenarios[1:]:
+        for attribute in ('dof_names', 'control_period', 'plant_substeps', 'n_steps'):
+            if getattr(s, attribute) != getattr(first, attribute):
+                raise ScenarioError(f'{s.label}: {attribute} differs from {first.label}; '
+                                    'runs of one batch must share it')
+
+
+def batch_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
+    """The kernel's per-(run, DOF) arrays, contiguous float64/int64."""
+    arrays = stack_controllers([s.controller for s in scenarios])
+    plants = np.stack([s.plant.psi for s in scenarios])
+    arrays.update(mass=plants[..., 0], d_q=plants[..., 1], d_l=plants[..., 2],
+                  buoyancy=plants[..., 3],
+                  x0=np.stack([s.initial_position for s in scenarios]),
+                  v0=np.stack([s.initial_velocity for s in scenarios]))
+    return {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal references: same type and equal field arrays (dataclass == is ambiguous on arrays)."""
+    if type(a) is not type(b):
+        return False
+    fields = getattr(a, '__dataclass_fields__', None)
+    if fields is None:
+        return a == b
+    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in fields)
+
+
+def simulate(scenarios: Sequence[Scenario] | Scenario, *, record: bool = True,
+             stride: int = 1, final_window: float | None = None,
+             error_limit: float = math.inf,
+             divergence: float = DIVERGENCE_LIMIT) -> SimulationResult:
+    """Simulate every scenario over its duration as one batch of the compiled kernel.
+
+    ``final_window`` [s] defaults to the last 10%; a loop whose |x| or |v| exceeds
+    ``divergence``, or whose true position error exceeds ``error_limit``, stops and is marked
+    diverged (``metrics['diverged_at']``).
+    """
+    if isinstance(scenarios, Scenario):
+        scenarios = [scenarios]
+    scenarios = tuple(scenarios)
+    check_batch(scenarios)
+    first = scenarios[0]
+    n_steps = first.n_steps
+    period = first.control_period
+    t = np.arange(n_steps) * period
+    ref = sample_references(scenarios, t)
+    window = 0.1 * first.duration if final_window is None else final_window
+    final_steps = int(min(n_steps, max(1, round(window / period))))
+    rec, metrics = run_arrays(
+        scenario_arrays(scenarios, error_limit=error_limit), ref, first.is_angle,
+        period=period, substeps=first.plant_substeps, final_steps=final_steps,
+        divergence=divergence, record=record, stride=stride)
+    n_rec = rec['x'].shape[0]
+    return SimulationResult(scenarios, t[::stride][:n_rec], rec['x'], rec['v'], rec['tau'],
+                            rec['dx'], rec['dv'], rec['psi_hat'],
+                            ref[::stride][:n_rec] if record else ref[:0], metrics,
+                            rec['tau_applied'])
+
+
+def sample_references(scenarios: Sequence[Scenario], t: np.ndarray) -> np.ndarray:
+    """(N, R, D, 3) with R = 1 when every run shares one reference, else R = B."""
+    first = scenarios[0].reference
+    if all(s.reference is first or _same(s.reference, first) for s in scenarios):
+        return np.ascontiguousarray(first.sample(t)[:, None])
+    return np.ascontiguousarray(np.stack([s.reference.sample(t) for s in scenarios], axis=1))
