@@ -30,7 +30,7 @@ from typing import NamedTuple, TYPE_CHECKING
 
 import numpy as np
 
-from rov_control.bag.errors import BagFormatError
+from rov_control.codec.errors import BagFormatError
 
 if TYPE_CHECKING:
     from collections.abc import Sequence

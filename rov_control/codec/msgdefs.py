@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosbags.typesys.base import TypesysError
 
-from rov_control.bag.errors import BagFormatError
+from rov_control.codec.errors import BagFormatError
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore

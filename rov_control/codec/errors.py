@@ -1,0 +1,28 @@
+"""Exceptions of the bag subpackage: one base class, one subclass per kind of failure."""
+
+from __future__ import annotations
+
+
+class BagError(Exception):
+    """Base class of every error raised by :mod:`rov_control.bag`."""
+
+
+class BagExistsError(BagError, FileExistsError):
+    """The output bag directory exists and overwriting was not requested."""
+
+
+class BagFormatError(BagError, ValueError):
+    """Input is not what it claims to be: malformed MCAP, metadata, schema or CDR payload."""
+
+
+class BagWriteError(BagError):
+    """The writer was used wrongly: unknown topic, closed writer, time going backwards."""
+
+
+class BagNotFoundError(BagError, FileNotFoundError):
+    """The bag path, or the MCAP file it should contain, does not exist."""
+
+
+class BagTopicError(BagError, ValueError):
+    """The topics asked for cannot be resolved in a bag: an invalid name, none of them there,
+    or a relative name found in several namespaces (the message lists what the bag has)."""
