@@ -26,10 +26,9 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 
 import numpy as np
 
-from rov_control.sim.kernel import run_arrays, scenario_arrays
 from rov_control.core.laws import LAW_KEYS
 from rov_control.sim.scenario import _resolve, Scenario, scenarios_from_document
-from rov_control.sim.simulator import DIVERGENCE_LIMIT
+from rov_control.sim.simulator import DIVERGENCE_LIMIT, run_arrays, scenario_arrays
 from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.params import PARAM_NAMES
 from rov_sim.validation import as_float, as_int, check_keys, ConfigError, require

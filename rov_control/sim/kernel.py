@@ -27,7 +27,6 @@ controller node's path (:func:`rov_control.core.sampled_data.control_batch` foll
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -40,6 +39,8 @@ from rov_sim.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, normal_pair, strea
 from rov_sim.dynamics import hold_and_integrate
 from rov_sim.jit import jit_parallel, prange
 from rov_sim.thrusters import actuator_output, dead_band, hold_and_integrate_lag
+from rov_control.sim.kernel_types import (Controller, Disturbance, Plant, Records, Reference,
+                                          Safeguards, Sensing, Stops, Streams, Thrusters, Timing)
 
 AEL, EANL = int(Law.AEL), int(Law.EANL)
 # Columns of the per-(run, DOF) metrics array filled by simulate_kernel.
@@ -48,28 +49,29 @@ METRICS = ('sum_dx2', 'sum_dv2', 'max_abs_dx', 'max_abs_dv', 'sum_abs_tau', 'sum
            'max_abs_tau', 'diverged_at', 'steps')
 OPTION_METRICS = ('sum_abs_tau_applied', 'saturated_steps', 'sum_true_dx2', 'sum_true_dv2')
 ALL_METRICS = METRICS + OPTION_METRICS
-OPTION_ARRAYS = ('limit', 'rate_step', 'lag', 'band', 'sigma_x', 'sigma_v', 'delay',
-                 'vel_gain', 'current', 'gm_sigma', 'gm_decay', 'psi_lo', 'psi_hi',
-                 'dead_zone', 'leak', 'freeze', 'seed', 'stream', 'error_limit')
-PLANT_ARRAYS = ('law', 'kp', 'kd', 'epsilon', 'gamma', 'model', 'psi_hat0', 'mass', 'd_q',
-                'd_l', 'buoyancy', 'x0', 'v0')
 
 
 @jit_parallel
-def simulate_kernel(law, kp, kd, eps, gamma, model, psi_hat0, mass, d_q, d_l, buoyancy,
-                    x0, v0, is_angle, ref, period, substeps, stride, final_steps, divergence,
-                    limit, rate_step, lag, band, sigma_x, sigma_v, delay, vel_gain,
-                    current, gm_sigma, gm_decay, psi_lo, psi_hi, dead_zone, leak, freeze,
-                    seed, stream, error_limit,
-                    rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi, metrics):
-    """Run B x D loops for ref.shape[0] samples.
+def simulate_kernel(controller: Controller, plant: Plant, reference: Reference, timing: Timing,
+                    thrusters: Thrusters, sensing: Sensing, disturbance: Disturbance,
+                    safeguards: Safeguards, streams: Streams, stops: Stops, records: Records,
+                    metrics: np.ndarray) -> None:
+    """Run B x D loops for N = reference.samples.shape[0] samples.
 
-    Per-(run, DOF) arrays (B, D) of the laws and plant ((B, D, 4) for gamma, model, psi_hat0),
-    ``ref`` (N, R, D, 3) with R = 1 (shared) or B, and the option arrays (B, D) ((B,) for delay,
-    freeze, seed, stream; (B, D, 4) for psi_lo/hi).
-
-    metrics (B, D, len(ALL_METRICS)) is filled; records (M, B, D[, 4]) when M > 0.
+    The groups and their shapes are those of :mod:`rov_control.sim.kernel_types`. metrics
+    (B, D, len(ALL_METRICS)) is filled; the records (M, B, D[, 4]) when M > 0.
     """
+    law, kp, kd, eps, gamma, model, psi_hat0 = controller
+    mass, d_q, d_l, buoyancy, x0, v0 = plant
+    ref, is_angle = reference
+    period, substeps, stride, final_steps = timing
+    limit, rate_step, lag, band = thrusters
+    sigma_x, sigma_v, delay, vel_gain = sensing
+    current, gm_sigma, gm_decay = disturbance
+    psi_lo, psi_hi, dead_zone, leak, freeze = safeguards
+    seed, stream = streams
+    divergence, error_limit = stops
+    rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi = records
     n_b, n_d = law.shape
     n_steps = ref.shape[0]
     n_rec = rec_x.shape[0]
@@ -238,47 +240,3 @@ def simulate_kernel(law, kp, kd, eps, gamma, model, psi_hat0, mass, d_q, d_l, bu
             out[14] = n_sat
             out[15] = s_tdx2
             out[16] = s_tdv2
-
-
-def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.ndarray, *,
-               period: float, substeps: int, final_steps: int, divergence: float,
-               record: bool = False, stride: int = 1) -> tuple[dict[str, np.ndarray],
-                                                               dict[str, np.ndarray]]:
-    """Run the kernel on prepared arrays; returns (records, named metrics)."""
-    n_b, n_d = arrays['law'].shape
-    n_steps = ref.shape[0]
-    n_rec = (n_steps + stride - 1) // stride if record else 0
-    rec = {name: np.full((n_rec, n_b, n_d), np.nan)
-           for name in ('x', 'v', 'tau', 'tau_applied', 'dx', 'dv')}
-    rec['psi_hat'] = np.full((n_rec, n_b, n_d, 4), np.nan)
-    metrics = np.zeros((n_b, n_d, len(ALL_METRICS)))
-    a = {k: np.ascontiguousarray(arrays[k]) for k in PLANT_ARRAYS + OPTION_ARRAYS}
-    simulate_kernel(a['law'], a['kp'], a['kd'], a['epsilon'], a['gamma'], a['model'],
-                    a['psi_hat0'], a['mass'], a['d_q'], a['d_l'], a['buoyancy'], a['x0'],
-                    a['v0'], np.ascontiguousarray(is_angle), np.ascontiguousarray(ref), period,
-                    substeps, stride, final_steps, divergence,
-                    a['limit'], a['rate_step'], a['lag'], a['band'], a['sigma_x'], a['sigma_v'],
-                    a['delay'], a['vel_gain'], a['current'], a['gm_sigma'], a['gm_decay'],
-                    a['psi_lo'], a['psi_hi'], a['dead_zone'], a['leak'], a['freeze'],
-                    a['seed'], a['stream'], a['error_limit'],
-                    rec['x'], rec['v'], rec['tau'], rec['tau_applied'], rec['dx'], rec['dv'],
-                    rec['psi_hat'], metrics)
-    named = {name: metrics[..., c] for c, name in enumerate(ALL_METRICS)}
-    named['final_steps'] = np.minimum(named['steps'], final_steps)
-    return rec, named
-
-
-def scenario_arrays(scenarios: Sequence, *, error_limit: float = math.inf
-                    ) -> dict[str, np.ndarray]:
-    """Plant, controller and option arrays of a batch of scenarios."""
-    from rov_control.sim.options import option_arrays, ScenarioOptions
-    from rov_control.sim.simulator import batch_arrays
-
-    arrays = batch_arrays(scenarios)
-    first = scenarios[0]
-    n = len(first.dof_names)
-    options = [s.options if s.options is not None else ScenarioOptions.off(n)
-               for s in scenarios]
-    arrays.update(option_arrays(options, first.control_period))
-    arrays['error_limit'] = np.full(arrays['law'].shape, float(error_limit))
-    return arrays

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from rov_control.core.config import stack_controllers
-from rov_control.sim.kernel import run_arrays, scenario_arrays
+from rov_control.sim.kernel import ALL_METRICS, simulate_kernel
+from rov_control.sim.kernel_types import (Controller, Disturbance, Plant, Records, Reference,
+                                          Safeguards, Sensing, Stops, Streams, Thrusters, Timing)
+from rov_control.sim.options import option_arrays, ScenarioOptions
 from rov_control.sim.scenario import Scenario, ScenarioError
 
 DIVERGENCE_LIMIT = 1.0e6
@@ -67,6 +70,49 @@ def batch_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
                   x0=np.stack([s.initial_position for s in scenarios]),
                   v0=np.stack([s.initial_velocity for s in scenarios]))
     return {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+
+
+def scenario_arrays(scenarios: Sequence[Scenario], *, error_limit: float = math.inf
+                    ) -> dict[str, np.ndarray]:
+    """Plant, controller and option arrays of a batch of scenarios."""
+    arrays = batch_arrays(scenarios)
+    first = scenarios[0]
+    n = len(first.dof_names)
+    options = [s.options if s.options is not None else ScenarioOptions.off(n)
+               for s in scenarios]
+    arrays.update(option_arrays(options, first.control_period))
+    arrays['error_limit'] = np.full(arrays['law'].shape, float(error_limit))
+    return arrays
+
+
+def _group(group: Any, arrays: Mapping[str, np.ndarray]) -> Any:
+    """The kernel argument ``group`` of the dict of arrays, its fields contiguous."""
+    return group(*(np.ascontiguousarray(arrays[name]) for name in group._fields))
+
+
+def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.ndarray, *,
+               period: float, substeps: int, final_steps: int, divergence: float,
+               record: bool = False, stride: int = 1) -> tuple[dict[str, np.ndarray],
+                                                               dict[str, np.ndarray]]:
+    """Run the kernel on prepared arrays; returns (records, named metrics)."""
+    n_b, n_d = arrays['law'].shape
+    n_steps = ref.shape[0]
+    n_rec = (n_steps + stride - 1) // stride if record else 0
+    records = Records(**{name: np.full((n_rec, n_b, n_d, 4) if name == 'psi_hat'
+                                       else (n_rec, n_b, n_d), np.nan)
+                         for name in Records._fields})
+    metrics = np.zeros((n_b, n_d, len(ALL_METRICS)))
+    simulate_kernel(_group(Controller, arrays), _group(Plant, arrays),
+                    Reference(np.ascontiguousarray(ref), np.ascontiguousarray(is_angle)),
+                    Timing(period, substeps, stride, final_steps),
+                    _group(Thrusters, arrays), _group(Sensing, arrays),
+                    _group(Disturbance, arrays), _group(Safeguards, arrays),
+                    _group(Streams, arrays),
+                    Stops(divergence, np.ascontiguousarray(arrays['error_limit'])),
+                    records, metrics)
+    named = {name: metrics[..., c] for c, name in enumerate(ALL_METRICS)}
+    named['final_steps'] = np.minimum(named['steps'], final_steps)
+    return records._asdict(), named
 
 
 def _same(a: object, b: object) -> bool:
