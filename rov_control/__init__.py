@@ -1,3 +1,1 @@
 """Model-based trajectory tracking of underwater vehicles: six laws, references and tools."""
-
-DOF_NAMES = ('surge', 'sway', 'heave', 'yaw')

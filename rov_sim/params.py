@@ -24,6 +24,26 @@ PARAM_NAMES: tuple[str, ...] = ('mass', 'quadratic_drag', 'linear_drag', 'buoyan
 ANGULAR_DOFS: frozenset[str] = frozenset({'yaw'})
 
 
+def physical_to_lumped(psi: np.ndarray) -> np.ndarray:
+    """Table 2: alpha = 1/m, beta = -d_Q/m, mu = -d_L/m, nu = -b/m; (..., 4) -> (..., 4)."""
+    psi = np.asarray(psi, dtype=float)
+    m = psi[..., 0]
+    return np.stack([1.0 / m, -psi[..., 1] / m, -psi[..., 2] / m, -psi[..., 3] / m], axis=-1)
+
+
+def lumped_to_physical(phi: np.ndarray) -> np.ndarray:
+    """Invert Table 2: m = 1/alpha, d_Q = -beta/alpha, d_L = -mu/alpha, b = -nu/alpha.
+
+    (..., 4) [alpha, beta, mu, nu] -> (..., 4) [m, d_Q, d_L, b]; NaN where alpha <= 0 (no
+    physical plant has it; an identification may still produce it).
+    """
+    phi = np.asarray(phi, dtype=float)
+    alpha = phi[..., 0]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        inv = np.where(alpha > 0, 1.0 / alpha, np.nan)
+    return np.stack([inv, -phi[..., 1] * inv, -phi[..., 2] * inv, -phi[..., 3] * inv], axis=-1)
+
+
 class LumpedParameters(NamedTuple):
     """Lumped parameters Phi_i = [alpha_i, beta_i, mu_i, nu_i] of (5)-(6), Table 2."""
 
@@ -69,21 +89,18 @@ class PlantParameters:
         return np.stack(self.psi_columns(), axis=-1)
 
     def lumped(self) -> LumpedParameters:
-        """Table 2: alpha = 1/m, beta = -d_Q/m, mu = -d_L/m, nu = -b/m."""
-        inv_m = 1.0 / self.mass
-        return LumpedParameters(inv_m, -self.quadratic_drag * inv_m,
-                                -self.linear_drag * inv_m, -self.buoyancy * inv_m)
+        """Table 2 (:func:`physical_to_lumped`)."""
+        phi = physical_to_lumped(self.psi)
+        return LumpedParameters(phi[:, 0], phi[:, 1], phi[:, 2], phi[:, 3])
 
     @classmethod
     def from_lumped(cls, phi: np.ndarray,
                     dof_names: Sequence[str] = DOF_NAMES) -> PlantParameters:
-        """Invert Table 2: m = 1/alpha, d_Q = -beta/alpha, d_L = -mu/alpha, b = -nu/alpha."""
+        """Invert Table 2 (:func:`lumped_to_physical`); alpha must be > 0."""
         phi = np.asarray(phi, dtype=float)
-        alpha = phi[..., 0]
-        if np.any(alpha <= 0):
+        if np.any(phi[..., 0] <= 0):
             raise ConfigError('alpha', 'must be > 0 (alpha = 1/m)')
-        return cls(1.0 / alpha, -phi[..., 1] / alpha, -phi[..., 2] / alpha,
-                   -phi[..., 3] / alpha, tuple(dof_names))
+        return cls.from_psi(lumped_to_physical(phi), dof_names)
 
     @classmethod
     def from_psi(cls, psi: np.ndarray, dof_names: Sequence[str] = DOF_NAMES) -> PlantParameters:

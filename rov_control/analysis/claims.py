@@ -26,13 +26,12 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from rov_control.core.laws import lyapunov_adaptive
+from rov_control.core.laws import LAW_NAMES, lyapunov_adaptive
 
 PASS, FAIL, NA = 'PASS', 'FAIL', 'N/A'
 ADAPTIVE = ('ael', 'anl', 'eanl')
 MODEL_BASED = ('el', 'nl', 'ael', 'anl', 'eanl')
 MIN_WINDOWS = 3
-LAW_TITLES = {'pd': 'PD', 'el': 'EL', 'nl': 'NL', 'ael': 'AEL', 'anl': 'ANL', 'eanl': 'εANL'}
 
 
 @dataclass(frozen=True)
@@ -166,10 +165,10 @@ def _na(claim: str, dofs: Sequence[str], reason: str) -> tuple[Check, ...]:
 def _missing(ev: Evidence, laws: Sequence[str], half: bool = False) -> str | None:
     for law in laws:
         if law not in ev.runs or (half and law not in ev.half):
-            return f'{LAW_TITLES[law]} not in this study'
+            return f'{LAW_NAMES[law]} not in this study'
         if not ev.enough(law):
             run = ev.runs[law]
-            return (f'{LAW_TITLES[law]} ran {run.dx.shape[0] * run.period:g} s; needs '
+            return (f'{LAW_NAMES[law]} ran {run.dx.shape[0] * run.period:g} s; needs '
                     f'{MIN_WINDOWS} windows of {ev.window:g} s')
     return None
 
@@ -292,7 +291,7 @@ def nl_position(ev: Evidence) -> Claim:
 
 def adaptive_velocity(ev: Evidence, law: str) -> Claim:
     key = f'{law}_dv'
-    claim = Claim(key, f'{LAW_TITLES[law]}: all signals bounded and Δv → 0',
+    claim = Claim(key, f'{LAW_NAMES[law]}: all signals bounded and Δv → 0',
                   _FIGURE_SOURCE[law],
                   'Bounded: the Lyapunov function (24)/(30)/(33) never exceeds W(0) (it bounds '
                   'Δx, Δv and ΔΨ together). Δv → 0 asymptotically, which a finite run shows as: '
@@ -324,7 +323,7 @@ _FIGURE_SOURCE = {'ael': 'Sec. 3.4, Sec. 4, Fig. 4', 'anl': 'Sec. 3.5, Sec. 4, F
 
 def adaptive_estimates(ev: Evidence, law: str) -> Claim:
     key = f'{law}_psi'
-    claim = Claim(key, f'{LAW_TITLES[law]}: the estimates Ψ̂ converge to a value',
+    claim = Claim(key, f'{LAW_NAMES[law]}: the estimates Ψ̂ converge to a value',
                   _FIGURE_SOURCE[law],
                   'To *a* value, not to the true Ψ (v_d|v_d| and v_d are 98% correlated over a '
                   'sinusoid). Bounded: the parameter part of W never exceeds W(0). Converging: '
@@ -360,7 +359,7 @@ def adaptive_estimates(ev: Evidence, law: str) -> Claim:
 
 def adaptive_position_offset(ev: Evidence, law: str) -> Claim:
     key = f'{law}_dx'
-    claim = Claim(key, f'{LAW_TITLES[law]}: Δx does not go to zero', _FIGURE_SOURCE[law],
+    claim = Claim(key, f'{LAW_NAMES[law]}: Δx does not go to zero', _FIGURE_SOURCE[law],
                   'Δx settles at the offset c = (γ_b (Δx(0) − T Δv(0)/2) − Δb(0)) / (k_p + γ_b) '
                   'derived from (25)/(31) and (23)/(29): the mean Δx over the final window is '
                   'within 2% of c at T and at T/2, and the T → 0 limit '
@@ -513,5 +512,5 @@ def evaluate_claims(ev: Evidence) -> list[Claim]:
     return section4 + conclusion
 
 
-__all__ = ['ADAPTIVE', 'Check', 'Claim', 'Evidence', 'FAIL', 'LAW_TITLES', 'LawRun',
+__all__ = ['ADAPTIVE', 'Check', 'Claim', 'Evidence', 'FAIL', 'LawRun',
            'MODEL_BASED', 'NA', 'PASS', 'evaluate_claims']

@@ -19,12 +19,13 @@ from typing import Any, Callable, Sequence, TYPE_CHECKING
 
 import numpy as np
 
-from rov_control.analysis.claims import ADAPTIVE, Claim, FAIL, LAW_TITLES, NA, PASS
+from rov_control.analysis.claims import ADAPTIVE, Claim, FAIL, NA, PASS
+from rov_control.core.laws import LAW_NAMES
 from rov_sim.params import PARAM_NAMES
 
 if TYPE_CHECKING:
     from rov_control.analysis.evaluation import RunData
-    from rov_control.analysis.study import StudyResult
+    from rov_control.analysis.study_result import StudyResult
 
 UNITS = {'x': ('m', 'rad'), 'v': ('m/s', 'rad/s'), 'tau': ('N', 'N m')}
 DOF_LABEL = {'surge': 'surge (x₁)', 'sway': 'sway (x₂)', 'heave': 'heave (x₃)', 'yaw': 'yaw (x₄)'}
@@ -176,7 +177,7 @@ def _scenario_section(result: StudyResult) -> list[str]:
     if o.dofs:
         title += f' (DOFs selected: {", ".join(o.dofs)})'
     lines = [title, '',
-             f'- laws: {", ".join(LAW_TITLES[k] for k in result.scenarios)}; DOFs: '
+             f'- laws: {", ".join(LAW_NAMES[k] for k in result.scenarios)}; DOFs: '
              f'{", ".join(names)}',
              f'- duration {first.duration:g} s, control period T = {first.control_period:g} s '
              f'(zero-order hold), plant RK4 with {first.plant_substeps} sub-steps per period',
@@ -217,9 +218,9 @@ def _ranking_section(result: StudyResult) -> list[str]:
                   f'[{unit("tau", dof)}] | its mean abs τ |',
                   '|---|---|---|---|---|---|']
         for rank, (a, b) in enumerate(zip(table['tracking'], table['effort']), 1):
-            lines.append(f'| {rank} | {LAW_TITLES[a["law"]]} {_num(a["rms_dx"])} | '
+            lines.append(f'| {rank} | {LAW_NAMES[a["law"]]} {_num(a["rms_dx"])} | '
                          f'{_num(a["rms_dv"])} | {_num(a["final_rms_dx"])} | '
-                         f'{LAW_TITLES[b["law"]]} {_num(b["rms_tau"])} | '
+                         f'{LAW_NAMES[b["law"]]} {_num(b["rms_tau"])} | '
                          f'{_num(b["mean_abs_tau"])} |')
         lines.append('')
     return lines
@@ -231,11 +232,11 @@ def _comparison_section(result: StudyResult) -> list[str]:
         return ['No ROS run of this scenario to compare with: run `rov study` (without '
                 '`--offline`) for the lockstep ROS graphs.', '']
     lines = [f'Largest |ROS − offline| over every step, DOF and law: '
-             f'**{comp.max_difference:.3g}** (DESIGN.md: a lockstep run and an offline run of '
-             'the same scenario agree to 1e-9).', '',
+             f'**{comp.max_difference:.3g}** (docs/design.md: a lockstep run and an offline run '
+             'of the same scenario agree to 1e-9).', '',
              '| Law | Δx | Δv | τ | Ψ̂ | ROS bag |', '|---|---|---|---|---|---|']
     for law, row in comp.per_law.items():
-        lines.append(f'| {LAW_TITLES[law]} | ' + ' | '.join(
+        lines.append(f'| {LAW_NAMES[law]} | ' + ' | '.join(
             f'{row.get(k, float("nan")):.2e}' for k in ('dx', 'dv', 'tau', 'psi_hat'))
             + f' | `{comp.ros_bags[law]}` |')
     return lines + ['']
@@ -258,7 +259,7 @@ def _figures_section(result: StudyResult, out: Path) -> list[str]:
         lines += [f'### {DOF_LABEL.get(dof, dof)}', '']
         for path in paths:
             law = path.stem.split('_')[0]
-            lines += [f'![{LAW_TITLES[law]} {dof}]({os.path.relpath(path, out)})', '']
+            lines += [f'![{LAW_NAMES[law]} {dof}]({os.path.relpath(path, out)})', '']
     return lines
 
 
@@ -302,7 +303,7 @@ def write_report(result: StudyResult, path: Path) -> Path:
     if result.ros_runs:
         lines += ['', '| Law | ROS wall [s] | steps | steps/s |', '|---|---|---|---|']
         for law, row in result.ros_runs.items():
-            lines.append(f'| {LAW_TITLES[law]} | {row["wall_s"]:.1f} | {int(row["steps"])} | '
+            lines.append(f'| {LAW_NAMES[law]} | {row["wall_s"]:.1f} | {int(row["steps"])} | '
                          f'{row["steps_per_s"]:.0f} |')
     lines += ['', '## Figures', '',
               'The paper\'s Figures 1-6 for every DOF (PD, EL, NL: Δv and Δx; AEL, ANL, εANL: '

@@ -16,11 +16,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from rov_control.core.laws import LAW_KEYS
+from rov_control.core.laws import LAW_KEYS, LAW_TITLES
 from rov_control.analysis.robustness import FAMILIES, severity, StudyResult, TABLE_COLUMNS
 
-LAW_TITLES = {'pd': 'PD (8)', 'el': 'EL (11)', 'nl': 'NL (15)', 'ael': 'AEL (20)+(25)',
-              'anl': 'ANL (27)+(31)', 'eanl': 'eANL (27)+(34)'}
 BROKEN_SHARE = 0.05     # a law "breaks" at a level where more than 5% of its loops diverge
 
 

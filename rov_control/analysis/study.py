@@ -20,7 +20,7 @@ for the claims about the continuous-time loop), and :mod:`rov_control.analysis.r
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 import os
 from pathlib import Path
 import pickle
@@ -32,71 +32,21 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 
 import numpy as np
 
-from rov_control.analysis.claims import Claim, Evidence, evaluate_claims, LawRun
-from rov_control.analysis.evaluation import evaluate_run, load_run, RunData, RunMetrics
+from rov_control.analysis.claims import Evidence, evaluate_claims, LawRun
+from rov_control.analysis.evaluation import evaluate_run, load_run, RunData
 from rov_control.core.laws import LAW_KEYS
 from rov_control.sim.options import OPTION_KEYS
-from rov_control.core.paths import config_file
 from rov_control.sim.scenario import Scenario, ScenarioError, scenarios_from_document
 from rov_control.sim.simulator import simulate, SimulationResult
 from rov_control.core.yaml_io import load_yaml_file
+from rov_control.analysis.study_result import Comparison, StudyOptions, StudyResult
 
-DEFAULT_SCENARIO = 'scenarios/section4.yaml'
-WINDOW = 60.0
-"""Analysis window [s]: three 20 s reference periods of section4.yaml (claims.py)."""
 PER_DOF_SECTIONS = ('controller', 'reference', 'initial_state',
                     *sorted(OPTION_KEYS - {'seed'}))   # and the options beyond the paper
 
 
 class StudyError(RuntimeError):
     """The study cannot run or a run failed; the message says which and why."""
-
-
-@dataclass(frozen=True)
-class StudyOptions:
-    """What ``rov study`` runs (see the CLI for the meaning of each)."""
-
-    scenario: Path = field(default_factory=lambda: config_file(DEFAULT_SCENARIO))
-    out: Path = Path('study')
-    duration: float | None = None
-    laws: tuple[str, ...] | None = None
-    dofs: tuple[str, ...] | None = None
-    offline: bool = False
-    overwrite: bool = False
-    jobs: int = 2
-    window: float = WINDOW
-    all_topics: bool = False
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """Largest |ROS - offline| per law and quantity (dx, dv, tau, psi_hat)."""
-
-    per_law: Mapping[str, Mapping[str, float]]
-    ros_bags: Mapping[str, Path]
-
-    @property
-    def max_difference(self) -> float:
-        return max((v for row in self.per_law.values() for v in row.values()), default=0.0)
-
-
-@dataclass
-class StudyResult:
-    """Everything the report needs."""
-
-    options: StudyOptions
-    source: str                                  # 'ros' or 'offline'
-    scenarios: dict[str, Scenario]
-    runs: dict[str, RunData]
-    metrics: dict[str, RunMetrics]
-    claims: list[Claim]
-    comparison: Comparison | None
-    bags: dict[str, Path]
-    figures: list[Path] = field(default_factory=list)
-    timing: dict[str, float] = field(default_factory=dict)
-    ros_runs: dict[str, dict[str, float]] = field(default_factory=dict)
-    scenario_text: str = ''
-    cpu_s: float = 0.0                           # CPU time of the study and its processes
 
 
 class Progress:

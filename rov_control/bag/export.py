@@ -1,4 +1,4 @@
-"""Write offline simulation records as rosbag2 MCAP bags with the DESIGN.md topics.
+"""Write offline simulation records as rosbag2 MCAP bags with the docs/design.md topics.
 
 Topics, stamped in simulation time t_k = k T (ns): ``odom`` (x_k, v_k), ``cmd_wrench`` (tau_k),
 ``controller/error`` (dx_k, dv_k, tau_k) and ``controller/estimates`` (Psi^_k), exactly what the

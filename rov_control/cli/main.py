@@ -3,8 +3,10 @@ bring-up of the ROS graph (``rov run``).
 
 Each subcommand lives in ``rov_control/cli/<name>.py`` and provides ``register(subparsers)``,
 which adds its parser and sets ``func`` (``args -> int`` exit status). Errors a user can fix are
-raised as :class:`CliError` (or ``ValueError`` subclasses from parsing) and end with status 2 and
-a one-line message, never a traceback.
+the project's own error types (:data:`USER_ERRORS`: :class:`CliError`, a bad configuration, bag,
+scenario, recording, evaluation, study) and ``OSError``; they end with status 2 and a one-line
+message, never a traceback. Anything else (a ``ValueError`` of a programming error, say) is a
+bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -18,7 +20,35 @@ from typing import Sequence
 from rov_control.cli.errors import CliError
 
 SUBCOMMANDS = ('simulate', 'run', 'bag', 'replay', 'evaluate', 'identify', 'study', 'robustness')
-__all__ = ['CliError', 'main']
+USER_ERRORS: dict[str, tuple[str, ...]] = {
+    'rov_sim.validation': ('ConfigError',),
+    'rov_control.codec.errors': ('CodecError',),
+    'rov_control.bag.errors': ('BagError',),
+    'rov_control.sim.scenario': ('ScenarioError',),
+    'rov_control.ros.recording': ('RecordingError',),
+    'rov_control.analysis.evaluation.loading': ('EvaluationError',),
+    'rov_control.analysis.identification.identifier': ('IdentificationError',),
+    'rov_control.analysis.study': ('StudyError',),
+    'rov_control.analysis.study_ros': ('GraphError',),
+}
+"""Module -> the error classes of it that are the user's to fix (an input, a file, a setting)."""
+__all__ = ['CliError', 'main', 'USER_ERRORS']
+
+
+def is_user_error(error: BaseException) -> bool:
+    """True for :data:`USER_ERRORS`, ``CliError`` and ``OSError``.
+
+    Only modules already imported are looked at: an error of a module that was never loaded
+    cannot have been raised, and ``rov --help`` stays free of numpy, numba and the bag reader.
+    """
+    if isinstance(error, (CliError, OSError)):
+        return True
+    for module_name, names in USER_ERRORS.items():
+        module = sys.modules.get(module_name)
+        classes = tuple(getattr(module, name, None) for name in names) if module else ()
+        if any(isinstance(cls, type) and isinstance(error, cls) for cls in classes):
+            return True
+    return False
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,7 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:          # `rov bag info BAG | head`: the reader has gone, not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except (CliError, ValueError, OSError) as error:
+    except Exception as error:  # noqa: BLE001 - re-raised below unless it is the user's to fix
+        if not is_user_error(error):
+            raise
         message = ' '.join(str(error).split()) or type(error).__name__
         print(f'rov {args.command}: error: {message}', file=sys.stderr)
         return 2

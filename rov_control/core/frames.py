@@ -1,4 +1,4 @@
-"""DOF arrays <-> the vectors of ROS messages (DESIGN.md): pure numpy, no rclpy.
+"""DOF arrays <-> the vectors of ROS messages (docs/design.md): pure numpy, no rclpy.
 
 DOF order [surge, sway, heave, yaw]. Linear DOFs map to x, y, z of ``position``, ``linear``,
 ``force``; yaw maps to the rotation about z: a quaternion in poses, ``angular.z`` in twists and

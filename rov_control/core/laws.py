@@ -66,6 +66,14 @@ class Law(enum.IntEnum):
 
 
 LAW_KEYS: tuple[str, ...] = tuple(law.key for law in Law)
+LAW_NAMES: dict[str, str] = {'pd': 'PD', 'el': 'EL', 'nl': 'NL', 'ael': 'AEL', 'anl': 'ANL',
+                             'eanl': 'εANL'}
+"""The laws' names as the paper writes them."""
+LAW_EQUATIONS: dict[str, str] = {'pd': '(8)', 'el': '(11)', 'nl': '(15)', 'ael': '(20)+(25)',
+                                 'anl': '(27)+(31)', 'eanl': '(27)+(34)'}
+"""The equations of each law: the control law, and for the adaptive ones its update law."""
+LAW_TITLES: dict[str, str] = {key: f'{LAW_NAMES[key]} {LAW_EQUATIONS[key]}' for key in LAW_KEYS}
+"""Name and equations, the titles of figures and tables: 'PD (8)' ... 'εANL (27)+(34)'."""
 
 
 @jit

@@ -1,4 +1,4 @@
-"""The sampled-data closed loop of DESIGN.md, compiled once and shared by nodes and simulator.
+"""The sampled-data closed loop of docs/design.md, compiled once and shared by nodes and simulator.
 
 At each sample t_k = k T the controller reads (x_k, v_k) and the reference (x_d, v_d, vd')(t_k),
 forms dx, dv (9), computes tau_k with its law and the estimates Psi^_k, and advances the

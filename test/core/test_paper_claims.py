@@ -5,8 +5,8 @@ lasting error); EL and NL drive dx and dv to zero; AEL and ANL drive dv to zero 
 estimates that converge to constants, while dx does not vanish; eANL drives both to zero.
 
 The paper's simulations are continuous in time; ours are sampled data (T = 10 ms, zero-order
-hold, DESIGN.md), so "zero" can only mean "zero up to an error that vanishes with T". Every test
-therefore either compares a run at T with the same run at T/2 (a discretisation effect halves,
+hold, docs/design.md), so "zero" can only mean "zero up to an error that vanishes with T". Every
+test therefore either compares a run at T with the same run at T/2 (a discretisation effect halves,
 a property of the closed loop does not), or uses a number derived from the equations. The
 analysis window is 60 s, three reference periods, so periodic parts average out (conftest).
 """

@@ -227,7 +227,7 @@ def reference_errors(odom_stamp_ns: np.ndarray, odom_log_ns: np.ndarray, x: np.n
         trajectories: (log time ns, header stamp ns, knots) per reference message, in log order.
             A message applies from the first odometry logged at or after it until the next
             message; its knot times count from its stamp, or, for stamp 0, from the stamp of
-            that first odometry (DESIGN.md: zero means "on receipt").
+            that first odometry (docs/design.md: zero means "on receipt").
 
     """
     n = odom_stamp_ns.shape[0]

@@ -1,8 +1,8 @@
 """Tracking and effort metrics of one run, per DOF (pure numpy, no ROS).
 
 Samples are taken at times t_k (s) and the thrust tau_k is held over [t_k, t_{k+1}) (zero-order
-hold, DESIGN.md), so every time average below weights sample k by dt_k = t_{k+1} - t_k (the last
-sample by the median step). With e = dx [m | rad] or dv [m/s | rad/s]:
+hold, docs/design.md), so every time average below weights sample k by dt_k = t_{k+1} - t_k (the
+last sample by the median step). With e = dx [m | rad] or dv [m/s | rad/s]:
 
 - RMS:             sqrt(sum e_k^2 dt_k / sum dt_k)
 - max:             max_k |e_k|
@@ -22,6 +22,7 @@ from typing import Any, Sequence, TYPE_CHECKING
 
 import numpy as np
 
+from rov_control.analysis.evaluation.loading import EvaluationError
 from rov_sim.params import PARAM_NAMES
 
 if TYPE_CHECKING:
@@ -195,9 +196,9 @@ def evaluate_run(run: RunData, *, final_window: float = 60.0,
                  tau_limits: Sequence[float] | None = None) -> RunMetrics:
     """:func:`tracking_metrics` of a loaded bag, as a :class:`RunMetrics`."""
     if not final_window > 0:
-        raise ValueError(f'final window must be > 0 s, got {final_window}')
+        raise EvaluationError(f'final window must be > 0 s, got {final_window}')
     if tau_limits is not None and len(tau_limits) != len(run.dof_names):
-        raise ValueError(f'{len(tau_limits)} thrust limits for DOFs {list(run.dof_names)}')
+        raise EvaluationError(f'{len(tau_limits)} thrust limits for DOFs {list(run.dof_names)}')
     values = tracking_metrics(run.t, run.dx, run.dv, run.tau, final_window=final_window,
                               tau_limits=tau_limits, t_estimates=run.t_estimates,
                               psi_hat=run.psi_hat)

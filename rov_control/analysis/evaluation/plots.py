@@ -23,15 +23,15 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from rov_control.analysis.evaluation.loading import EvaluationError  # noqa: E402
 from rov_control.analysis.evaluation.metrics import sample_weights, weighted_rms  # noqa: E402
+from rov_control.core.laws import LAW_TITLES  # noqa: E402
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from rov_control.analysis.evaluation.loading import RunData
 
-LAW_TITLES = {'pd': 'PD (8)', 'el': 'EL (11)', 'nl': 'NL (15)', 'ael': 'AEL (20)+(25)',
-              'anl': 'ANL (27)+(31)', 'eanl': 'εANL (27)+(34)'}
 PAPER_FIGURE = {'pd': 1, 'el': 2, 'nl': 3, 'ael': 4, 'anl': 5, 'eanl': 6}
 DOF_TITLES = {'surge': 'surge x₁', 'sway': 'sway x₂', 'heave': 'heave x₃', 'yaw': 'yaw x₄'}
 ESTIMATE_LABELS = (('m̂', 'mass'), ('d̂_Q', 'quadratic drag'), ('d̂_L', 'linear drag'),
@@ -121,7 +121,7 @@ def plot_errors(run: RunData, j: int, path: str | os.PathLike[str]) -> Path:
 def plot_estimates(run: RunData, j: int, path: str | os.PathLike[str]) -> Path:
     """Figures 4-6: m̂, d̂_Q, d̂_L, b̂ (true value dashed), Δv and Δx of DOF ``j``."""
     if run.psi_hat is None:
-        raise ValueError(f'{run.label}: no estimates recorded')
+        raise EvaluationError(f'{run.label}: no estimates recorded')
     u = units(run.dof_names[j])
     fig, axes = plt.subplots(3, 2, figsize=(10.0, 7.6), sharex=True, layout='constrained')
     names = ('mass', 'quadratic_drag', 'linear_drag', 'buoyancy')

@@ -18,15 +18,16 @@ from rov_control.analysis.identification.experiment import (
 )
 from rov_control.analysis.identification.identifier import (
     adaptive_identify,
+    IdentificationError,
     IdentificationResult,
     least_squares_identify,
-    lumped_to_physical,
     model_error,
-    physical_to_lumped,
     simulate_velocity,
 )
+from rov_sim.params import lumped_to_physical, physical_to_lumped
 
-__all__ = ['Experiment', 'IdentificationData', 'IdentificationResult', 'adaptive_identify',
+__all__ = ['Experiment', 'IdentificationData', 'IdentificationError',
+           'IdentificationResult', 'adaptive_identify',
            'least_squares_identify', 'load_experiment', 'lumped_to_physical', 'model_error',
            'physical_to_lumped', 'read_identification_bag', 'run_experiment',
            'simulate_velocity', 'write_experiment_bag']

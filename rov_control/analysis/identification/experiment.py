@@ -35,6 +35,7 @@ from rov_control.core.frames import split_dofs, yaw_to_quaternion
 from rov_control.core.paths import config_dir
 from rov_control.sim.scenario import plant_from_document, plant_from_file, ScenarioError
 from rov_control.core.yaml_io import load_yaml_file
+from rov_control.analysis.identification.identifier import IdentificationError
 from rov_sim.dynamics import advance_batch
 from rov_sim.params import PlantParameters
 from rov_sim.validation import (as_float, as_int, check_keys, ConfigError, float_list,
@@ -291,8 +292,9 @@ def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
         for topic, msgtype in ((odom, ODOMETRY), (cmd_wrench, WRENCH)):
             info = reader.topics.get(topic)
             if info is None or info.msgtype != msgtype or info.count == 0:
-                raise ValueError(f'{path}: needs topic {topic} ({msgtype}) with messages '
-                                 f'(topics: {", ".join(sorted(reader.topics)) or "none"})')
+                raise IdentificationError(
+                    f'{path}: needs topic {topic} ({msgtype}) with messages '
+                    f'(topics: {", ".join(sorted(reader.topics)) or "none"})')
         metadata = dict(reader.metadata)
         names = dof_names or dof_names_from_metadata(metadata) or ('surge', 'sway', 'heave',
                                                                    'yaw')
@@ -306,12 +308,13 @@ def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
     keep = np.isfinite(tau).all(axis=1)
     stamp, v, tau = stamp[keep], v[keep], tau[keep]
     if stamp.size < 10:
-        raise ValueError(f'{path}: {stamp.size} odometry samples with a command; need >= 10')
+        raise IdentificationError(
+            f'{path}: {stamp.size} odometry samples with a command; need >= 10')
     steps = np.diff(stamp)
     period_ns = float(np.median(steps))
     if period_ns <= 0 or np.abs(steps - period_ns).max() > 0.01 * period_ns:
-        raise ValueError(f'{path}: {odom} is not uniformly sampled (steps '
-                         f'{steps.min()}..{steps.max()} ns)')
+        raise IdentificationError(f'{path}: {odom} is not uniformly sampled (steps '
+                                  f'{steps.min()}..{steps.max()} ns)')
     truth = None
     for record in ('identification', 'scenario'):
         if record in metadata:

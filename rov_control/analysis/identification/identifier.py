@@ -6,7 +6,7 @@ Per DOF i the plant is, in lumped form (5)-(6) (Table 2),
                     f   = [tau, v|v|, v, 1]                                         (6)
 
 Data: samples v_k [m/s | rad/s] at t_k = t_0 + k T and the thrust tau_k [N | N m] held over
-[t_k, t_{k+1}) (zero-order hold, DESIGN.md). Over one sample interval (6) integrates to
+[t_k, t_{k+1}) (zero-order hold, docs/design.md). Over one sample interval (6) integrates to
 
     v_{k+1} - v_k = Phi^T F_k,   F_k = int_{t_k}^{t_{k+1}} f dt
                  ~= [T tau_k, T (g_k + g_{k+1})/2, T (v_k + v_{k+1})/2, T],  g = v|v|  (*)
@@ -54,9 +54,14 @@ import numpy as np
 
 from rov_sim.dynamics import hold_and_integrate
 from rov_sim.jit import jit
-from rov_sim.params import PARAM_NAMES
+from rov_sim.params import lumped_to_physical, PARAM_NAMES
 
 LUMPED_NAMES = ('alpha', 'beta', 'mu', 'nu')
+
+
+class IdentificationError(ValueError):
+    """The data cannot identify a model: too few, non-finite or badly shaped samples, a bag
+    without the topics, a method option out of range; the message says which."""
 
 
 @dataclass(frozen=True)
@@ -96,22 +101,6 @@ class IdentificationResult:
         return {'method': self.method, 'dofs': out}
 
 
-def lumped_to_physical(phi: np.ndarray) -> np.ndarray:
-    """Invert Table 2: m = 1/alpha, d_Q = -beta/alpha, d_L = -mu/alpha, b = -nu/alpha."""
-    phi = np.asarray(phi, dtype=float)
-    alpha = phi[..., 0]
-    with np.errstate(divide='ignore', invalid='ignore'):
-        inv = np.where(alpha > 0, 1.0 / alpha, np.nan)
-    return np.stack([inv, -phi[..., 1] * inv, -phi[..., 2] * inv, -phi[..., 3] * inv], axis=-1)
-
-
-def physical_to_lumped(psi: np.ndarray) -> np.ndarray:
-    """Table 2: alpha = 1/m, beta = -d_Q/m, mu = -d_L/m, nu = -b/m."""
-    psi = np.asarray(psi, dtype=float)
-    m = psi[..., 0]
-    return np.stack([1.0 / m, -psi[..., 1] / m, -psi[..., 2] / m, -psi[..., 3] / m], axis=-1)
-
-
 def interval_regressors(tau: np.ndarray, v: np.ndarray, period: float) -> np.ndarray:
     """F_k of (*) for k = 0..N-2: (N-1, D, 4) [N s, m^2/s, m, s] (linear DOFs)."""
     tau = np.asarray(tau, dtype=float)
@@ -129,13 +118,13 @@ def _check(tau: np.ndarray, v: np.ndarray, period: float) -> tuple[np.ndarray, n
     tau = np.asarray(tau, dtype=float)
     v = np.asarray(v, dtype=float)
     if tau.shape != v.shape or tau.ndim != 2:
-        raise ValueError(f'tau {tau.shape} and v {v.shape} must both be (N, D)')
+        raise IdentificationError(f'tau {tau.shape} and v {v.shape} must both be (N, D)')
     if tau.shape[0] < 10:
-        raise ValueError(f'{tau.shape[0]} samples are too few to identify a model')
+        raise IdentificationError(f'{tau.shape[0]} samples are too few to identify a model')
     if not (np.isfinite(tau).all() and np.isfinite(v).all()):
-        raise ValueError('thrust and velocity must be finite')
+        raise IdentificationError('thrust and velocity must be finite')
     if not period > 0:
-        raise ValueError(f'sample period must be > 0 s, got {period}')
+        raise IdentificationError(f'sample period must be > 0 s, got {period}')
     return tau, v
 
 
@@ -201,9 +190,9 @@ def adaptive_identify(tau: np.ndarray, v: np.ndarray, period: float, *,
     """
     tau, v = _check(tau, v, period)
     if regressor not in ('observer', 'measured'):
-        raise ValueError(f"regressor must be 'observer' or 'measured', got {regressor!r}")
+        raise IdentificationError(f"regressor must be 'observer' or 'measured', got {regressor!r}")
     if not a > 0 or not rate > 0 or passes < 1:
-        raise ValueError('need a > 0, rate > 0 and passes >= 1')
+        raise IdentificationError('need a > 0, rate > 0 and passes >= 1')
     fk = interval_regressors(tau, v, period)
     d = v.shape[1]
     phi = np.zeros((d, 4)) if phi0 is None else np.array(phi0, dtype=float)
