@@ -84,12 +84,12 @@ def bench_cases(runs: int, duration: float, repeat: int) -> list[dict[str, Any]]
 
 
 def bench_study() -> dict[str, Any]:
-    from rov_control.analysis.robustness import load_study, Progress, run_study
+    from rov_control.analysis.robustness import load_robustness, Progress, run_robustness
 
-    cfg = load_study(SCENARIOS / 'robustness.yaml')
+    cfg = load_robustness(SCENARIOS / 'robustness.yaml')
     n_batches = sum(2 * len(v) for v in cfg.levels.values())
     wall = time.perf_counter()
-    result = run_study(cfg, progress=Progress(n_batches).step, accuracy_check=False)
+    result = run_robustness(cfg, progress=Progress(n_batches).step, accuracy_check=False)
     wall = time.perf_counter() - wall
     row = {'runs': result.total_runs, 'dof_steps': result.dof_steps, 'wall_s': wall,
            'kernel_wall_s': result.kernel_seconds, 'kernel_cpu_s': result.cpu_seconds,

@@ -44,7 +44,7 @@ TABLE_COLUMNS = ('family', 'level', 'safeguards', 'law', 'loops', 'diverged_shar
 
 
 @dataclass(frozen=True)
-class StudyConfig:
+class RobustnessConfig:
     """A parsed study file (see config/scenarios/robustness.yaml for every key)."""
 
     base: Mapping[str, Any]
@@ -60,22 +60,22 @@ class StudyConfig:
     levels: Mapping[str, tuple[float, ...]]
     guards: Mapping[str, Any] = field(default_factory=dict)
 
-    def with_(self, **changes: Any) -> StudyConfig:
+    def with_(self, **changes: Any) -> RobustnessConfig:
         values = dict(self.__dict__)
         values.update(changes)
-        return StudyConfig(**values)
+        return RobustnessConfig(**values)
 
 
-def load_study(path: str | Path) -> StudyConfig:
+def load_robustness(path: str | Path) -> RobustnessConfig:
     path = Path(path)
     doc = load_yaml_file(path)
     try:
-        return study_from_mapping(doc, base_dir=path.parent)
+        return robustness_from_mapping(doc, base_dir=path.parent)
     except ConfigError as error:
         raise ConfigError(f'{path}: {error.key}', error.reason) from None
 
 
-def study_from_mapping(doc: Mapping[str, Any], *, base_dir: Path) -> StudyConfig:
+def robustness_from_mapping(doc: Mapping[str, Any], *, base_dir: Path) -> RobustnessConfig:
     check_keys(doc, STUDY_KEYS, '')
     base_file = _resolve(str(require(doc, 'base', 'base')), base_dir)
     base = load_yaml_file(base_file)
@@ -99,7 +99,7 @@ def study_from_mapping(doc: Mapping[str, Any], *, base_dir: Path) -> StudyConfig
                 or not 0 < as_float(lo_hi[0], 'safeguards.projection_factor[0]')
                 <= as_float(lo_hi[1], 'safeguards.projection_factor[1]')):
             raise ConfigError('safeguards.projection_factor', 'must be [lo, hi], 0 < lo <= hi')
-    return StudyConfig(
+    return RobustnessConfig(
         base=base, base_dir=base_file.parent,
         duration=as_float(doc.get('duration', 300.0), 'duration', strictly_positive=True),
         plant_substeps=as_int(doc.get('plant_substeps', 1), 'plant_substeps', minimum=1),
@@ -138,7 +138,7 @@ def scales_of(scenario: Scenario) -> Scales:
     return Scales(amplitude, amplitude * 2.0 * np.pi / period, np.abs(feed).max(axis=0), psi)
 
 
-def level_document(cfg: StudyConfig, scales: Scales, family: str, level: float,
+def level_document(cfg: RobustnessConfig, scales: Scales, family: str, level: float,
                    guarded: bool) -> dict[str, Any]:
     """The scenario document of one (family, level, safeguards) batch, the six laws swept."""
     doc = copy.deepcopy(dict(cfg.base))
@@ -193,7 +193,7 @@ def guard_section(guards: Mapping[str, Any], scales: Scales, *,
     return section
 
 
-def batch(cfg: StudyConfig, scenarios: Sequence[Scenario], scales: Scales
+def batch(cfg: RobustnessConfig, scenarios: Sequence[Scenario], scales: Scales
           ) -> dict[str, np.ndarray]:
     """Kernel arrays of the six laws x ``cfg.runs`` samples (index law * runs + sample)."""
     arrays = scenario_arrays(scenarios)
@@ -209,7 +209,7 @@ def batch(cfg: StudyConfig, scenarios: Sequence[Scenario], scales: Scales
     return {k: np.ascontiguousarray(v) for k, v in out.items()}
 
 
-def initial_errors(cfg: StudyConfig, scales: Scales) -> np.ndarray:
+def initial_errors(cfg: RobustnessConfig, scales: Scales) -> np.ndarray:
     """(runs, D) random initial position offsets, sample r from the generator (seed, r)."""
     rows = [np.random.default_rng([cfg.seed, r]).standard_normal(len(scales.amplitude))
             for r in range(cfg.runs)]
@@ -217,8 +217,8 @@ def initial_errors(cfg: StudyConfig, scales: Scales) -> np.ndarray:
 
 
 @dataclass
-class StudyResult:
-    config: StudyConfig
+class RobustnessResult:
+    config: RobustnessConfig
     dof_names: tuple[str, ...]
     rows: list[dict[str, Any]]
     dof_rows: list[dict[str, Any]]
@@ -308,9 +308,9 @@ class Progress:
         self.stream.flush()
 
 
-def run_study(cfg: StudyConfig, *, families: Sequence[str] = FAMILIES,
-              progress: Callable[[str], None] | None = None,
-              accuracy_check: bool = True) -> StudyResult:
+def run_robustness(cfg: RobustnessConfig, *, families: Sequence[str] = FAMILIES,
+                   progress: Callable[[str], None] | None = None,
+                   accuracy_check: bool = True) -> RobustnessResult:
     """Run every (family, level, safeguards) batch; returns the tables."""
     plan = [(f, level, guarded) for f in families for level in cfg.levels[f]
             for guarded in (False, True)]
@@ -347,11 +347,11 @@ def run_study(cfg: StudyConfig, *, families: Sequence[str] = FAMILIES,
         if progress is not None:
             progress(f'{family} {level:g} {"on" if guarded else "off"}')
     accuracy = substep_accuracy(cfg) if accuracy_check else {}
-    return StudyResult(cfg, dof_names, rows, dof_rows, kernel_seconds, dof_steps, total_runs,
-                       accuracy, cpu_seconds)
+    return RobustnessResult(cfg, dof_names, rows, dof_rows, kernel_seconds, dof_steps,
+                            total_runs, accuracy, cpu_seconds)
 
 
-def base_scales(cfg: StudyConfig) -> Scales:
+def base_scales(cfg: RobustnessConfig) -> Scales:
     """The scales of the study's base scenario."""
     doc = copy.deepcopy(dict(cfg.base))
     doc.update(duration=cfg.duration, plant_substeps=cfg.plant_substeps)
@@ -363,7 +363,7 @@ def _reference(scenario: Scenario) -> np.ndarray:
     return np.ascontiguousarray(scenario.reference.sample(t)[:, None])
 
 
-def substep_accuracy(cfg: StudyConfig, samples: int = 4) -> dict[str, float]:
+def substep_accuracy(cfg: RobustnessConfig, samples: int = 4) -> dict[str, float]:
     """Accuracy cost of the study's RK4 sub-steps: the nominal batch (noise level 0) of the first
     ``samples`` samples at cfg.plant_substeps and at 10; the largest relative difference of the
     RMS errors, and of the final position, over laws and DOFs."""

@@ -17,7 +17,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from rov_control.core.laws import LAW_KEYS, LAW_TITLES
-from rov_control.analysis.robustness import FAMILIES, severity, StudyResult, TABLE_COLUMNS
+from rov_control.analysis.robustness import FAMILIES, severity, RobustnessResult, TABLE_COLUMNS
 
 BROKEN_SHARE = 0.05     # a law "breaks" at a level where more than 5% of its loops diverge
 
@@ -50,7 +50,7 @@ def _select(rows, family, law, guard):
     return sorted(chosen, key=lambda r: severity(family, r['level']))
 
 
-def plot(result: StudyResult, out: Path) -> list[Path]:
+def plot(result: RobustnessResult, out: Path) -> list[Path]:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -102,7 +102,7 @@ def plot(result: StudyResult, out: Path) -> list[Path]:
     return paths
 
 
-def findings(result: StudyResult) -> list[str]:
+def findings(result: RobustnessResult) -> list[str]:
     """What breaks which law, and where the safeguards help, read off the table."""
     lines = []
     nominal = {r['law']: r for r in result.rows if r['family'] == 'noise' and r['level'] == 0
@@ -153,7 +153,7 @@ def findings(result: StudyResult) -> list[str]:
     return lines
 
 
-def write_outputs(result: StudyResult, out: Path, *, notes: str = '') -> dict[str, Path]:
+def write_outputs(result: RobustnessResult, out: Path, *, notes: str = '') -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = {'table_csv': out / 'table.csv', 'per_dof_csv': out / 'table_per_dof.csv',
              'json': out / 'results.json', 'summary': out / 'summary.md'}

@@ -55,11 +55,11 @@ def parse_levels(items: list[str], defaults) -> tuple[list[str], dict[str, tuple
 
 def run(args: argparse.Namespace) -> int:
     from rov_control.cli.errors import CliError
-    from rov_control.analysis.robustness import load_study, Progress, run_study
+    from rov_control.analysis.robustness import load_robustness, Progress, run_robustness
     from rov_control.analysis.robustness_report import format_table, write_outputs
 
     path = args.study or config_dir() / 'scenarios' / 'robustness.yaml'
-    cfg = load_study(path)
+    cfg = load_robustness(path)
     changes = {}
     if args.quick:
         changes.update(runs=4, duration=60.0)
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     n_batches = sum(2 * len(cfg.levels[f]) for f in families)
     bar = Progress(n_batches)
     started = time.perf_counter()
-    result = run_study(cfg, families=families, progress=bar.step)
+    result = run_robustness(cfg, families=families, progress=bar.step)
     elapsed = time.perf_counter() - started
     print(format_table(result.rows))
     paths = write_outputs(result, args.out)

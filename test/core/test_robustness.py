@@ -26,7 +26,7 @@ import pytest
 import yaml
 
 from rov_sim.disturbance import gauss_markov_step
-from rov_control.analysis.robustness import load_study, run_study, summarise, Scales
+from rov_control.analysis.robustness import load_robustness, run_robustness, summarise, Scales
 from rov_control.sim.scenario import scenarios_from_document
 from rov_sim.sensing import normals
 from rov_control.sim.simulator import simulate
@@ -235,15 +235,15 @@ def test_compiled_and_python_kernels_agree_with_every_option_on(tmp_path) -> Non
 
 @pytest.fixture(scope='module')
 def tiny_study():
-    cfg = load_study(SCENARIOS / 'robustness.yaml')
+    cfg = load_robustness(SCENARIOS / 'robustness.yaml')
     return cfg.with_(runs=2, duration=4.0, levels={'noise': (0.0, 0.01), 'saturation': (0.8,),
                                                    'model_error': (2.0,)})
 
 
 def test_the_study_is_reproducible_from_its_seed(tiny_study) -> None:
-    first = run_study(tiny_study, accuracy_check=False)
-    again = run_study(tiny_study, accuracy_check=False)
-    other = run_study(tiny_study.with_(seed=1), accuracy_check=False)
+    first = run_robustness(tiny_study, accuracy_check=False)
+    again = run_robustness(tiny_study, accuracy_check=False)
+    other = run_robustness(tiny_study.with_(seed=1), accuracy_check=False)
     assert len(first.rows) == 4 * 2 * 6 and first.total_runs == 4 * 2 * 6 * 2
     assert json.dumps(first.rows) == json.dumps(again.rows)
     assert json.dumps(first.rows) != json.dumps(other.rows)
@@ -255,7 +255,7 @@ def test_the_study_is_reproducible_from_its_seed(tiny_study) -> None:
 def test_the_cli_writes_tables_plots_and_summary(tmp_path, tiny_study, monkeypatch) -> None:
     from rov_control.cli.main import main
     import rov_control.analysis.robustness as study
-    monkeypatch.setattr(study, 'load_study', lambda path: tiny_study)
+    monkeypatch.setattr(study, 'load_robustness', lambda path: tiny_study)
     status = main(['robustness', '--out', str(tmp_path), '--levels', 'noise=0,0.05',
                    'saturation'])
     assert status == 0
