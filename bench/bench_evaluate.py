@@ -35,7 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from rov_control.bag import BagReader, BagWriter  # noqa: E402
-from rov_control.codec import cdr  # noqa: E402
+from rov_control.codec import columns  # noqa: E402
+from rov_control.codec.batch import as_batch  # noqa: E402
 from rov_control.core.frames import split_dofs, yaw_to_quaternion  # noqa: E402
 
 DOFS = ('surge', 'sway', 'heave', 'yaw')
@@ -78,12 +79,12 @@ def generate(path: Path, duration: float, rate: float) -> tuple[int, float]:
             torque = np.zeros_like(force)
             torque[:, 2] = torque_z
             blocks = {
-                'odom': cdr.encode_odometry(stamps, 'odom_ned', 'base_link_fsd', position,
-                                            yaw_to_quaternion(yaw), linear, angular),
-                'cmd_wrench': cdr.encode_wrench(stamps, 'base_link_fsd', force, torque),
-                'controller/error': cdr.encode_joint_state(stamps, 'base_link_fsd', list(DOFS),
-                                                           dx, dv, tau),
-                'controller/estimates': cdr.encode_float64_multiarray(
+                'odom': columns.encode_odometry(stamps, 'odom_ned', 'base_link_fsd', position,
+                                                yaw_to_quaternion(yaw), linear, angular),
+                'cmd_wrench': columns.encode_wrench(stamps, 'base_link_fsd', force, torque),
+                'controller/error': columns.encode_joint_state(stamps, 'base_link_fsd', list(DOFS),
+                                                               dx, dv, tau),
+                'controller/estimates': columns.encode_float64_multiarray(
                     np.ascontiguousarray(psi)),
             }
             for topic, rows in blocks.items():
@@ -116,11 +117,11 @@ def raw_messages(path: Path, sample: int) -> dict[str, list[bytes]]:
 
 def decode_only_ours(raw: dict[str, list[bytes]]) -> tuple[int, float]:
     """The vectorised decoders alone on the same in-memory payloads; (count, s)."""
-    batches = {topic: cdr.as_batch(payloads) for topic, payloads in raw.items()}
+    batches = {topic: as_batch(payloads) for topic, payloads in raw.items()}
     start = time.perf_counter()
     count = 0
     for topic, batch in batches.items():
-        cdr.DECODERS[TOPICS[topic]](batch)
+        columns.DECODERS[TOPICS[topic]](batch)
         count += batch.offsets.shape[0]
     return count, time.perf_counter() - start
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from rov_control.codec.trajectory import knots_from_trajectory_cdr, trajectory_cdr
 from rov_control.ros import conversions as conv
 from rov_control.core.reference import Knots, Sinusoid
 from rov_sim.validation import ConfigError
@@ -128,14 +129,14 @@ def test_trajectory_cdr_matches_the_message_objects():
     r = s.sample(t)
     knots = Knots(t, r[:, :, 0].copy(), r[:, :, 1].copy(), r[:, :, 2].copy())
     slots = conv.dof_slots(['surge', 'heave', 'yaw'])
-    data = conv.trajectory_cdr(knots, slots, start_ns=5, frame_id='odom_ned')
+    data = trajectory_cdr(knots, slots, start_ns=5, frame_id='odom_ned')
     objects = conv.trajectory_from_knots(knots, slots, start_ns=5, frame_id='odom_ned')
     # the same message on the wire (the bytes may differ only in CDR padding)
     # (numpy's and libm's sin/cos/atan2 may differ in the last bit of the yaw quaternion)
     decoded = deserialize_message(data, MultiDOFJointTrajectory)
     assert len(data) == len(serialize_message(objects))
     assert len(decoded.points) == len(objects.points) and decoded.header == objects.header
-    start, back = conv.knots_from_trajectory_cdr(data, slots)
+    start, back = knots_from_trajectory_cdr(data, slots)
     expected = conv.knots_from_trajectory(objects, slots)
     assert start == 5
     for name in ('times', 'velocities', 'accelerations'):
@@ -143,4 +144,4 @@ def test_trajectory_cdr_matches_the_message_objects():
     np.testing.assert_allclose(back.positions, expected.positions, rtol=0, atol=1e-14)
     np.testing.assert_array_equal(back.positions[:, :2], knots.positions[:, :2])
     with pytest.raises(ConfigError):
-        conv.knots_from_trajectory_cdr(data[:40], slots)
+        knots_from_trajectory_cdr(data[:40], slots)

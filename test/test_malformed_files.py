@@ -39,7 +39,7 @@ import yaml
 from rov_control.ros import bringup
 from mcap.writer import CompressionType, Writer
 
-from rov_control.codec import cdr
+from rov_control.codec import columns
 from rov_control.codec.msgdefs import msgdef
 from rov_control.cli.main import main
 
@@ -91,10 +91,10 @@ def base_bag(path: Path, compression: str) -> Path:
 def _payloads(rng: np.random.Generator) -> list[bytes]:
     """Wrong payloads: another type's CDR, random bytes, a truncated right one."""
     t = np.arange(3, dtype=np.int64)
-    other = [cdr.encode_joint_state(t, 'x', ['a', 'b'], np.ones((3, 2)), np.ones((3, 2)),
-                                    np.ones((3, 2))),
-             cdr.encode_wrench(t, 'f', np.ones((3, 3)), np.ones((3, 3))),
-             cdr.encode_float64_multiarray(np.ones((3, 2, 5)))]
+    other = [columns.encode_joint_state(t, 'x', ['a', 'b'], np.ones((3, 2)), np.ones((3, 2)),
+                                        np.ones((3, 2))),
+             columns.encode_wrench(t, 'f', np.ones((3, 3)), np.ones((3, 3))),
+             columns.encode_float64_multiarray(np.ones((3, 2, 5)))]
     flat: list[bytes] = []
     for block in other:
         flat.extend(bytes(row) for row in block)

@@ -13,7 +13,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 
-from rov_control.codec.cdr import decode_multidof_trajectory, encode_multidof_trajectory
+from rov_control.codec.trajectory import (decode_multidof_trajectory, encode_multidof_trajectory,
+                                          trajectory_cdr)
 from rov_control.ros import conversions as conv
 from rov_control.ros import validation as val
 from rov_control.ros.diagnostics import NodeStatus
@@ -135,7 +136,7 @@ def test_good_trajectories_pass() -> None:
     assert check(trajectory()) is None
     assert check(trajectory([0.0])) is None                 # a setpoint
     knots = Knots(np.array([0.0, 0.5]), np.ones((2, 4)), np.zeros((2, 4)), np.zeros((2, 4)))
-    assert check(conv.trajectory_cdr(knots, ALL, frame_id=W)) is None
+    assert check(trajectory_cdr(knots, ALL, frame_id=W)) is None
 
 
 @pytest.mark.parametrize('data,reason', [

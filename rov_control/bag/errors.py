@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rov_control.codec.errors import CodecFormatError
+
 
 class BagError(Exception):
     """Base class of every error raised by :mod:`rov_control.bag`."""
@@ -11,8 +13,12 @@ class BagExistsError(BagError, FileExistsError):
     """The output bag directory exists and overwriting was not requested."""
 
 
-class BagFormatError(BagError, ValueError):
-    """Input is not what it claims to be: malformed MCAP, metadata, schema or CDR payload."""
+class BagFormatError(BagError, CodecFormatError):
+    """Input is not what it claims to be: malformed MCAP, metadata, schema or CDR payload.
+
+    A :class:`~rov_control.codec.errors.CodecFormatError` (and so a ValueError): the bag code
+    re-raises the codec's errors about payloads and schemas as this, naming the file.
+    """
 
 
 class BagWriteError(BagError):

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from rov_control.bag import qualify
-from rov_control.codec import cdr
+from rov_control.codec import columns
 from rov_control.bag.writer import BagWriter
 from rov_control.core.frames import split_dofs, yaw_to_quaternion
 from rov_control.sim.simulator import SimulationResult
@@ -46,13 +46,13 @@ def run_payloads(result: SimulationResult, b: int, *, world_frame: str = WORLD_F
     torque = np.zeros_like(force)
     torque[:, 2] = torque_z
     return {
-        'odom': (stamps, cdr.encode_odometry(stamps, world_frame, body_frame, position,
-                                             yaw_to_quaternion(yaw), linear, angular)),
-        'cmd_wrench': (stamps, cdr.encode_wrench(stamps, body_frame, force, torque)),
-        'controller/error': (stamps, cdr.encode_joint_state(
+        'odom': (stamps, columns.encode_odometry(stamps, world_frame, body_frame, position,
+                                                 yaw_to_quaternion(yaw), linear, angular)),
+        'cmd_wrench': (stamps, columns.encode_wrench(stamps, body_frame, force, torque)),
+        'controller/error': (stamps, columns.encode_joint_state(
             stamps, body_frame, list(names), result.dx[valid, b], result.dv[valid, b],
             result.tau[valid, b])),
-        'controller/estimates': (stamps, cdr.encode_float64_multiarray(
+        'controller/estimates': (stamps, columns.encode_float64_multiarray(
             result.psi_hat[valid, b])),
     }
 

@@ -25,9 +25,12 @@ import numpy as np
 import yaml
 import zstandard
 
-from rov_control.codec.cdr import CdrBatch, CdrSegments, DECODERS, gather_rows
 from rov_control.bag.errors import BagError, BagFormatError, BagNotFoundError
-from rov_control.bag.writer import custom_data_from_records, MCAP_MAGIC, ROSBAG2_RECORD
+from rov_control.bag.format import MCAP_MAGIC, ROSBAG2_RECORD
+from rov_control.bag.metadata import custom_data_from_records
+from rov_control.codec.batch import CdrBatch, CdrSegments, gather_rows
+from rov_control.codec.columns import DECODERS
+from rov_control.codec.errors import CdrFormatError
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Iterator
@@ -145,7 +148,8 @@ class TopicInfo(NamedTuple):
 
 
 class TopicArrays(NamedTuple):
-    """A decoded topic: (N,) log times in ns and the decoder's arrays (see :mod:`.cdr`)."""
+    """A decoded topic: (N,) log times in ns and the decoder's arrays (see
+    :mod:`rov_control.codec.columns`)."""
 
     log_time_ns: np.ndarray
     data: NamedTuple
@@ -738,7 +742,8 @@ class BagReader:
         return t, CdrBatch(buf, offsets, lengths)
 
     def read_topic_arrays(self, topic: str) -> TopicArrays:
-        """Decode a whole fixed-layout topic into numpy arrays (see :mod:`.cdr` decoders).
+        """Decode a whole fixed-layout topic into numpy arrays (see the decoders of
+        :mod:`rov_control.codec.columns`).
 
         Raises:
             BagError: no such topic.
@@ -771,7 +776,7 @@ class BagReader:
             t, payloads = self.read_topic_cdr(topic)
         try:
             return TopicArrays(t, decoder(payloads))
-        except BagFormatError as exc:
+        except CdrFormatError as exc:
             raise BagFormatError(f'{self.path}: {topic}: {exc}') from None
 
     def read_topics_arrays(self, topics: Iterable[str]) -> dict[str, TopicArrays]:
@@ -818,7 +823,7 @@ class BagReader:
             try:
                 out[name] = TopicArrays(t, DECODERS[self.topics[name].msgtype](
                     CdrSegments(tuple(parts[name]))))
-            except BagFormatError as exc:
+            except CdrFormatError as exc:
                 raise BagFormatError(f'{self.path}: {name}: {exc}') from None
         return out
 

@@ -15,8 +15,12 @@ from pathlib import Path
 import struct
 from typing import NamedTuple, TYPE_CHECKING
 
-from rov_control.codec import msgdefs
-from rov_control.bag.errors import BagError, BagFormatError, BagNotFoundError
+from rov_control.bag.errors import BagError, BagNotFoundError
+from rov_control.bag.format import ROSBAG2_RECORD
+from rov_control.bag.mcap_records import McapFileWriter
+from rov_control.bag.metadata import (bag_information, custom_data_from_records,
+                                      dump_bag_information, parse_qos_yaml, TopicRecord,
+                                      write_metadata_yaml)
 from rov_control.bag.reader import (
     _Body,
     _Malformed,
@@ -27,16 +31,8 @@ from rov_control.bag.reader import (
     ScanResult,
     SchemaInfo,
 )
-from rov_control.bag.writer import (
-    bag_information,
-    custom_data_from_records,
-    dump_bag_information,
-    McapFileWriter,
-    parse_qos_yaml,
-    ROSBAG2_RECORD,
-    TopicRecord,
-    write_metadata_yaml,
-)
+from rov_control.codec import msgdefs
+from rov_control.codec.errors import MsgdefError
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -89,7 +85,7 @@ def _type_hash(msgtype: str, metadata: dict[str, str]) -> str:
         return metadata['topic_type_hash']
     try:
         return msgdefs.type_hash(msgtype)
-    except BagFormatError:
+    except MsgdefError:
         return ''
 
 

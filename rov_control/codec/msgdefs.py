@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosbags.typesys.base import TypesysError
 
-from rov_control.bag.errors import BagFormatError
+from rov_control.codec.errors import MsgdefError
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -32,10 +32,10 @@ _STORE: Typestore | None = None
 
 
 def normalize_type(msgtype: str) -> str:
-    """Return ``pkg/msg/Type`` for ``pkg/msg/Type`` or ``pkg/Type``; BagFormatError otherwise."""
+    """Return ``pkg/msg/Type`` for ``pkg/msg/Type`` or ``pkg/Type``; MsgdefError otherwise."""
     match = _TYPE_RE.match(msgtype)
     if match is None:
-        raise BagFormatError(f'not a ROS 2 message type name: {msgtype!r}')
+        raise MsgdefError(f'not a ROS 2 message type name: {msgtype!r}')
     return f'{match.group(1)}/msg/{match.group(3)}'
 
 
@@ -68,7 +68,7 @@ def register_msg(msgtype: str, text: str) -> None:
     """Register the ``.msg`` text of ``msgtype`` (its dependencies must be known or findable).
 
     Raises:
-        BagFormatError: the text does not parse or a dependency cannot be found.
+        MsgdefError: the text does not parse or a dependency cannot be found.
 
     """
     msgtype = normalize_type(msgtype)
@@ -76,12 +76,12 @@ def register_msg(msgtype: str, text: str) -> None:
     try:
         types = get_types_from_msg(text, msgtype)
     except TypesysError as exc:
-        raise BagFormatError(f'cannot parse the definition of {msgtype}: {exc}') from None
+        raise MsgdefError(f'cannot parse the definition of {msgtype}: {exc}') from None
     try:
         with _LOCK:
             store.register(types)
     except TypesysError as exc:
-        raise BagFormatError(f'cannot register {msgtype}: {exc}') from None
+        raise MsgdefError(f'cannot register {msgtype}: {exc}') from None
     _resolve_dependencies(msgtype, set())
 
 
@@ -113,7 +113,7 @@ def _resolve_dependencies(msgtype: str, seen: set[str]) -> None:
 def _load_from_share(msgtype: str) -> None:
     path = _find_msg_file(msgtype)
     if path is None:
-        raise BagFormatError(
+        raise MsgdefError(
             f'unknown message type {msgtype}: not in the Jazzy typestore and no .msg file '
             'found under AMENT_PREFIX_PATH'
         )
@@ -135,14 +135,14 @@ def msgdef(msgtype: str) -> str:
         msgtype: ``pkg/msg/Type`` (``pkg/Type`` is accepted too).
 
     Raises:
-        BagFormatError: the type is unknown, naming it.
+        MsgdefError: the type is unknown, naming it.
 
     """
     msgtype = _ensure_known(msgtype)
     try:
         text, _ = typestore().generate_msgdef(msgtype, ros_version=2)
     except (TypesysError, KeyError) as exc:
-        raise BagFormatError(f'cannot generate the definition of {msgtype}: {exc}') from None
+        raise MsgdefError(f'cannot generate the definition of {msgtype}: {exc}') from None
     return text
 
 
@@ -151,11 +151,11 @@ def type_hash(msgtype: str) -> str:
     """Return the ``RIHS01_...`` type description hash of ``msgtype`` (as rosbag2 Jazzy records).
 
     Raises:
-        BagFormatError: the type is unknown, naming it.
+        MsgdefError: the type is unknown, naming it.
 
     """
     msgtype = _ensure_known(msgtype)
     try:
         return typestore().hash_rihs01(msgtype)
     except (TypesysError, KeyError) as exc:
-        raise BagFormatError(f'cannot hash the definition of {msgtype}: {exc}') from None
+        raise MsgdefError(f'cannot hash the definition of {msgtype}: {exc}') from None

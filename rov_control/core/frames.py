@@ -7,12 +7,17 @@ DOF order [surge, sway, heave, yaw]. Linear DOFs map to x, y, z of ``position``,
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
 
+from rov_sim.params import DOF_NAMES
+
 LINEAR_AXES = {'surge': 0, 'sway': 1, 'heave': 2}
 YAW = 'yaw'
+YAW_SLOT = DOF_NAMES.index(YAW)
+"""Slot (index into DOF_NAMES) of yaw."""
 
 
 def split_dofs(values: np.ndarray, dof_names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -37,6 +42,9 @@ def join_dofs(linear: np.ndarray, angular_z: np.ndarray, dof_names: Sequence[str
     return out
 
 
+# The yaw <-> quaternion formulas exist twice, once for arrays (numpy) and once for one float
+# (math, for the per-message hot paths): the same expressions, evaluated by different libraries.
+
 def yaw_to_quaternion(yaw: np.ndarray) -> np.ndarray:
     """Quaternion (x, y, z, w) of a rotation by ``yaw`` [rad] about z (down, NED)."""
     half = 0.5 * np.asarray(yaw, dtype=float)
@@ -49,3 +57,16 @@ def quaternion_to_yaw(q_xyzw: np.ndarray) -> np.ndarray:
     q = np.asarray(q_xyzw, dtype=float)
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def yaw_to_quaternion_scalar(yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by ``yaw`` [rad] about z: :func:`yaw_to_quaternion` of one
+    float."""
+    half = 0.5 * yaw
+    return 0.0, 0.0, math.sin(half), math.cos(half)
+
+
+def quaternion_to_yaw_scalar(x: float, y: float, z: float, w: float) -> float:
+    """Yaw [rad] in (-pi, pi] of a quaternion (the z rotation of its ZYX Euler angles):
+    :func:`quaternion_to_yaw` of one quaternion."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

@@ -59,8 +59,9 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.core.config import controller_from_mapping, ControllerConfig
 from rov_control.core.laws import LAW_KEYS
-from rov_control.codec.cdr import decode_multidof_trajectory
-from rov_control.bag.errors import BagFormatError
+from rov_control.codec import views
+from rov_control.codec.errors import CdrFormatError
+from rov_control.codec.trajectory import decode_multidof_trajectory, knots_from_points
 from rov_control.ros import controller_options
 from rov_control.ros import conversions as conv
 from rov_control.ros import diagnostics as diag
@@ -272,10 +273,10 @@ class ControllerNode(Node):
         self._estimates = conv.estimates_message(n)
         # hot path in CDR: odometry taken raw into a reused view, outputs published as bytes
         # (rclpy's conversion of an Odometry to Python alone costs ~50 us per message)
-        self._odom_view = conv.OdometryView()
-        self._cmd_cdr = conv.WrenchCdr(cfg.body_frame)
-        self._error_cdr = conv.ErrorCdr(names)
-        self._estimates_cdr = conv.EstimatesCdr(n)
+        self._odom_view = views.OdometryView()
+        self._cmd_cdr = views.WrenchCdr(cfg.body_frame)
+        self._error_cdr = views.ErrorCdr(names)
+        self._estimates_cdr = views.EstimatesCdr(n)
         self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, OUTPUT_DEPTH)
         self._error_pub = self.create_publisher(JointState, error_topic, OUTPUT_DEPTH)
         self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic,
@@ -335,14 +336,14 @@ class ControllerNode(Node):
         """A valid new reference (raw CDR: decoded in one pass) replaces the current one."""
         try:
             points = decode_multidof_trajectory(data)
-        except BagFormatError as error:
+        except CdrFormatError as error:
             rejection: val.Rejection | None = val.Rejection(val.DECODE, str(error))
         else:
             rejection = val.check_trajectory(points, world_frame=self._cfg.world_frame,
                                              limits=self._cfg.limits)
         if rejection is None:
             try:
-                start, knots = conv.knots_from_points(points, self._slots)
+                start, knots = knots_from_points(points, self._slots)
             except ConfigError as error:
                 rejection = val.Rejection(val.ARRAY_LENGTH, str(error))
         if rejection is not None:
@@ -381,7 +382,7 @@ class ControllerNode(Node):
                 f'{now - self._reference_wait_since:.0f} s of odometry: no command is sent '
                 '(wait_for_reference is set)', throttle_duration_sec=REFERENCE_GRACE)
 
-    def _on_odom(self, msg: Odometry | conv.OdometryView) -> None:
+    def _on_odom(self, msg: Odometry | views.OdometryView) -> None:
         ns = conv.stamp_to_ns(msg.header.stamp)
         if ns == self._last_ns:                     # retransmission: same answer, no new step
             self._cmd_pub.publish(self._cmd)

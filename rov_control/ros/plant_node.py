@@ -53,6 +53,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from rov_control.codec import views
 from rov_control.ros import conversions as conv
 from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
@@ -200,9 +201,9 @@ class PlantNode(Node):
         self._status = diag.NodeStatus(self.get_fully_qualified_name())
         # hot path in CDR: commands taken raw into a reused view, odometry and /clock published
         # as bytes (rclpy's message conversions cost more than the whole step otherwise)
-        self._cmd_view = conv.WrenchView()
-        self._odom_cdr = conv.OdometryCdr(cfg.world_frame, cfg.body_frame)
-        self._clock_cdr = conv.ClockCdr()
+        self._cmd_view = views.WrenchView()
+        self._odom_cdr = views.OdometryCdr(cfg.world_frame, cfg.body_frame)
+        self._clock_cdr = views.ClockCdr()
         self._odom_bytes = b''
         self._odom_pub = self.create_publisher(Odometry, odom_topic, 10)
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
@@ -354,7 +355,7 @@ class PlantNode(Node):
         self.get_logger().info(f'first cmd_wrench received {self._first_cmd_s:.3f} s after '
                                'process start')
 
-    def _on_cmd(self, msg: WrenchStamped | conv.WrenchView, now: int | None = None) -> None:
+    def _on_cmd(self, msg: WrenchStamped | views.WrenchView, now: int | None = None) -> None:
         """A decoded command received at the monotonic time ``now`` [ns] (default: now)."""
         now = time.monotonic_ns() if now is None else now
         self._arrived(now)

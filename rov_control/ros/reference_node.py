@@ -28,6 +28,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from rov_control.codec.trajectory import trajectory_cdr
 from rov_control.ros import conversions as conv
 from rov_control.ros import diagnostics as diag
 from rov_control.ros.controller_node import REFERENCE_QOS
@@ -127,9 +128,9 @@ class ReferenceNode(Node):
         self._publish(self._params.config, ())
 
     def _publish(self, cfg: ReferenceConfig, changed: Sequence[str]) -> None:
-        data = conv.trajectory_cdr(cfg.knots, self._slots,
-                                   start_ns=conv.seconds_to_ns(cfg.start_time),
-                                   frame_id=cfg.frame_id)
+        data = trajectory_cdr(cfg.knots, self._slots,
+                              start_ns=conv.seconds_to_ns(cfg.start_time),
+                              frame_id=cfg.frame_id)
         self._pub.publish(data)              # serialized CDR: fast for long trajectories
         self._status.count('reference')
         self._status.values['points'] = len(cfg.knots.times)

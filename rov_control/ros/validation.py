@@ -15,9 +15,10 @@ Checks:
 - ``cmd_wrench`` (geometry_msgs/WrenchStamped): six finite numbers, each |.| <= ``max_thrust``
   [N | N m] (per controlled DOF), frame = the body frame, stamp order and clock skew as above.
 - ``reference`` (trajectory_msgs/MultiDOFJointTrajectory, decoded by
-  :func:`rov_control.codec.cdr.decode_multidof_trajectory`): at least one point, one joint, per
-  point exactly one transform and at most one velocity and acceleration, finite values within
-  bounds, unit quaternions, time_from_start >= 0 and strictly increasing, frame = world frame.
+  :func:`rov_control.codec.trajectory.decode_multidof_trajectory`): at least one point, one
+  joint, per point exactly one transform and at most one velocity and acceleration, finite
+  values within bounds, unit quaternions, time_from_start >= 0 and strictly increasing, frame =
+  world frame.
 """
 
 from __future__ import annotations
@@ -159,7 +160,8 @@ def check_wrench(msg: Any, *, body_frame: str, max_thrust: Sequence[float] | flo
 
 def check_trajectory(points: Any, *, world_frame: str, limits: Limits = Limits()
                      ) -> Rejection | None:
-    """None if a decoded trajectory (:class:`rov_control.codec.cdr.TrajectoryPoints`) is usable.
+    """None if a decoded trajectory (:class:`rov_control.codec.trajectory.TrajectoryPoints`) is
+    usable.
 
     Velocities and accelerations may be absent (they read as NaN and count as zero).
     """

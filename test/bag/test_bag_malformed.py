@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rov_control.bag import BagReader, BagWriter
-from rov_control.codec import cdr
+from rov_control.codec import columns
 from rov_control.bag.errors import BagError, BagFormatError, BagNotFoundError
 
 
@@ -18,11 +18,11 @@ def _bag(path: Path) -> bytes:
         w.add_topic('/odom', 'nav_msgs/msg/Odometry')
         w.add_topic('/err', 'sensor_msgs/msg/JointState')
         w.set_metadata('scenario', {'yaml': 'a: 1\n'})
-        w.write_block('/odom', t, cdr.encode_odometry(t, 'odom_ned', 'base_link_fsd',
-                                                      np.ones((120, 3)), [[0, 0, 0, 1]],
-                                                      [[0] * 3], [[0] * 3]))
-        w.write_block('/err', t, cdr.encode_joint_state(t, '', ['a', 'b'], np.ones((120, 2)),
-                                                        np.ones((120, 2)), np.ones((120, 2))))
+        w.write_block('/odom', t, columns.encode_odometry(t, 'odom_ned', 'base_link_fsd',
+                                                          np.ones((120, 3)), [[0, 0, 0, 1]],
+                                                          [[0] * 3], [[0] * 3]))
+        w.write_block('/err', t, columns.encode_joint_state(t, '', ['a', 'b'], np.ones((120, 2)),
+                                                            np.ones((120, 2)), np.ones((120, 2))))
     return (path / f'{path.name}_0.mcap').read_bytes()
 
 

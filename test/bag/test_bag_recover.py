@@ -18,7 +18,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from rov_control.bag import BagReader, BagWriter, recover_bag
-from rov_control.codec import cdr
+from rov_control.codec import columns
 from rov_control.bag.errors import BagFormatError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -30,7 +30,7 @@ CHILD = r'''
 import sys, time
 import numpy as np
 from rov_control.bag import BagWriter
-from rov_control.codec import cdr
+from rov_control.codec import columns
 writer = BagWriter(sys.argv[1], flush_period_s=0.05, chunk_size=1 << 20)
 writer.add_topic('/odom', 'nav_msgs/msg/Odometry')
 writer.set_metadata('scenario', {'yaml': 'kill: 9\n'})
@@ -38,8 +38,8 @@ print('ready', flush=True)
 flushed = 0
 deadline = time.monotonic() + 60.0
 for i in range(10_000_000):
-    row = cdr.encode_odometry([i * 1_000_000], 'odom_ned', 'base_link_fsd', [[i, 2 * i, 3 * i]],
-                              [[0, 0, 0, 1]], [[0, 0, 0]], [[0, 0, 0]])
+    row = columns.encode_odometry([i * 1_000_000], 'odom_ned', 'base_link_fsd',
+                                  [[i, 2 * i, 3 * i]], [[0, 0, 0, 1]], [[0, 0, 0]], [[0, 0, 0]])
     writer.write('/odom', i * 1_000_000, row[0].tobytes())
     if writer.flushed_messages != flushed:
         flushed = writer.flushed_messages
@@ -110,8 +110,8 @@ def _small_chunk_bag(path: Path, n: int = 400) -> None:
         w.set_metadata('scenario', {'yaml': 'x: 1\n'})
         t = np.arange(n, dtype=np.int64) * MS
         pos = np.stack([np.arange(n), 2 * np.arange(n), 3 * np.arange(n)], 1)
-        w.write_block('/odom', t, cdr.encode_odometry(t, 'odom_ned', 'base_link_fsd', pos,
-                                                      [[0, 0, 0, 1]], [[0] * 3], [[0] * 3]))
+        w.write_block('/odom', t, columns.encode_odometry(t, 'odom_ned', 'base_link_fsd', pos,
+                                                          [[0, 0, 0, 1]], [[0] * 3], [[0] * 3]))
 
 
 def _chunks(mcap: Path) -> list[Any]:
@@ -179,10 +179,10 @@ def test_copy_of_an_open_writer_recovers_what_was_flushed(tmp_path: Path, store:
     path = tmp_path / 'open'
     writer = BagWriter(path, flush_period_s=3600.0)
     writer.add_topic('/odom', 'nav_msgs/msg/Odometry')
-    rows = cdr.encode_odometry(np.arange(300) * MS, 'odom_ned', 'base_link_fsd',
-                               np.stack([np.arange(300), 2 * np.arange(300),
-                                         3 * np.arange(300)], 1), [[0, 0, 0, 1]], [[0] * 3],
-                               [[0] * 3])
+    rows = columns.encode_odometry(np.arange(300) * MS, 'odom_ned', 'base_link_fsd',
+                                   np.stack([np.arange(300), 2 * np.arange(300),
+                                            3 * np.arange(300)], 1), [[0, 0, 0, 1]], [[0] * 3],
+                                   [[0] * 3])
     for i in range(200):
         writer.write('/odom', i * MS, rows[i].tobytes())
     writer.flush()

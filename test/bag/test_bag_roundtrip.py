@@ -14,7 +14,7 @@ from rosbags.rosbag2 import Reader as Rosbag2Reader
 import yaml
 
 from rov_control.bag import BagReader, BagWriter, qos_profile_yaml, read_bag
-from rov_control.codec import cdr
+from rov_control.codec import columns, trajectory
 from rov_control.bag.errors import BagError, BagExistsError, BagWriteError
 
 N = 2000
@@ -56,19 +56,19 @@ def _write_full_bag(path: Path, ex: dict[str, Any], **options: Any) -> None:
         w.add_topic('/rov/reference', 'trajectory_msgs/msg/MultiDOFJointTrajectory')
         w.set_metadata('scenario', {'yaml': SCENARIO})
         w.set_metadata('controller', {'kp': '[1.0, 2.0]', 'law': 'anl'})
-        w.write('/rov/reference', int(t[0]), cdr.encode_multidof_trajectory(
+        w.write('/rov/reference', int(t[0]), trajectory.encode_multidof_trajectory(
             0, 'odom_ned', ['base_link_fsd'], ex['ref'], [[0, 0, 0, 1]] * 3, ex['ref'],
             ex['ref'], ex['ref'], ex['ref'], [0, 10**9, 2 * 10**9]))
         # the simulator's path: whole topics at once ...
-        w.write_block('/rov/odom', t, cdr.encode_odometry(
+        w.write_block('/rov/odom', t, columns.encode_odometry(
             t, 'odom_ned', 'base_link_fsd', ex['position'], ex['orientation'], ex['linear'],
             ex['angular']))
-        w.write_block('/rov/controller/error', t, cdr.encode_joint_state(
+        w.write_block('/rov/controller/error', t, columns.encode_joint_state(
             t, 'base_link_fsd', NAMES, ex['dx'], ex['dv'], ex['tau']))
-        w.write_block('/rov/controller/estimates', t, cdr.encode_float64_multiarray(ex['psi']))
+        w.write_block('/rov/controller/estimates', t, columns.encode_float64_multiarray(ex['psi']))
         # ... and the recorder's path: one serialized message at a time, interleaved
-        wrench = cdr.encode_wrench(t, 'base_link_fsd', ex['force'], ex['torque'])
-        clock = cdr.encode_clock(t)
+        wrench = columns.encode_wrench(t, 'base_link_fsd', ex['force'], ex['torque'])
+        clock = columns.encode_clock(t)
         for i in range(N):
             w.write('/rov/cmd_wrench', int(t[i]), wrench[i].tobytes(), int(t[i]) - 5)
             w.write('/clock', int(t[i]), clock[i].tobytes())
@@ -227,7 +227,7 @@ def test_bag_reader_reads_arrays_messages_and_metadata(
         assert [t for _, t in stamps] == sorted(t for _, t in stamps)
         only = list(reader.messages(['/rov/reference']))
         assert len(only) == 1
-        traj = cdr.decode_multidof_trajectory(only[0][2])
+        traj = trajectory.decode_multidof_trajectory(only[0][2])
         np.testing.assert_array_equal(traj.translation, ex['ref'])
         times, batch = reader.read_topic_cdr('/rov/cmd_wrench')
         np.testing.assert_array_equal(times, ex['t'])
@@ -264,8 +264,8 @@ def test_every_compression_is_readable_by_both_readers(
 ) -> None:
     path = tmp_path / f'c_{compression}'
     t = np.arange(500, dtype=np.int64) * DT
-    rows = cdr.encode_wrench(t, 'base_link_fsd', np.ones((500, 3)) * t[:, None],
-                             np.zeros((500, 3)))
+    rows = columns.encode_wrench(t, 'base_link_fsd', np.ones((500, 3)) * t[:, None],
+                                 np.zeros((500, 3)))
     with BagWriter(path, compression=compression, chunk_size=8192) as w:  # type: ignore
         w.add_topic('/w', 'geometry_msgs/msg/WrenchStamped')
         w.write_block('/w', t, rows)
@@ -288,14 +288,14 @@ def test_existing_path_is_refused_unless_overwrite(tmp_path: Path) -> None:
     path = tmp_path / 'bag'
     with BagWriter(path) as w:
         w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
-        w.write('/clock', 1, cdr.encode_clock([1])[0].tobytes())
+        w.write('/clock', 1, columns.encode_clock([1])[0].tobytes())
     with pytest.raises(BagExistsError):
         BagWriter(path)
     with BagReader(path) as reader:
         assert reader.topics['/clock'].count == 1
     with BagWriter(path, overwrite=True) as w:
         w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
-        w.write_block('/clock', [5, 6], cdr.encode_clock([5, 6]))
+        w.write_block('/clock', [5, 6], columns.encode_clock([5, 6]))
     assert sorted(p.name for p in path.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
     with BagReader(path) as reader:
         assert reader.topics['/clock'].count == 2 and reader.start_ns == 5
@@ -309,11 +309,11 @@ def test_writer_refuses_misuse(tmp_path: Path) -> None:
         w.add_topic('/c', 'nav_msgs/msg/Odometry')
     with pytest.raises(BagWriteError, match='unknown topic'):
         w.write('/d', 1, b'\x00\x01\x00\x00')
-    w.write('/c', 10, cdr.encode_clock([10])[0].tobytes())
+    w.write('/c', 10, columns.encode_clock([10])[0].tobytes())
     with pytest.raises(BagWriteError, match='before'):
-        w.write('/c', 9, cdr.encode_clock([9])[0].tobytes())
+        w.write('/c', 9, columns.encode_clock([9])[0].tobytes())
     with pytest.raises(BagWriteError, match='non-decreasing'):
-        w.write_block('/c', [12, 11], cdr.encode_clock([12, 11]))
+        w.write_block('/c', [12, 11], columns.encode_clock([12, 11]))
     with pytest.raises(BagWriteError, match='reserved'):
         w.set_metadata('rosbag2', {})
     with pytest.raises(ValueError, match='str'):
@@ -323,7 +323,7 @@ def test_writer_refuses_misuse(tmp_path: Path) -> None:
     w.close()
     w.close()
     with pytest.raises(BagWriteError, match='closed'):
-        w.write('/c', 11, cdr.encode_clock([11])[0].tobytes())
+        w.write('/c', 11, columns.encode_clock([11])[0].tobytes())
     with BagReader(tmp_path / 'misuse') as reader:
         assert reader.topics == {'/c': ('rosgraph_msgs/msg/Clock', 1)}
 
@@ -331,7 +331,7 @@ def test_writer_refuses_misuse(tmp_path: Path) -> None:
 def test_variable_length_block_and_context_exit_on_error(tmp_path: Path, store: Any) -> None:
     path = tmp_path / 'var'
     frames = ['a', 'odom_ned', '', 'abcdefgh']
-    rows = [cdr.encode_wrench([i], f, [[i, 0, 0]], [[0, 0, 0]])[0].tobytes()
+    rows = [columns.encode_wrench([i], f, [[i, 0, 0]], [[0, 0, 0]])[0].tobytes()
             for i, f in enumerate(frames)]
     with pytest.raises(RuntimeError, match='boom'):
         with BagWriter(path) as w:
@@ -351,7 +351,7 @@ def test_an_open_writer_holds_little_memory_per_chunk(tmp_path: Path, store: Any
     memory grows by over hours: at 2 chunks/s, 7,200 chunks an hour. It stays serialised."""
     import tracemalloc
     t = np.arange(4000, dtype=np.int64) * DT
-    rows = cdr.encode_wrench(t, 'base_link_fsd', np.ones((4000, 3)), np.zeros((4000, 3)))
+    rows = columns.encode_wrench(t, 'base_link_fsd', np.ones((4000, 3)), np.zeros((4000, 3)))
     path = tmp_path / 'many_chunks'
     with BagWriter(path, compression='none', chunk_size=1) as w:
         w.add_topic('/w', 'geometry_msgs/msg/WrenchStamped')

@@ -14,7 +14,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
 from rov_control.bag import BagWriter, qualify
-from rov_control.codec import cdr
+from rov_control.codec import columns, trajectory
 from rov_control.bag.export import run_payloads, TOPICS
 from rov_control.core.frames import split_dofs, yaw_to_quaternion
 from rov_control.sim.simulator import SimulationResult
@@ -68,7 +68,7 @@ def reference_knots(times: np.ndarray, samples: np.ndarray, dof_names: tuple[str
     ang_v[:, 2] = yaw_rate
     ang_a = np.zeros_like(acc)
     ang_a[:, 2] = yaw_acc
-    return cdr.encode_multidof_trajectory(
+    return trajectory.encode_multidof_trajectory(
         0, 'odom_ned', ['base_link_fsd'], pos, yaw_to_quaternion(yaw), vel, ang_v, acc, ang_a,
         np.round(times * 1e9).astype(np.int64))
 
@@ -138,5 +138,5 @@ def closed_loop_topics(result: SimulationResult, b: int, namespace: str = '/'
     stamps = payloads['odom'][0]
     out[qualify('reference', namespace)] = (TRAJECTORY, stamps[:1],
                                             [reference_payload(result, b)])
-    out['/clock'] = ('rosgraph_msgs/msg/Clock', stamps, cdr.encode_clock(stamps))
+    out['/clock'] = ('rosgraph_msgs/msg/Clock', stamps, columns.encode_clock(stamps))
     return out

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from rov_control.bag import BagWriter
-from rov_control.codec import cdr
+from rov_control.codec import columns
 from rov_control.analysis.evaluation import evaluate_run, load_run, tracking_metrics
 from rov_control.analysis.evaluation.metrics import drift_rate, sample_weights
 
@@ -63,9 +63,9 @@ def test_synthetic_bag_with_known_error(tmp_path: Path) -> None:
     with BagWriter(tmp_path / 'synthetic') as writer:
         writer.add_topic('controller/error', 'sensor_msgs/msg/JointState')
         writer.add_topic('controller/estimates', 'std_msgs/msg/Float64MultiArray')
-        writer.write_block('controller/error', stamps, cdr.encode_joint_state(
+        writer.write_block('controller/error', stamps, columns.encode_joint_state(
             stamps, 'base_link_fsd', ['surge', 'yaw'], dx, dv, tau))
-        writer.write_block('controller/estimates', stamps, cdr.encode_float64_multiarray(psi))
+        writer.write_block('controller/estimates', stamps, columns.encode_float64_multiarray(psi))
     run = load_run(tmp_path / 'synthetic')
     assert run.dof_names == ('surge', 'yaw') and run.source == 'controller/error'
     assert run.t[0] == 0.0 and run.start_ns == 5_000_000_000

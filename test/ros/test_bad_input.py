@@ -18,7 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 import harness
-from rov_control.codec.cdr import encode_multidof_trajectory
+from rov_control.codec.trajectory import encode_multidof_trajectory
 from rov_control.ros import conversions as conv
 from rov_control.ros.controller_node import REFERENCE_QOS
 

@@ -1,16 +1,13 @@
-"""Schema text and type hashes, and the subpackage's independence from rclpy."""
+"""Schema text and type hashes of the message definitions (:mod:`rov_control.codec.msgdefs`)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-import subprocess
-import sys
 from typing import Any
 
 import pytest
 
-from rov_control.bag import msgdef, register_msg, type_hash
-from rov_control.bag.errors import BagFormatError
+from rov_control.codec.errors import MsgdefError
+from rov_control.codec.msgdefs import msgdef, register_msg, type_hash
 
 SEPARATOR = '=' * 80
 
@@ -45,9 +42,9 @@ def test_type_hash_is_rihs01() -> None:
 
 
 def test_unknown_type_is_named() -> None:
-    with pytest.raises(BagFormatError, match='nope_msgs/msg/Missing'):
+    with pytest.raises(MsgdefError, match='nope_msgs/msg/Missing'):
         msgdef('nope_msgs/msg/Missing')
-    with pytest.raises(BagFormatError, match='not a ROS 2 message type'):
+    with pytest.raises(MsgdefError, match='not a ROS 2 message type'):
         msgdef('no slash')
 
 
@@ -56,13 +53,3 @@ def test_registered_type_gets_a_schema() -> None:
     text = msgdef('rov_test_msgs/msg/Sample')
     assert text.startswith('geometry_msgs/Point p\nstring label')
     assert f'{SEPARATOR}\nMSG: geometry_msgs/Point\n' in text
-
-
-def test_bag_subpackage_does_not_import_rclpy() -> None:
-    code = ('import sys, rov_control.bag\n'
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'rosidl_runtime_py', 'nav_msgs', 'geometry_msgs', 'std_msgs'))\n"
-            'print(bad)\n')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         check=True, cwd=Path(__file__).resolve().parents[2])
-    assert out.stdout.strip() == '[]', out.stdout

@@ -8,8 +8,9 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
-from rov_control.codec import cdr
-from rov_control.bag.errors import BagFormatError
+from rov_control.codec import columns, trajectory
+from rov_control.codec.batch import CdrBatch
+from rov_control.codec.errors import CdrFormatError
 
 NAMES = ['surge', 'sway', 'heave', 'yaw']
 TOL = dict(rtol=0, atol=0)
@@ -48,7 +49,7 @@ def test_odometry_rows_decode_identically_elsewhere(
     rng = np.random.default_rng(k)
     values = _random_odometry(rng, 6)
     child = _frame((k * 3) % 10)
-    rows = cdr.encode_odometry(frame_id=_frame(k), child_frame_id=child, **values)
+    rows = columns.encode_odometry(frame_id=_frame(k), child_frame_id=child, **values)
     assert rows.dtype == np.uint8 and rows.shape[0] == 6
     for i, row in enumerate(rows):
         for msg in (store.deserialize_cdr(row.tobytes(), 'nav_msgs/msg/Odometry'),
@@ -78,7 +79,7 @@ def test_wrench_rows_decode_identically_elsewhere(
     rng = np.random.default_rng(100 + k)
     stamps = rng.integers(0, 10**15, 5)
     force, torque = rng.normal(size=(2, 5, 3))
-    rows = cdr.encode_wrench(stamps, _frame(k), force, torque)
+    rows = columns.encode_wrench(stamps, _frame(k), force, torque)
     for i, row in enumerate(rows):
         raw = row.tobytes()
         assert bytes(store.serialize_cdr(
@@ -99,7 +100,7 @@ def test_joint_state_rows_decode_identically_elsewhere(
     d = len(names)
     stamps = rng.integers(0, 10**15, 4)
     pos, vel, eff = rng.normal(size=(3, 4, d))
-    rows = cdr.encode_joint_state(stamps, _frame(k), names, pos, vel, eff)
+    rows = columns.encode_joint_state(stamps, _frame(k), names, pos, vel, eff)
     for i, row in enumerate(rows):
         raw = row.tobytes()
         ros = store.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
@@ -110,7 +111,7 @@ def test_joint_state_rows_decode_identically_elsewhere(
             np.testing.assert_allclose(np.asarray(msg.position, float), pos[i], **TOL)
             np.testing.assert_allclose(np.asarray(msg.velocity, float), vel[i], **TOL)
             np.testing.assert_allclose(np.asarray(msg.effort, float), eff[i], **TOL)
-    decoded = cdr.decode_joint_state(rows)
+    decoded = columns.decode_joint_state(rows)
     assert decoded.name.shape == (4, d) and (d == 0 or (decoded.name == names).all())
     np.testing.assert_array_equal(decoded.position, pos)
 
@@ -122,7 +123,7 @@ def test_multiarray_rows_decode_identically_elsewhere(
     mcap_decode: Callable[[str, bytes], Any],
 ) -> None:
     data = np.random.default_rng(7).normal(size=(5, *shape))
-    rows = cdr.encode_float64_multiarray(data, labels)
+    rows = columns.encode_float64_multiarray(data, labels)
     r, c = shape
     for i, row in enumerate(rows):
         raw = row.tobytes()
@@ -133,7 +134,7 @@ def test_multiarray_rows_decode_identically_elsewhere(
             assert dims == [(labels[0], r, r * c), (labels[1], c, c)]
             assert msg.layout.data_offset == 0
             np.testing.assert_allclose(np.asarray(msg.data, float), data[i].reshape(-1), **TOL)
-    decoded = cdr.decode_float64_multiarray(rows)
+    decoded = columns.decode_float64_multiarray(rows)
     assert decoded.labels == labels and decoded.sizes == shape
     np.testing.assert_array_equal(decoded.data, data)
 
@@ -142,13 +143,13 @@ def test_clock_rows_decode_identically_elsewhere(
     store: Any, mcap_decode: Callable[[str, bytes], Any]
 ) -> None:
     stamps = np.array([0, 1, 10**9 - 1, 10**9, -1, -(10**9) - 5, (2**31 - 1) * 10**9])
-    rows = cdr.encode_clock(stamps)
+    rows = columns.encode_clock(stamps)
     for i, row in enumerate(rows):
         for msg in (store.deserialize_cdr(row.tobytes(), 'rosgraph_msgs/msg/Clock'),
                     mcap_decode('rosgraph_msgs/msg/Clock', row.tobytes())):
             assert _stamp(msg.clock) == stamps[i]
             assert 0 <= msg.clock.nanosec < 10**9
-    np.testing.assert_array_equal(cdr.decode_clock(rows).stamp_ns, stamps)
+    np.testing.assert_array_equal(columns.decode_clock(rows).stamp_ns, stamps)
 
 
 def test_trajectory_encoding_decodes_identically_elsewhere(
@@ -159,8 +160,8 @@ def test_trajectory_encoding_decodes_identically_elsewhere(
     cols = rng.normal(size=(5, p, 3))
     rot = rng.normal(size=(p, 4))
     tfs = np.arange(p) * 250_000_000
-    raw = cdr.encode_multidof_trajectory(12345, 'odom_ned', ['base_link_fsd'], cols[0], rot,
-                                         cols[1], cols[2], cols[3], cols[4], tfs)
+    raw = trajectory.encode_multidof_trajectory(12345, 'odom_ned', ['base_link_fsd'], cols[0], rot,
+                                                cols[1], cols[2], cols[3], cols[4], tfs)
     typ = 'trajectory_msgs/msg/MultiDOFJointTrajectory'
     ros = store.deserialize_cdr(raw, typ)
     assert bytes(store.serialize_cdr(ros, typ)) == raw
@@ -177,7 +178,7 @@ def test_trajectory_encoding_decodes_identically_elsewhere(
             np.testing.assert_allclose(_xyz(point.accelerations[0].linear), cols[3][i], **TOL)
             np.testing.assert_allclose(_xyz(point.accelerations[0].angular), cols[4][i], **TOL)
             assert _stamp(point.time_from_start) == tfs[i]
-    back = cdr.decode_multidof_trajectory(raw)
+    back = trajectory.decode_multidof_trajectory(raw)
     assert back.stamp_ns == 12345 and back.joint_names == ('base_link_fsd',)
     np.testing.assert_array_equal(back.translation, cols[0])
     np.testing.assert_array_equal(back.rotation_xyzw, rot)
@@ -219,7 +220,7 @@ def test_odometry_decoder_reads_rosbags_serialization(store: Any) -> None:
             twist=ty['geometry_msgs/msg/TwistWithCovariance'](
                 twist=twist, covariance=cov[i, 1]))
         payloads.append(bytes(store.serialize_cdr(msg, 'nav_msgs/msg/Odometry')))
-    out = cdr.decode_odometry(payloads)
+    out = columns.decode_odometry(payloads)
     np.testing.assert_array_equal(out.stamp_ns, values['stamp_ns'])
     assert out.frame_id.tolist() == frames and out.child_frame_id.tolist() == children
     for key in ('position', 'orientation_xyzw', 'linear', 'angular'):
@@ -240,7 +241,7 @@ def test_wrench_decoder_reads_rosbags_serialization(store: Any) -> None:
         wrench=ty['geometry_msgs/msg/Wrench'](force=_vec(store, force[i]),
                                               torque=_vec(store, torque[i]))),
         'geometry_msgs/msg/WrenchStamped')) for i in range(n)]
-    out = cdr.decode_wrench(payloads)
+    out = columns.decode_wrench(payloads)
     np.testing.assert_array_equal(out.stamp_ns, stamps)
     assert out.frame_id.tolist() == frames
     np.testing.assert_array_equal(out.force, force)
@@ -264,7 +265,7 @@ def test_joint_state_decoder_reads_rosbags_serialization(store: Any) -> None:
             header=_header(store, int(stamps[i]), frames[i]), name=names[i],
             position=seqs[0], velocity=seqs[1], effort=seqs[2]),
             'sensor_msgs/msg/JointState')))
-    out = cdr.decode_joint_state(payloads)
+    out = columns.decode_joint_state(payloads)
     np.testing.assert_array_equal(out.stamp_ns, stamps)
     assert out.frame_id.tolist() == frames
     assert out.name.tolist() == names
@@ -287,10 +288,10 @@ def test_multiarray_decoder_reads_rosbags_serialization(store: Any) -> None:
         return bytes(store.serialize_cdr(ty['std_msgs/msg/Float64MultiArray'](
             layout=layout, data=values.reshape(-1)), 'std_msgs/msg/Float64MultiArray'))
 
-    out = cdr.decode_float64_multiarray([message(x, ('dof', 'param')) for x in data])
+    out = columns.decode_float64_multiarray([message(x, ('dof', 'param')) for x in data])
     assert out.labels == ('dof', 'param') and out.sizes == (4, 4)
     np.testing.assert_array_equal(out.data, data)
-    mixed = cdr.decode_float64_multiarray(
+    mixed = columns.decode_float64_multiarray(
         [message(x, ('dof', 'param') if i % 2 else ('a', 'b')) for i, x in enumerate(data)])
     assert mixed.labels == () and mixed.sizes == ()
     np.testing.assert_array_equal(mixed.data, data.reshape(n, 16))
@@ -302,7 +303,7 @@ def test_clock_decoder_reads_rosbags_serialization(store: Any) -> None:
     payloads = [bytes(store.serialize_cdr(ty['rosgraph_msgs/msg/Clock'](
         clock=ty['builtin_interfaces/msg/Time'](sec=int(s) // 10**9, nanosec=int(s) % 10**9)),
         'rosgraph_msgs/msg/Clock')) for s in stamps]
-    np.testing.assert_array_equal(cdr.decode_clock(payloads).stamp_ns, stamps)
+    np.testing.assert_array_equal(columns.decode_clock(payloads).stamp_ns, stamps)
 
 
 def test_trajectory_decoder_reads_rosbags_serialization(store: Any) -> None:
@@ -323,7 +324,7 @@ def test_trajectory_decoder_reads_rosbags_serialization(store: Any) -> None:
             time_from_start=ty['builtin_interfaces/msg/Duration'](sec=i, nanosec=7)))
     msg = ty['trajectory_msgs/msg/MultiDOFJointTrajectory'](
         header=_header(store, 5, 'odom_ned'), joint_names=['base_link_fsd'], points=points)
-    out = cdr.decode_multidof_trajectory(bytes(store.serialize_cdr(
+    out = trajectory.decode_multidof_trajectory(bytes(store.serialize_cdr(
         msg, 'trajectory_msgs/msg/MultiDOFJointTrajectory')))
     assert out.stamp_ns == 5 and out.frame_id == 'odom_ned'
     np.testing.assert_array_equal(np.hstack([out.translation, out.rotation_xyzw,
@@ -340,83 +341,84 @@ def test_mixed_layouts_are_grouped_and_order_is_restored() -> None:
     rng = np.random.default_rng(21)
     n = 20
     values = _random_odometry(rng, n)
-    a = cdr.encode_odometry(frame_id='odom', child_frame_id='base', **values)
-    b = cdr.encode_odometry(frame_id='odom_ned_longer', child_frame_id='b', **values)
-    c = cdr.encode_odometry(frame_id='odox', child_frame_id='base', **values)  # same length as a
+    a = columns.encode_odometry(frame_id='odom', child_frame_id='base', **values)
+    b = columns.encode_odometry(frame_id='odom_ned_longer', child_frame_id='b', **values)
+    c = columns.encode_odometry(frame_id='odox', child_frame_id='base',
+                                **values)  # same length as a
     pick = rng.integers(0, 3, n)
     rows = [(a, b, c)[k][i].tobytes() for i, k in enumerate(pick)]
-    out = cdr.decode_odometry(rows)
+    out = columns.decode_odometry(rows)
     assert out.frame_id.tolist() == [('odom', 'odom_ned_longer', 'odox')[k] for k in pick]
     np.testing.assert_array_equal(out.stamp_ns, values['stamp_ns'])
     np.testing.assert_array_equal(out.position, values['position'])
 
 
 def test_trailing_padding_is_ignored() -> None:
-    rows = cdr.encode_joint_state([1, 2], 'f', NAMES, np.ones((2, 4)), np.ones((2, 4)),
-                                  np.ones((2, 4)))
+    rows = columns.encode_joint_state([1, 2], 'f', NAMES, np.ones((2, 4)), np.ones((2, 4)),
+                                      np.ones((2, 4)))
     padded = [rows[0].tobytes() + b'\x00' * 4, rows[1].tobytes() + b'\xaa' * 12]
-    out = cdr.decode_joint_state(padded)
+    out = columns.decode_joint_state(padded)
     np.testing.assert_array_equal(out.stamp_ns, [1, 2])
     assert out.name.tolist() == [NAMES, NAMES]
 
 
 def test_flat_buffer_and_2d_array_inputs_agree() -> None:
-    rows = cdr.encode_clock(np.arange(5) * 7)
-    batch = cdr.CdrBatch(rows.reshape(-1), np.arange(5) * rows.shape[1],
-                         np.full(5, rows.shape[1]))
+    rows = columns.encode_clock(np.arange(5) * 7)
+    batch = CdrBatch(rows.reshape(-1), np.arange(5) * rows.shape[1],
+                     np.full(5, rows.shape[1]))
     for payload in (rows, batch, [r.tobytes() for r in rows]):
-        np.testing.assert_array_equal(cdr.decode_clock(payload).stamp_ns, np.arange(5) * 7)
+        np.testing.assert_array_equal(columns.decode_clock(payload).stamp_ns, np.arange(5) * 7)
 
 
 @pytest.mark.parametrize('decode,rows', [
-    (cdr.decode_odometry, cdr.encode_odometry([1], 'abc', 'd', [[0] * 3], [[0] * 4], [[0] * 3],
-                                              [[0] * 3])),
-    (cdr.decode_joint_state, cdr.encode_joint_state([1], 'abc', NAMES, [[1] * 4], [[2] * 4],
-                                                    [[3] * 4])),
-    (cdr.decode_float64_multiarray, cdr.encode_float64_multiarray(np.ones((1, 2, 3)))),
-    (cdr.decode_wrench, cdr.encode_wrench([1], 'abc', [[0] * 3], [[0] * 3])),
-    (cdr.decode_clock, cdr.encode_clock([1])),
+    (columns.decode_odometry, columns.encode_odometry([1], 'abc', 'd', [[0] * 3], [[0] * 4],
+                                                      [[0] * 3], [[0] * 3])),
+    (columns.decode_joint_state, columns.encode_joint_state([1], 'abc', NAMES, [[1] * 4],
+                                                            [[2] * 4], [[3] * 4])),
+    (columns.decode_float64_multiarray, columns.encode_float64_multiarray(np.ones((1, 2, 3)))),
+    (columns.decode_wrench, columns.encode_wrench([1], 'abc', [[0] * 3], [[0] * 3])),
+    (columns.decode_clock, columns.encode_clock([1])),
 ])
 def test_truncated_payloads_raise_format_error(decode: Callable[[Any], Any],
                                                rows: np.ndarray) -> None:
     raw = rows[0].tobytes()
     for cut in range(len(raw)):
-        with pytest.raises(BagFormatError):
+        with pytest.raises(CdrFormatError):
             decode([raw[:cut]])
 
 
 def test_corrupt_payloads_raise_format_error() -> None:
-    raw = bytearray(cdr.encode_joint_state([1], 'abc', NAMES, [[1] * 4], [[2] * 4],
-                                           [[3] * 4])[0].tobytes())
+    raw = bytearray(columns.encode_joint_state([1], 'abc', NAMES, [[1] * 4], [[2] * 4],
+                                               [[3] * 4])[0].tobytes())
     big_endian = bytes(b'\x00\x00' + raw[2:])
-    with pytest.raises(BagFormatError, match='encapsulation'):
-        cdr.decode_joint_state([big_endian])
+    with pytest.raises(CdrFormatError, match='encapsulation'):
+        columns.decode_joint_state([big_endian])
     huge = bytearray(raw)
     huge[20:24] = (2**31).to_bytes(4, 'little')  # name count
-    with pytest.raises(BagFormatError):
-        cdr.decode_joint_state([bytes(huge)])
+    with pytest.raises(CdrFormatError):
+        columns.decode_joint_state([bytes(huge)])
     rng = np.random.default_rng(5)
-    for _ in range(300):  # random damage: a BagFormatError or a decode, never another error
+    for _ in range(300):  # random damage: a CdrFormatError or a decode, never another error
         bad = bytearray(raw)
         bad[int(rng.integers(4, len(bad)))] = int(rng.integers(0, 256))
         try:
-            cdr.decode_joint_state([bytes(bad)])
-        except BagFormatError:
+            columns.decode_joint_state([bytes(bad)])
+        except CdrFormatError:
             pass
-    with pytest.raises(BagFormatError):
-        cdr.decode_multidof_trajectory(b'\x00\x01\x00\x00\x05')
+    with pytest.raises(CdrFormatError):
+        trajectory.decode_multidof_trajectory(b'\x00\x01\x00\x00\x05')
 
 
 def test_encoders_validate_their_inputs() -> None:
     with pytest.raises(ValueError, match='position'):
-        cdr.encode_odometry([1, 2], 'a', 'b', np.zeros((3, 3)), np.zeros((2, 4)),
-                            np.zeros((2, 3)), np.zeros((2, 3)))
+        columns.encode_odometry([1, 2], 'a', 'b', np.zeros((3, 3)), np.zeros((2, 4)),
+                                np.zeros((2, 3)), np.zeros((2, 3)))
     with pytest.raises(ValueError, match='NUL'):
-        cdr.encode_wrench([1], 'a\x00b', np.zeros((1, 3)), np.zeros((1, 3)))
+        columns.encode_wrench([1], 'a\x00b', np.zeros((1, 3)), np.zeros((1, 3)))
     with pytest.raises(ValueError, match='int32'):
-        cdr.encode_clock([2**31 * 10**9])
+        columns.encode_clock([2**31 * 10**9])
     with pytest.raises(ValueError, match='shape'):
-        cdr.encode_float64_multiarray(np.zeros((2, 3)))
+        columns.encode_float64_multiarray(np.zeros((2, 3)))
 
 
 def test_rclpy_serialization_agrees_when_available() -> None:
@@ -424,14 +426,14 @@ def test_rclpy_serialization_agrees_when_available() -> None:
     serialization = pytest.importorskip('rclpy.serialization')
     nav = pytest.importorskip('nav_msgs.msg')
     sensor = pytest.importorskip('sensor_msgs.msg')
-    rows = cdr.encode_odometry([3 * 10**9 + 4], 'odom_ned', 'base_link_fsd', [[1, 2, 3]],
-                               [[0, 0, 0.6, 0.8]], [[4, 5, 6]], [[7, 8, 9]])
+    rows = columns.encode_odometry([3 * 10**9 + 4], 'odom_ned', 'base_link_fsd', [[1, 2, 3]],
+                                   [[0, 0, 0.6, 0.8]], [[4, 5, 6]], [[7, 8, 9]])
     msg = serialization.deserialize_message(rows[0].tobytes(), nav.Odometry)
     assert msg.header.frame_id == 'odom_ned' and msg.header.stamp.sec == 3
     assert msg.pose.pose.position.z == 3 and msg.twist.twist.angular.z == 9
     again = serialization.serialize_message(msg)  # its padding bytes are not zeroed
     assert len(again) == rows.shape[1]
-    back = cdr.decode_odometry([again])
+    back = columns.decode_odometry([again])
     assert back.frame_id.tolist() == ['odom_ned'] and back.stamp_ns.tolist() == [3 * 10**9 + 4]
     np.testing.assert_array_equal(back.orientation_xyzw, [[0, 0, 0.6, 0.8]])
     js = sensor.JointState()
@@ -440,7 +442,7 @@ def test_rclpy_serialization_agrees_when_available() -> None:
     js.position = [1.0, 2.0, 3.0, 4.0]
     js.velocity = []
     js.effort = [5.0, 6.0, 7.0, 8.0]
-    out = cdr.decode_joint_state([serialization.serialize_message(js)])
+    out = columns.decode_joint_state([serialization.serialize_message(js)])
     assert out.name.tolist() == [NAMES] and out.frame_id.tolist() == ['abcd']
     np.testing.assert_array_equal(out.position, [[1, 2, 3, 4]])
     assert np.isnan(out.velocity).all()
