@@ -1,28 +1,24 @@
-"""Exceptions of the bag subpackage: one base class, one subclass per kind of failure."""
+"""Exceptions of the codec subpackage: one base class, one subclass per kind of bad input.
+
+The bag subpackage's :class:`rov_control.bag.errors.BagFormatError` derives from
+:class:`CodecFormatError`, so ``except CodecFormatError`` also catches format errors re-raised
+by bag code.
+"""
 
 from __future__ import annotations
 
 
-class BagError(Exception):
-    """Base class of every error raised by :mod:`rov_control.bag`."""
+class CodecError(Exception):
+    """Base class of every error raised by :mod:`rov_control.codec`."""
 
 
-class BagExistsError(BagError, FileExistsError):
-    """The output bag directory exists and overwriting was not requested."""
+class CodecFormatError(CodecError, ValueError):
+    """Input is not what it claims to be: a CDR payload, a message type name or definition."""
 
 
-class BagFormatError(BagError, ValueError):
-    """Input is not what it claims to be: malformed MCAP, metadata, schema or CDR payload."""
+class CdrFormatError(CodecFormatError):
+    """Bytes that are not the message they claim to be: short, corrupt or not XCDR1 CDR."""
 
 
-class BagWriteError(BagError):
-    """The writer was used wrongly: unknown topic, closed writer, time going backwards."""
-
-
-class BagNotFoundError(BagError, FileNotFoundError):
-    """The bag path, or the MCAP file it should contain, does not exist."""
-
-
-class BagTopicError(BagError, ValueError):
-    """The topics asked for cannot be resolved in a bag: an invalid name, none of them there,
-    or a relative name found in several namespaces (the message lists what the bag has)."""
+class MsgdefError(CodecFormatError):
+    """A message type name that is not one, or a definition that is unknown or does not parse."""
