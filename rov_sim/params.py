@@ -13,6 +13,7 @@ The lumped form (alpha, beta, mu, nu) of (5) is derived by :meth:`PlantParameter
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -22,6 +23,17 @@ from rov_sim.validation import ConfigError, dof_array
 DOF_NAMES: tuple[str, ...] = ('surge', 'sway', 'heave', 'yaw')
 PARAM_NAMES: tuple[str, ...] = ('mass', 'quadratic_drag', 'linear_drag', 'buoyancy')
 ANGULAR_DOFS: frozenset[str] = frozenset({'yaw'})
+
+# Table 3 of the paper, physical form Psi = [m, d_Q, d_L, b] per DOF in the order of DOF_NAMES
+# (units in the module docstring): the one copy in code. config/jhu_rov.yaml states the same
+# numbers for ``--params-file`` users (test/test_config_files.py checks they agree); it is the
+# default model the controller node's EL (11) and NL (15) believe.
+TABLE3: Mapping[str, tuple[float, float, float, float]] = MappingProxyType({
+    'mass': (266.3, 424.6, 1603.3, 98.04),
+    'quadratic_drag': (1173.4, 2120.9, 1766.84, 187.1),
+    'linear_drag': (0.0, 0.0, 0.0, 0.0),
+    'buoyancy': (-1.96, 1.73, -31.01, 0.1197),
+})
 
 
 class LumpedParameters(NamedTuple):
@@ -103,6 +115,11 @@ class PlantParameters:
         idx = list(indices)
         return PlantParameters(*(c[idx] for c in self.psi_columns()),
                                dof_names=tuple(self.dof_names[i] for i in idx))
+
+    @classmethod
+    def table3(cls) -> PlantParameters:
+        """The JHU ROV of Table 3, all four DOFs."""
+        return cls(*(np.array(TABLE3[name]) for name in PARAM_NAMES), dof_names=DOF_NAMES)
 
     def as_mapping(self) -> dict[str, list[float]]:
         return {name: [float(v) for v in column]

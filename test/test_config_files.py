@@ -1,6 +1,8 @@
 """The shipped parameter files are complete and valid: every parameter a node declares is listed
 in its config/*.yaml (a user edits the file, not the source), every key in it is declared with
-the declared type, and the pre-flight check of ``rov run`` accepts it, options included."""
+the declared type, and the pre-flight check of ``rov run`` accepts it, options included. The
+model and gains they state are the one copies in code: Table 3 (rov_sim.params.TABLE3) and the
+default gains (rov_control.core.defaults)."""
 
 from __future__ import annotations
 
@@ -106,3 +108,55 @@ def test_a_scenario_refuses_plant_options_it_would_not_read(tmp_path):
     refused = r'limited\.yaml: thrust_limit\): plant options are not read'
     with pytest.raises(ConfigError, match=refused):
         scenarios_from_document({**doc, 'plant': str(limited)})
+
+
+# --- one Table 3 and one set of default gains ---------------------------------------------------
+
+def test_the_plant_file_states_table3() -> None:
+    """config/jhu_rov.yaml holds rov_sim.params.TABLE3 (the one copy in code)."""
+    from rov_sim.params import PARAM_NAMES, TABLE3
+    values = read_parameter_file(CONFIG / 'jhu_rov.yaml', 'plant')
+    assert values['dof_names'] == list(DOF_NAMES)
+    for name in PARAM_NAMES:
+        assert values[name] == list(TABLE3[name]), name
+
+
+def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> None:
+    """config/controller.yaml and the node's declared defaults: k_p, k_d and max_thrust of
+    rov_control.core.defaults, the model of EL/NL Table 3, Ψ̂(0) = 0, per DOF of dof_names.
+    (ε and Γ default to 0 in the node; the file sets example values of its own.)"""
+    from rov_control.core import defaults
+    from rov_sim.params import PARAM_NAMES, TABLE3
+    values = read_parameter_file(CONFIG / 'controller.yaml', 'controller')
+    specs = declared('controller')
+    expected = {'kp': list(defaults.KP), 'kd': list(defaults.KD),
+                'max_thrust': [defaults.MAX_THRUST] * len(DOF_NAMES)}
+    for name in PARAM_NAMES:
+        expected[f'model.{name}'] = list(TABLE3[name])
+        expected[f'psi_hat0.{name}'] = [0.0] * len(DOF_NAMES)
+    for key, value in expected.items():
+        assert values[key] == value, key
+        assert specs[key].default == value, key
+    for name in PARAM_NAMES:
+        assert specs[f'gamma.{name}'].default == [0.0] * len(DOF_NAMES)
+    assert specs['epsilon'].default == [0.0] * len(DOF_NAMES)
+    from rov_control.ros.controller_node import parameter_specs
+    yaw = {spec.name: spec.default for spec in parameter_specs(['yaw', 'surge'])}
+    assert yaw['kp'] == [defaults.KP[3], defaults.KP[0]]
+    assert yaw['model.mass'] == [TABLE3['mass'][3], TABLE3['mass'][0]]
+
+
+def test_the_section4_scenario_states_its_gains_from_table3() -> None:
+    """config/scenarios/section4.yaml: the plant is config/jhu_rov.yaml (Table 3), EL/NL use
+    it (``model: plant``), and its gains follow the rules written next to them from the masses
+    of Table 3: k_p = m (1 s^-2), k_d = 2 m (1 s^-1), γ_b = k_p."""
+    from rov_control.core.yaml_io import load_yaml_file
+    from rov_sim.params import TABLE3
+    doc = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
+    assert doc['plant'] == 'jhu_rov.yaml' and doc['dofs'] == list(DOF_NAMES)
+    ctl = doc['controller']
+    mass = list(TABLE3['mass'])
+    assert ctl['model'] == 'plant'
+    assert ctl['kp'] == mass
+    assert ctl['kd'] == [2.0 * m for m in mass]
+    assert ctl['gamma']['buoyancy'] == mass

@@ -105,7 +105,7 @@ def test_time_conversions_are_exact_on_the_control_grid():
 
 
 def test_controller_reference_sampler_equals_knots_sample():
-    from rov_control.ros.controller_node import ReferenceSampler
+    from rov_control.core.reference import ReferenceSampler
     t = np.arange(0.0, 10.0, 0.05)
     s = Sinusoid(np.array([1.0, 0.3]), np.array([7.0, 3.0]), np.array([0.2, 0.0]), np.zeros(2))
     r = s.sample(t)

@@ -3,8 +3,10 @@
 - Defaults are off: the plant and controller option parameters parse to inactive options.
 - Invalid values are refused with a ConfigError naming the parameter and the reason.
 - The node path (plant reading -> controller with safeguards -> plant with thrusters and a
-  current), stepped here exactly as the nodes step it, equals the offline simulator with the
-  same scenario options to 1e-9 at every step (this is what the lockstep test checks over DDS).
+  current), stepped here with the controller node's own per-sample step
+  (:class:`rov_control.core.loop.ControlLoop`: estimate -> law -> clip -> guard), equals the
+  offline simulator with the same scenario options to 1e-9 at every step (this is what the
+  lockstep test checks over DDS).
 - The noise streams are the offline kernel's: same seed, same readings; the std is sigma.
 """
 
@@ -17,9 +19,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from rov_control.core.defaults import MAX_THRUST
+from rov_control.core.loop import ControlLoop
 from rov_control.ros.bringup import scenario_node_parameters
 from rov_control.ros import controller_options as copt
-from rov_control.core.sampled_data import control_batch
 from rov_control.sim.scenario import scenarios_from_document
 from rov_sim.sensing import CHANNEL_SENSOR, normals
 from rov_control.sim.simulator import simulate
@@ -113,7 +116,8 @@ def test_projection_keeps_the_initial_mass_estimate_positive() -> None:
 # --- the node path equals the offline simulator ------------------------------------------------
 
 def run_node_path(s) -> dict[str, np.ndarray]:
-    """Step the plant and controller option states exactly as the two nodes do."""
+    """Step the plant option state as the plant node does and the controller node's
+    :class:`ControlLoop` (with the node's default max_thrust)."""
     params = scenario_node_parameters(s, mode='lockstep')
     n = len(s.dof_names)
     p = {**plant_values(n), **{k: v for k, v in params['plant'].items()
@@ -125,30 +129,22 @@ def run_node_path(s) -> dict[str, np.ndarray]:
     is_angle = np.array(s.is_angle)
     ctl = copt.ControllerOptionState.install(None, copt.parse_options(c, n, period=period),
                                              period, is_angle)
-    cfg = s.controller
-    law, kp, kd, eps = cfg.law_codes[None], cfg.kp[None], cfg.kd[None], cfg.epsilon[None]
-    gamma, model, psi0 = cfg.gamma[None], cfg.model[None], cfg.psi_hat0[None]
+    max_thrust = np.array(params['controller'].get('max_thrust', [MAX_THRUST] * n))
+    loop = ControlLoop(s.controller, period, max_thrust, is_angle)
+    loop.set_options(ctl, project=True)          # as the node does at start
     m, dq, dl, b = (s.plant.psi[None, :, i].copy() for i in range(4))
-    psi = psi0.copy() if ctl is None else ctl.project(law, psi0.copy())
     x, v = s.initial_position[None].copy(), s.initial_velocity[None].copy()
     t = np.arange(s.n_steps) * period
     ref = s.reference.sample(t)
     out: dict[str, list] = {k: [] for k in ('dx', 'dv', 'tau', 'psi_hat', 'odom_x')}
     for k in range(s.n_steps):
         xm, vm = plant.measure(k, x[0], v[0]) if plant is not None else (x[0], v[0])
-        xc, vc = xm[None].copy(), vm[None].copy()
-        if ctl is not None:
-            ctl.estimate_velocity(xc, vc)
-        tau, dx, dv, psi_next = control_batch(law, xc, vc, ref[k, None, :, 0],
-                                              ref[k, None, :, 1], ref[k, None, :, 2], is_angle,
-                                              kp, kd, eps, gamma, model, psi, period)
-        if ctl is not None:
-            psi_next = ctl.guard(law, psi, psi_next, psi0, tau, dx, dv, eps)
-        for key, value in (('dx', dx[0]), ('dv', dv[0]), ('tau', tau[0]), ('psi_hat', psi[0]),
-                           ('odom_x', xm)):
+        step = loop.step(xm, vm, ref[k])
+        assert not step.non_finite
+        for key, value in (('dx', step.dx), ('dv', step.dv), ('tau', step.tau),
+                           ('psi_hat', step.psi_hat), ('odom_x', xm)):
             out[key].append(np.array(value))
-        psi = psi_next
-        x, v = plant.advance(k, x, v, tau, m, dq, dl, b, period, substeps)
+        x, v = plant.advance(k, x, v, step.tau[None], m, dq, dl, b, period, substeps)
     return {k: np.array(v) for k, v in out.items()}
 
 

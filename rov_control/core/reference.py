@@ -10,6 +10,8 @@ Every reference has ``sample(t) -> array (len(t), D, 3)`` holding [x_d, v_d, vd'
   held, after the last one its position is held at rest.
 - :func:`waypoints`: timed waypoints joined by minimum-jerk (quintic, rest-to-rest) segments,
   a :class:`Knots` with zero velocity and acceleration at every waypoint.
+- :class:`ReferenceSampler`: one :class:`Knots` sample at a time (a controller's per-sample
+  reference, at stamps [ns]), compiled, the same numbers as :meth:`Knots.sample`.
 
 Angles (yaw) are continuous here; the controller wraps the error dx to (-pi, pi].
 """
@@ -23,7 +25,10 @@ from typing import Any, Mapping, Protocol, Sequence
 
 import numpy as np
 
+from rov_sim.jit import jit
 from rov_sim.validation import as_float, check_keys, ConfigError, float_list, require
+
+NS_PER_S = 1_000_000_000
 
 
 class Reference(Protocol):
@@ -131,6 +136,71 @@ class Knots:
         out[after, :, 0] = self.positions[-1]
         out[after, :, 1:] = 0.0
         return out
+
+
+@jit
+def _hermite_at(times, coeff, first, last, t, out):
+    """[x_d, v_d, vd'] (D, 3) at time t [s]: :meth:`Knots.sample` for one time, compiled.
+
+    ``coeff`` (K-1, D, 6) are the segments' quintic coefficients from
+    :func:`quintic_coefficients`; the evaluation (clamping, Horner order) is the one of
+    Knots.sample, so both give the same numbers (checked in test/test_conversions.py).
+    """
+    k = times.shape[0]
+    if t < times[0]:
+        out[:, :] = first
+        return out
+    if k == 1 or t > times[k - 1]:
+        out[:, 0] = last
+        out[:, 1] = 0.0
+        out[:, 2] = 0.0
+        return out
+    seg = np.searchsorted(times, t, side='right') - 1
+    seg = min(max(seg, 0), k - 2)
+    h = times[seg + 1] - times[seg]
+    s = min(max(t - times[seg], 0.0), h)
+    for j in range(out.shape[0]):
+        c0, c1, c2, c3, c4, c5 = (coeff[seg, j, 0], coeff[seg, j, 1], coeff[seg, j, 2],
+                                  coeff[seg, j, 3], coeff[seg, j, 4], coeff[seg, j, 5])
+        out[j, 0] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+        out[j, 1] = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
+        out[j, 2] = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
+    return out
+
+
+class ReferenceSampler:
+    """[x_d, v_d, vd'] (D, 3) at stamps [ns] from Knots started at ``start_ns`` [ns].
+
+    The per-segment quintic coefficients are computed once (vectorised); one sample then costs
+    about a microsecond instead of ~75 us for a one-element Knots.sample.
+    """
+
+    def __init__(self, knots: Knots, start_ns: int) -> None:
+        self.knots = knots
+        self.start_ns = start_ns
+        self._times = np.ascontiguousarray(knots.times)
+        if len(knots.times) > 1:
+            h = np.diff(knots.times)[:, None]
+            p, v, a = knots.positions, knots.velocities, knots.accelerations
+            coeff = quintic_coefficients(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:])
+        else:
+            coeff = np.zeros((0, knots.n_dofs, 6))
+        self._coeff = np.ascontiguousarray(coeff)
+        self._first = np.ascontiguousarray(np.stack([knots.positions[0], knots.velocities[0],
+                                                     knots.accelerations[0]], axis=-1))
+        self._last = np.ascontiguousarray(knots.positions[-1])
+        self._out = np.zeros((knots.n_dofs, 3))
+
+    def at(self, ns: int) -> np.ndarray:
+        """The samples at stamp ``ns`` [ns]; the returned array is reused by the next call."""
+        return _hermite_at(self._times, self._coeff, self._first, self._last,
+                           (ns - self.start_ns) / NS_PER_S, self._out)
+
+    @staticmethod
+    def warm_up(n_dofs: int) -> None:
+        """Load (or compile) the evaluator now, not in the first control cycle."""
+        zeros = np.zeros((2, n_dofs))
+        ReferenceSampler(Knots(np.arange(2.0), zeros, zeros, zeros), 0).at(1)
 
 
 def waypoints(times: Sequence[float], positions: np.ndarray) -> Knots:

@@ -5,7 +5,8 @@ forms dx, dv (9), computes tau_k with its law and the estimates Psi^_k, and adva
 estimates by explicit Euler, Psi^_{k+1} = Psi^_k + T Psi^'(t_k) with (25), (31) or (34). The
 plant holds tau_k over [t_k, t_{k+1}) and integrates (4) with ``substeps`` RK4 steps.
 
-The controller node calls :func:`control_batch` once per odometry message; the offline
+The controller node calls :func:`control_batch` once per odometry message (inside the
+per-sample step :meth:`rov_control.core.loop.ControlLoop.step`); the offline
 simulator's :func:`rov_control.sim.kernel.simulate_kernel` calls the very same compiled
 per-DOF step :func:`law_step`, so a lockstep ROS run and an offline run of one scenario give one
 answer.

@@ -1,11 +1,12 @@
 """``controller``: the six laws of Section 3 as a ROS 2 node (a thin adapter of the core).
 
 Subscribes ``odom`` (nav_msgs/Odometry) and ``reference`` (trajectory_msgs/
-MultiDOFJointTrajectory, transient local); for every odometry message it calls
-:func:`rov_control.core.sampled_data.control_batch` once and publishes ``cmd_wrench`` stamped like
-that odometry, then ``controller/error`` (dx, dv, tau) and ``controller/estimates`` (Psi^_k, the
-estimates tau_k was computed with). Time is taken from message stamps only, never from the wall
-clock, so a lockstep run is deterministic.
+MultiDOFJointTrajectory, transient local); every valid odometry message is converted to arrays
+and stepped once by :meth:`rov_control.core.loop.ControlLoop.step` (estimate -> law -> clip ->
+guard, and the non-finite handling), and the node publishes what the step returns:
+``cmd_wrench`` stamped like that odometry, then ``controller/error`` (dx, dv, tau) and
+``controller/estimates`` (Psi^_k, the estimates tau_k was computed with). Time is taken from
+message stamps only, never from the wall clock, so a lockstep run is deterministic.
 
 - Reference timing: ``header.stamp`` is the start time; a zero stamp starts the trajectory at
   the stamp of the next odometry. Before any reference the pose of the first odometry is held.
@@ -13,7 +14,8 @@ clock, so a lockstep run is deterministic.
   adaptive estimates Psi^ are state: they are kept across a law switch, so switching to an
   adaptive law starts from the current Psi^ (Psi^(0) until an adaptive law has run); setting any
   ``psi_hat0.*`` resets Psi^ to it.
-- tau is never non-finite: a non-finite result is replaced by zero thrust with a warning.
+- tau is never non-finite: a non-finite result is replaced by zero thrust (Psi^ held) with a
+  warning.
 - A repeated odometry stamp (the lockstep plant retransmits while it waits) is answered with
   the command already computed for it; the estimates do not advance twice.
 - Bad input (:mod:`rov_control.ros.validation`): an odometry or reference that is non-finite,
@@ -52,13 +54,15 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from rov_control.core import defaults
 from rov_control.core.config import controller_from_mapping, ControllerConfig
 from rov_control.core.laws import LAW_KEYS
+from rov_control.core.loop import ControlLoop
+from rov_control.core.reference import Knots, ReferenceSampler
 from rov_control.codec.cdr import decode_multidof_trajectory
 from rov_control.bag.errors import BagFormatError
 from rov_control.ros import controller_options
@@ -67,22 +71,10 @@ from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
 from rov_control.ros import validation as val
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
-from rov_control.core.reference import Knots, quintic_coefficients
-from rov_control.core.sampled_data import control_batch
-from rov_sim.jit import jit
-from rov_sim.params import DOF_NAMES, PARAM_NAMES
+from rov_control.ros.qos import CONTROLLER_OUTPUT_DEPTH as OUTPUT_DEPTH, LOOP_DEPTH, REFERENCE_QOS
+from rov_sim.params import DOF_NAMES, PARAM_NAMES, TABLE3
 from rov_sim.validation import as_float, ConfigError, float_list
 
-# Table 3 of the paper: the default model of EL/NL [m, d_Q, d_L, b] per DOF.
-TABLE3 = {'mass': (266.3, 424.6, 1603.3, 98.04), 'quadratic_drag': (1173.4, 2120.9, 1766.84,
-          187.1), 'linear_drag': (0.0, 0.0, 0.0, 0.0), 'buoyancy': (-1.96, 1.73, -31.01, 0.1197)}
-REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# History of the output publishers (reliable, keep-last): a reliable reader that falls this many
-# messages behind loses the oldest. In lockstep the loop runs as fast as the CPU allows, so a
-# recorder starved of CPU for a moment lags; 10000 messages is ~3 s of a 1000 steps/s loop
-# (a history of 10 lost messages in `rov study` on a loaded machine).
-OUTPUT_DEPTH = 10000
 REFERENCE_GRACE = 10.0   # [s] of odometry without a reference before it is a warning
 
 
@@ -107,15 +99,14 @@ class ControllerNodeConfig:
 
 def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
     """Every parameter of the node; per-DOF defaults for the DOFs in ``dof_names``."""
-    idx = [DOF_NAMES.index(n) for n in dof_names]
-    n = len(idx)
+    n = len(dof_names)
     specs = [
         Spec('law', 'el', f'control law for every DOF, one of {list(LAW_KEYS)}'),
         Spec('law_per_dof', [], "optional per-DOF override of law ('' keeps law)",
              element=str),
-        Spec('kp', [[300.0, 400.0, 1600.0, 100.0][i] for i in idx],
+        Spec('kp', defaults.per_dof(defaults.KP, dof_names),
              'position gain k_p per DOF [N/m | N m/rad], > 0'),
-        Spec('kd', [[600.0, 800.0, 3200.0, 200.0][i] for i in idx],
+        Spec('kd', defaults.per_dof(defaults.KD, dof_names),
              'velocity gain k_d per DOF [N s/m | N m s/rad], > 0'),
         Spec('epsilon', [0.0] * n, 'eANL cross-term eps per DOF [1/s], >= 0 (> 0 for eANL)'),
         Spec('control_period', 0.01, 'control period T [s] of the Euler update of Psi^; must '
@@ -127,7 +118,8 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
              read_only=True),
         Spec('odom_timeout', 0.5, 'stale odometry: zero wrench after this long without one '
              '[s]; 0: off', minimum=0.0, maximum=3600.0),
-        Spec('max_thrust', [1.0e5] * n, 'tau is clipped to +-max_thrust per DOF [N | N m], > 0'),
+        Spec('max_thrust', [defaults.MAX_THRUST] * n,
+             'tau is clipped to +-max_thrust per DOF [N | N m], > 0'),
         Spec('max_position', 1.0e4, 'odom/reference |position| above this is rejected [m]',
              minimum=1e-3, maximum=1e9),
         Spec('max_velocity', 50.0, 'odom/reference |velocity| above this is rejected '
@@ -136,7 +128,7 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
              'rejected [s]; 0: off (time comes from the stamps)', minimum=0.0, maximum=1e9),
     ]
     for name in PARAM_NAMES:
-        specs.append(Spec(f'model.{name}', [TABLE3[name][i] for i in idx],
+        specs.append(Spec(f'model.{name}', defaults.per_dof(TABLE3[name], dof_names),
                           f'{name} per DOF believed by EL/NL (Table 3 units)'))
         specs.append(Spec(f'gamma.{name}', [0.0] * n,
                           f'adaptation gain gamma for {name} per DOF, >= 0'))
@@ -167,65 +159,6 @@ def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> Control
         limits)
 
 
-@jit
-def _hermite_at(times, coeff, first, last, t, out):
-    """[x_d, v_d, vd'] (D, 3) at time t [s]: :meth:`Knots.sample` for one time, compiled.
-
-    ``coeff`` (K-1, D, 6) are the segments' quintic coefficients from the core's
-    :func:`quintic_coefficients`; the evaluation (clamping, Horner order) is the one of
-    Knots.sample, so both give the same numbers (checked in test/test_conversions.py).
-    """
-    k = times.shape[0]
-    if t < times[0]:
-        out[:, :] = first
-        return out
-    if k == 1 or t > times[k - 1]:
-        out[:, 0] = last
-        out[:, 1] = 0.0
-        out[:, 2] = 0.0
-        return out
-    seg = np.searchsorted(times, t, side='right') - 1
-    seg = min(max(seg, 0), k - 2)
-    h = times[seg + 1] - times[seg]
-    s = min(max(t - times[seg], 0.0), h)
-    for j in range(out.shape[0]):
-        c0, c1, c2, c3, c4, c5 = (coeff[seg, j, 0], coeff[seg, j, 1], coeff[seg, j, 2],
-                                  coeff[seg, j, 3], coeff[seg, j, 4], coeff[seg, j, 5])
-        out[j, 0] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
-        out[j, 1] = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
-        out[j, 2] = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
-    return out
-
-
-class ReferenceSampler:
-    """[x_d, v_d, vd'] (D, 3) at odometry stamps [ns] from Knots started at ``start_ns``.
-
-    The per-segment quintic coefficients are computed once (vectorised core call); one sample
-    then costs about a microsecond instead of ~75 us for a one-element Knots.sample.
-    """
-
-    def __init__(self, knots: Knots, start_ns: int) -> None:
-        self.knots = knots
-        self.start_ns = start_ns
-        self._times = np.ascontiguousarray(knots.times)
-        if len(knots.times) > 1:
-            h = np.diff(knots.times)[:, None]
-            p, v, a = knots.positions, knots.velocities, knots.accelerations
-            coeff = quintic_coefficients(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:])
-        else:
-            coeff = np.zeros((0, knots.n_dofs, 6))
-        self._coeff = np.ascontiguousarray(coeff)
-        self._first = np.ascontiguousarray(np.stack([knots.positions[0], knots.velocities[0],
-                                                     knots.accelerations[0]], axis=-1))
-        self._last = np.ascontiguousarray(knots.positions[-1])
-        self._out = np.zeros((knots.n_dofs, 3))
-
-    def at(self, ns: int) -> np.ndarray:
-        """The samples at stamp ``ns``; the returned array is reused by the next call."""
-        return _hermite_at(self._times, self._coeff, self._first, self._last,
-                           (ns - self.start_ns) / conv.NS_PER_S, self._out)
-
-
 class ControllerNode(Node):
     """The controller adapter; topic names are constructor arguments (relative by default)."""
 
@@ -246,10 +179,11 @@ class ControllerNode(Node):
         cfg = self._params.config
         n = len(names)
         self._slots = cfg.slots
-        self._x, self._v = np.zeros((1, n)), np.zeros((1, n))
+        self._x, self._v = np.zeros(n), np.zeros(n)     # the odometry, converted
         self._is_angle = np.array([name == 'yaw' for name in names])
-        self._psi_hat = cfg.controller.psi_hat0[None].copy()
-        self._hold: np.ndarray | None = None
+        # the per-sample step and its state (Psi^, held pose, options): rov_control.core.loop
+        self._loop = ControlLoop(cfg.controller, cfg.control_period, cfg.max_thrust,
+                                 self._is_angle)
         self._sampler: ReferenceSampler | None = None
         self._pending: Knots | None = None       # a zero-stamp reference awaiting its start
         self._on_receipt: Knots | None = None    # the zero-stamp reference once started
@@ -282,7 +216,7 @@ class ControllerNode(Node):
                                                     OUTPUT_DEPTH)
         self.create_subscription(MultiDOFJointTrajectory, reference_topic, self._on_reference,
                                  REFERENCE_QOS, raw=True)
-        self.create_subscription(Odometry, odom_topic, self._on_odom_cdr, 10, raw=True)
+        self.create_subscription(Odometry, odom_topic, self._on_odom_cdr, LOOP_DEPTH, raw=True)
         self._odom_topic, self._reference_topic = odom_topic, reference_topic
         self._reference_wait_since: float | None = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -292,16 +226,13 @@ class ControllerNode(Node):
                                f'on {list(names)}')
 
     def _apply(self, cfg: ControllerNodeConfig, changed: Sequence[str]) -> None:
-        """Post-set: install the batch arrays of the new configuration (Psi^ is kept)."""
+        """Post-set: install the new configuration in the loop (Psi^ is kept unless a
+        ``psi_hat0.*`` changed: then Psi^ = Psi^(0))."""
         c = cfg.controller
-        self._law, self._kp, self._kd = c.law_codes[None], c.kp[None], c.kd[None]
-        self._eps, self._gamma, self._model = c.epsilon[None], c.gamma[None], c.model[None]
-        self._period = cfg.control_period
+        self._loop.configure(c, cfg.control_period, cfg.max_thrust, reset_estimates=any(
+            name.startswith('psi_hat0.') for name in changed))
         self._wait = cfg.wait_for_reference
         self._cfg = cfg
-        self._max_tau = cfg.max_thrust[None]
-        if any(name.startswith('psi_hat0.') for name in changed):
-            self._psi_hat = c.psi_hat0[None].copy()
         if changed:
             self.get_logger().info(f'parameters {list(changed)} applied; laws now '
                                    f'{[law.key for law in c.laws]}')
@@ -312,9 +243,8 @@ class ControllerNode(Node):
         whenever psi_hat0 is set (after :meth:`_apply` reset Psi^ to it)."""
         self._opts = controller_options.ControllerOptionState.install(
             self._opts, options, self._cfg.control_period, self._is_angle)
-        if self._opts is not None and (not changed or any(
-                name.startswith('psi_hat0.') for name in changed)):
-            self._psi_hat = self._opts.project(self._law, self._psi_hat)
+        self._loop.set_options(self._opts, project=not changed or any(
+            name.startswith('psi_hat0.') for name in changed))
         changed = [name for name in changed if name in controller_options.PARAMETER_NAMES]
         if changed:
             self.get_logger().info(f'options {changed} applied')
@@ -324,12 +254,7 @@ class ControllerNode(Node):
         process is already asked to stop: it would end right after)."""
         if process.stop_requested() is not None:
             return
-        n = len(self._slots)
-        zeros = np.zeros((1, n))
-        control_batch(self._law, zeros, zeros, zeros, zeros, zeros, self._is_angle, self._kp,
-                      self._kd, self._eps, self._gamma, self._model, self._psi_hat, 0.01)
-        ReferenceSampler(Knots(np.arange(2.0), np.zeros((2, n)), np.zeros((2, n)),
-                               np.zeros((2, n))), 0).at(1)
+        self._loop.warm_up()
 
     def _on_reference(self, data: bytes) -> None:
         """A valid new reference (raw CDR: decoded in one pass) replaces the current one."""
@@ -407,48 +332,30 @@ class ControllerNode(Node):
         if self._wait and self._sampler is None and self._pending is None:
             self._log_reference_wait()
             return
-        conv.read_odometry(msg, self._slots, self._x[0], self._v[0])
-        if self._opts is not None:          # position-only sensing: v <- v^ (filtered diff.)
-            self._opts.estimate_velocity(self._x, self._v)
+        conv.read_odometry(msg, self._slots, self._x, self._v)
         if self._pending is not None:
             self._sampler, self._pending = ReferenceSampler(self._pending, ns), None
-        if self._sampler is not None:
-            ref = self._sampler.at(ns)
-        else:
-            if self._hold is None:
-                self._hold = np.zeros((len(self._slots), 3))
-                self._hold[:, 0] = self._x[0]
-            ref = self._hold
-        tau, dx, dv, psi_next = control_batch(
-            self._law, self._x, self._v, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
-            self._is_angle, self._kp, self._kd, self._eps, self._gamma, self._model,
-            self._psi_hat, self._period)
-        if not (np.isfinite(tau).all() and np.isfinite(psi_next).all()):
-            tau[:] = 0.0
-            psi_next = self._psi_hat
+        step = self._loop.step(self._x, self._v,
+                               self._sampler.at(ns) if self._sampler is not None else None)
+        if step.non_finite:
             self.get_logger().warn('non-finite state, reference or thrust: publishing zero '
                                    'wrench', throttle_duration_sec=5.0)
-        if (np.abs(tau) > self._max_tau).any():
-            tau = np.clip(tau, -self._max_tau, self._max_tau)
+        if step.clipped:
             self._status.count('tau_clipped')
-        if self._opts is not None:          # safeguards of the adaptive update
-            psi_next = self._opts.guard(self._law, self._psi_hat, psi_next,
-                                        self._cfg.controller.psi_hat0[None], tau, dx, dv,
-                                        self._eps)
+        tau = step.tau
         self._last_ns = ns
         self._status.count('cmd_wrench')
-        self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau[0]))   # plant steps
+        self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau))   # plant steps
         if self._first_cmd_s is None:
             self._first_cmd_s = process.seconds_since_start()
             self.get_logger().info(f'first cmd_wrench published {self._first_cmd_s:.3f} s after '
                                    'process start')
-        self._error_pub.publish(self._error_cdr.encode(ns, dx[0], dv[0], tau[0]))
-        self._estimates_pub.publish(self._estimates_cdr.encode(self._psi_hat[0]))
+        self._error_pub.publish(self._error_cdr.encode(ns, step.dx, step.dv, tau))
+        self._estimates_pub.publish(self._estimates_cdr.encode(step.psi_hat))
         # the same as message objects (retransmission, introspection)
-        conv.write_wrench(self._cmd, ns, self._slots, tau[0])
-        conv.write_error(self._error, ns, dx[0], dv[0], tau[0])
-        conv.write_estimates(self._estimates, self._psi_hat[0])
-        self._psi_hat = psi_next
+        conv.write_wrench(self._cmd, ns, self._slots, tau)
+        conv.write_error(self._error, ns, step.dx, step.dv, tau)
+        conv.write_estimates(self._estimates, step.psi_hat)
 
     def _watchdog(self) -> None:
         """Stale odometry -> zero wrench (every tick while stale), flagged and logged once."""

@@ -1,8 +1,10 @@
 """The controller node's options beyond the paper: safeguards and position-only sensing.
 
 No rclpy here: the node declares :func:`parameter_rows` as its Specs, parses them with
-:func:`parse_options` on every set (refused with the reason of the ConfigError) and calls
-:class:`ControllerOptionState` in its odometry callback. All off by default (the paper's laws):
+:func:`parse_options` on every set (refused with the reason of the ConfigError) and installs
+a :class:`ControllerOptionState` in its per-sample step
+(:class:`rov_control.core.loop.ControlLoop`), which calls it for every odometry. All off by
+default (the paper's laws):
 
 =========================================  ===============================================
 ``velocity_from_position_cutoff_hz``       > 0: ignore the odom twist, estimate v by the

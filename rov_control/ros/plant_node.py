@@ -58,6 +58,7 @@ from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
 from rov_control.ros import validation as val
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
+from rov_control.ros.qos import LOOP_DEPTH
 from rov_sim import plant_options
 from rov_sim.dynamics import advance_batch
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
@@ -204,10 +205,11 @@ class PlantNode(Node):
         self._odom_cdr = conv.OdometryCdr(cfg.world_frame, cfg.body_frame)
         self._clock_cdr = conv.ClockCdr()
         self._odom_bytes = b''
-        self._odom_pub = self.create_publisher(Odometry, odom_topic, 10)
+        self._odom_pub = self.create_publisher(Odometry, odom_topic, LOOP_DEPTH)
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
         self._cmd_topic = cmd_topic
-        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr, 10, raw=True)
+        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr, LOOP_DEPTH,
+                                 raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/reset_stats', self._on_reset_stats)
         self.create_timer(1.0, self._publish_status)

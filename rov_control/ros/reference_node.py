@@ -30,8 +30,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.ros import conversions as conv
 from rov_control.ros import diagnostics as diag
-from rov_control.ros.controller_node import REFERENCE_QOS
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
+from rov_control.ros.qos import REFERENCE_QOS
 from rov_control.core.reference import (Knots, Reference, reference_from_mapping, REFERENCE_TYPES,
                                         Setpoint)
 from rov_sim.params import DOF_NAMES

@@ -13,6 +13,7 @@ CORE_MODULES = ('rov_sim.params', 'rov_sim.dynamics', 'rov_sim.validation', 'rov
                 'rov_control.sim.simulator', 'rov_control.sim.scenario', 'rov_control.core.config',
                 'rov_control.sim.options', 'rov_sim.sensing', 'rov_sim.disturbance',
                 'rov_control.core.safeguards', 'rov_control.core.frames',
+                'rov_control.core.loop', 'rov_control.core.defaults',
                 'rov_control.analysis.claims',
                 'rov_control.analysis.robustness', 'rov_control.bag', 'rov_control.bag.export',
                 'rov_control.analysis.evaluation', 'rov_control.analysis.evaluation.plots',

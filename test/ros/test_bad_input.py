@@ -20,7 +20,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 import harness
 from rov_control.codec.cdr import encode_multidof_trajectory
 from rov_control.ros import conversions as conv
-from rov_control.ros.controller_node import REFERENCE_QOS
+from rov_control.ros.qos import REFERENCE_QOS
 
 ALL = conv.dof_slots(['surge', 'sway', 'heave', 'yaw'])
 W, B = 'odom_ned', 'base_link_fsd'

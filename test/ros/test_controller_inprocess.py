@@ -36,17 +36,17 @@ def test_non_finite_state_gives_zero_wrench_and_keeps_estimates(ros_session):
         node._on_odom(odom)                      # first odometry: its pose is held
         assert node._cmd.wrench.force.x == node._error.effort[0]
         assert node._error.position[0] == 0.0    # station keeping at the first pose
-        psi = node._psi_hat.copy()
+        psi = node._loop.psi_hat.copy()
         conv.write_odometry(odom, 20_000_000, SURGE, np.array([math.nan]), np.array([0.0]))
         node._on_odom(odom)                      # rejected: answered with zero wrench
         assert node._zero_cmd.wrench.force.x == 0.0
         assert node._zero_cmd.header.stamp.nanosec == 20_000_000
-        np.testing.assert_array_equal(node._psi_hat, psi)
+        np.testing.assert_array_equal(node._loop.psi_hat, psi)
         conv.write_odometry(odom, 30_000_000, SURGE, np.array([0.2]), np.array([math.inf]))
         node._on_odom(odom)
         assert node._zero_cmd.header.stamp.nanosec == 30_000_000
         assert node._status.rejections == {('odom', 'non_finite'): 2}
-        np.testing.assert_array_equal(node._psi_hat, psi)
+        np.testing.assert_array_equal(node._loop.psi_hat, psi)
         conv.write_odometry(odom, 40_000_000, SURGE, np.array([0.2]), np.array([0.01]))
         node._on_odom(odom)
         assert math.isfinite(node._cmd.wrench.force.x) and node._cmd.wrench.force.x != 0.0

@@ -13,7 +13,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 import harness
-from rov_control.ros.controller_node import REFERENCE_QOS
+from rov_control.ros.qos import REFERENCE_QOS
 from rov_control.ros.conversions import read_estimates
 
 KP, KD = 300.0, 600.0

@@ -1,0 +1,143 @@
+"""The controller's per-sample step: estimate -> law -> clip -> guard, without ROS.
+
+The controller node (:mod:`rov_control.ros.controller_node`) validates each odometry message,
+converts it to arrays and calls :meth:`ControlLoop.step` once per accepted sample k; it then
+publishes what the step returns. Everything between the arrays and the command is here, so a
+test that steps a :class:`ControlLoop` steps exactly what the node steps.
+
+One sample k at stamp t_k (arrays per controlled DOF, shape (D,); positions [m | rad],
+velocities [m/s | rad/s], τ [N | N m], Ψ̂ = [m, d_Q, d_L, b] per DOF in Table 3 units):
+
+1. Estimate: with position-only sensing on (the ``options``), the measured velocity v_k is
+   replaced by v̂_k, the filtered difference of the positions (:mod:`rov_sim.sensing`).
+2. Reference: the sample [x_d, v_d, vd'](t_k) given by the caller; none (no reference yet):
+   the position of the first sample is held, v_d = vd' = 0.
+3. Law: Δx, Δv (9) and τ_k of the law of each DOF with the estimates Ψ̂_k, and the Euler step
+   Ψ̂_k + T Ψ̂'(t_k) of (25), (31) or (34)
+   (:func:`rov_control.core.sampled_data.control_batch`).
+4. Non-finite: if τ_k or the Euler step is not finite, τ_k = 0 and the step is dropped
+   (Ψ̂ is held): a zero wrench is commanded, never a NaN.
+5. Clip: τ_k is clipped to ±``max_thrust`` per DOF.
+6. Guard: the safeguards of the adaptive update (projection, dead zone, σ-modification,
+   freeze while saturated; :mod:`rov_control.core.safeguards`) turn the Euler step into
+   Ψ̂_{k+1}, from the clipped τ_k. Without options Ψ̂_{k+1} is the Euler step.
+
+The step returns τ_k, Δx, Δv, Ψ̂_k (the estimates τ_k was computed with) and whether steps 4
+and 5 acted; :attr:`ControlLoop.psi_hat` is then Ψ̂_{k+1}.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from rov_control.core.config import ControllerConfig
+from rov_control.core.reference import ReferenceSampler
+from rov_control.core.sampled_data import control_batch
+
+
+class LoopOptions(Protocol):
+    """The options' per-vehicle state the step calls (the controller node's
+    ``ControllerOptionState``): arrays are (1, D[, 4]) rows."""
+
+    def estimate_velocity(self, x: np.ndarray, v: np.ndarray) -> None:
+        """Replace the measured v by v̂_k from the positions x, in place."""
+
+    def project(self, law: np.ndarray, psi_hat: np.ndarray) -> np.ndarray:
+        """Ψ̂ clipped to the projection bounds on the adaptive DOFs (new array)."""
+
+    def guard(self, law: np.ndarray, psi_hat: np.ndarray, psi_next: np.ndarray,
+              psi_hat0: np.ndarray, tau: np.ndarray, dx: np.ndarray, dv: np.ndarray,
+              eps: np.ndarray) -> np.ndarray:
+        """Ψ̂_{k+1} from the Euler step ``psi_next``."""
+
+
+class Sample(NamedTuple):
+    """What one step gives the node to publish (arrays (D,), ``psi_hat`` (D, 4))."""
+
+    tau: np.ndarray          # τ_k [N | N m], finite, within ±max_thrust
+    dx: np.ndarray           # Δx = x_d - x (9) [m | rad], yaw wrapped to (-π, π]
+    dv: np.ndarray           # Δv = v_d - v (9) [m/s | rad/s] (v̂ with position-only sensing)
+    psi_hat: np.ndarray      # Ψ̂_k, the estimates τ_k was computed with
+    clipped: bool            # τ_k exceeded ±max_thrust in some DOF and was clipped
+    non_finite: bool         # the law gave a non-finite τ_k or Ψ̂_{k+1}: τ_k = 0, Ψ̂ held
+
+
+class ControlLoop:
+    """The controller state across samples and its per-sample :meth:`step`.
+
+    State: the estimates :attr:`psi_hat` Ψ̂ (1, D, 4), the held pose (before any reference)
+    and the options' state (velocity estimator, thruster model of the freeze), if any.
+    ``is_angle`` (D,) marks the DOFs whose Δx is wrapped (yaw).
+    """
+
+    def __init__(self, controller: ControllerConfig, period: float, max_thrust: np.ndarray,
+                 is_angle: np.ndarray) -> None:
+        n = controller.n_dofs
+        self.is_angle = np.asarray(is_angle, dtype=np.bool_)
+        self.psi_hat = controller.psi_hat0[None].copy()
+        self.options: LoopOptions | None = None
+        self.hold: np.ndarray | None = None
+        self._x, self._v = np.zeros((1, n)), np.zeros((1, n))
+        self.configure(controller, period, max_thrust)
+
+    def configure(self, controller: ControllerConfig, period: float, max_thrust: np.ndarray,
+                  *, reset_estimates: bool = False) -> None:
+        """Install gains, laws and model (a live change); Ψ̂ is kept unless
+        ``reset_estimates`` (then Ψ̂ = Ψ̂(0)). ``period`` T [s], ``max_thrust`` (D,)."""
+        c = controller
+        self.controller = c
+        self.law, self.kp, self.kd = c.law_codes[None], c.kp[None], c.kd[None]
+        self.eps, self.gamma, self.model = c.epsilon[None], c.gamma[None], c.model[None]
+        self.period = period
+        self.max_tau = max_thrust[None]
+        if reset_estimates:
+            self.psi_hat = c.psi_hat0[None].copy()
+
+    def set_options(self, options: LoopOptions | None, *, project: bool) -> None:
+        """Install the options' state (None: the paper's laws alone); ``project``: Ψ̂ is
+        projected onto the bounds of the safeguards (at start and when Ψ̂(0) is set)."""
+        self.options = options
+        if options is not None and project:
+            self.psi_hat = options.project(self.law, self.psi_hat)
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels now, not in the first control cycle."""
+        zeros = np.zeros(self._x.shape)
+        control_batch(self.law, zeros, zeros, zeros, zeros, zeros, self.is_angle, self.kp,
+                      self.kd, self.eps, self.gamma, self.model, self.psi_hat, 0.01)
+        ReferenceSampler.warm_up(self._x.shape[1])
+
+    def step(self, x: np.ndarray, v: np.ndarray, ref: np.ndarray | None) -> Sample:
+        """One control sample from the measured x (D,) [m | rad], v (D,) [m/s | rad/s] and the
+        reference sample ``ref`` (D, 3) [x_d, v_d, vd'] (None: hold the first pose); advances
+        :attr:`psi_hat` to Ψ̂_{k+1}. The inputs are not modified."""
+        xb, vb = self._x, self._v
+        xb[0] = x
+        vb[0] = v
+        options = self.options
+        if options is not None:          # position-only sensing: v <- v̂ (filtered diff.)
+            options.estimate_velocity(xb, vb)
+        if ref is None:
+            if self.hold is None:
+                self.hold = np.zeros((xb.shape[1], 3))
+                self.hold[:, 0] = xb[0]
+            ref = self.hold
+        psi_hat = self.psi_hat
+        tau, dx, dv, psi_next = control_batch(
+            self.law, xb, vb, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
+            self.is_angle, self.kp, self.kd, self.eps, self.gamma, self.model, psi_hat,
+            self.period)
+        non_finite = not (np.isfinite(tau).all() and np.isfinite(psi_next).all())
+        if non_finite:
+            tau[:] = 0.0
+            psi_next = psi_hat
+        clipped = bool((np.abs(tau) > self.max_tau).any())
+        if clipped:
+            tau = np.clip(tau, -self.max_tau, self.max_tau)
+        if options is not None:          # safeguards of the adaptive update
+            psi_next = options.guard(self.law, psi_hat, psi_next,
+                                     self.controller.psi_hat0[None], tau, dx, dv, self.eps)
+        self.psi_hat = psi_next
+        return Sample(tau[0], dx[0], dv[0], psi_hat[0], clipped, non_finite)
