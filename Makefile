@@ -1,5 +1,6 @@
 # make demo   - create .venv if needed, then run the paper's Section 4 study over ROS (study/)
 # make test   - create .venv if needed, then run the test suite
+# make lint   - flake8 (ament style) and mypy (setup.cfg: strict for rov_sim and rov_control.core)
 # make bench  - benchmarks (simulator vs C, nodes vs bare rclpy, bags); numbers, not pass/fail
 PYTHON ?= python3
 VENV ?= .venv
@@ -31,6 +32,7 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/python -m flake8 rov_control rov_sim test bench launch setup.py
+	$(BIN)/python -m mypy
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info bench/_build
