@@ -1,12 +1,15 @@
-"""Shared runs of the Section 4 scenario for the paper-claim and Lyapunov tests.
+"""Fixtures shared by the test tree (which mirrors the package's layers).
+
+- Section 4 runs for the paper-claim and Lyapunov tests: the whole study (6 laws x 4 DOFs x
+  600 s) is simulated once per session at the documented control period T and once at T/2; the
+  tests read the records. Halving T is how the tests tell a discretisation effect (it shrinks
+  with T) from a property of the continuous-time closed loop (it does not).
+- Offline bags: one simulation of the offline scenario and one bag per law, as ``rov simulate``
+  writes them (:mod:`offline_bags`).
+- The independent decoders of the bag and codec tests (rosbags typestore, mcap_ros2).
 
 Tests reach these through fixtures only (``import conftest`` is ambiguous when several test
 directories have one).
-
-The whole study (6 laws x 4 DOFs x 600 s) is simulated once per session at the documented
-control period T and once at T/2; the tests read the records. Halving T is how the tests tell a
-discretisation effect (it shrinks with T) from a property of the continuous-time closed loop
-(it does not).
 """
 
 from __future__ import annotations
@@ -16,14 +19,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
 import numpy as np
+from offline_bags import LAWS, SCENARIO
 import pytest
+from rosbags.typesys import get_typestore, Stores
 
-from rov_control.sim.scenario import Scenario, scenarios_from_document
-from rov_control.sim.simulator import simulate, SimulationResult
+from rov_control.bag.export import write_simulation_bags
+from rov_control.codec.msgdefs import msgdef
 from rov_control.core.yaml_io import load_yaml_file
+from rov_control.sim.scenario import load_scenarios_text, Scenario, scenarios_from_document
+from rov_control.sim.simulator import simulate, SimulationResult
 
-SECTION4 = Path(__file__).resolve().parents[2] / 'config' / 'scenarios' / 'section4.yaml'
+SECTION4 = Path(__file__).resolve().parents[1] / 'config' / 'scenarios' / 'section4.yaml'
 
 # Analysis window [s]: a whole number of reference periods (3 x 20 s) in every DOF, so the
 # periodic parts of the errors and of the estimates average out over one window.
@@ -120,3 +129,40 @@ def section4_half() -> Study:
     """The same study with the control period halved."""
     doc = section4_document()
     return run_document(with_period(doc, 0.5 * float(doc['control_period'])))
+
+
+@pytest.fixture(scope='session')
+def simulation() -> SimulationResult:
+    return simulate(load_scenarios_text(SCENARIO, laws=list(LAWS)))
+
+
+@pytest.fixture(scope='session')
+def law_bags(simulation: SimulationResult, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One bag per law (controller/error present), as ``rov simulate`` writes them."""
+    out = tmp_path_factory.mktemp('bags')
+    write_simulation_bags(simulation, out)
+    return out
+
+
+@pytest.fixture(scope='session')
+def store() -> Any:
+    """The rosbags Jazzy typestore (independent CDR serializer/deserializer)."""
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+@pytest.fixture(scope='session')
+def mcap_decode() -> Callable[[str, bytes], Any]:
+    """Decode one CDR payload with mcap_ros2's decoder, from the schema text we store."""
+    factory = DecoderFactory()
+    cache: dict[str, Callable[[bytes], Any]] = {}
+
+    def decode(msgtype: str, data: bytes) -> Any:
+        if msgtype not in cache:
+            schema = Schema(id=len(cache) + 1, name=msgtype, encoding='ros2msg',
+                            data=msgdef(msgtype).encode())
+            decoder = factory.decoder_for('cdr', schema)
+            assert decoder is not None
+            cache[msgtype] = decoder
+        return cache[msgtype](bytes(data))
+
+    return decode

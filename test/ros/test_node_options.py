@@ -30,7 +30,7 @@ from rov_control.core.yaml_io import load_yaml_file
 from rov_sim import plant_options as popt
 from rov_sim.validation import ConfigError
 
-SURGE = Path(__file__).resolve().parent / 'ros' / 'scenario_surge.yaml'
+SURGE = Path(__file__).resolve().parent / 'scenario_surge.yaml'
 TOLERANCE = 1e-9
 
 
