@@ -64,5 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from rov_control.bag import BagReader
     with BagReader(args.bag) as reader:
         options.plan(reader.topics)         # topic names resolved in the bag, before ROS too
+    from rov_control.ros import process
     from rov_control.ros.replay_node import main as replay_main
+    process.install()       # SIGINT/SIGTERM request a stop for the rest of the process
     return replay_main(['rov'] + node_arguments(args))

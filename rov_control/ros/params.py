@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import sys
-from typing import Any, Callable, Generic, Iterable, Mapping, Sequence, TYPE_CHECKING, TypeVar
+from typing import (Any, Callable, Generic, Iterable, Mapping, Protocol, runtime_checkable,
+                    Sequence, TYPE_CHECKING, TypeVar)
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -23,9 +24,12 @@ from rov_control.ros import process
 from rov_sim.validation import ConfigError
 
 if TYPE_CHECKING:
+    from rclpy.context import Context
+    from rclpy.executors import Executor
     from rclpy.node import Node
 
 T = TypeVar('T')
+N = TypeVar('N', bound='Node')
 EXIT_CONFIG = 2
 
 _TYPES = {
@@ -157,25 +161,76 @@ class Validated(Generic[T]):
         self._apply(self.config, names)
 
 
-def run_node(name: str, build: Callable[[Any], Node], args: Sequence[str] | None = None,
-             spin: Callable[[Node], None] | None = None) -> int:
+@runtime_checkable
+class Stoppable(Protocol):
+    """A node with an end of its own, as :func:`run_node` sees it (plant, recorder, replay).
+
+    ``done`` ends the spin loop: the node sets it when it has finished, a stop request sets it
+    too (so that its callbacks stop working at once); ``exit_status`` is the exit status of the
+    process once the node is destroyed. A node without them (controller, reference) runs until
+    a stop request and exits 0.
+    """
+
+    done: bool
+    exit_status: int
+
+
+class Loop:
+    """The spin loop of one :func:`run_node`: it runs until :meth:`stop` (a stop request) or
+    until a :class:`Stoppable` node is ``done``; :meth:`stop` wakes the executor set with
+    :meth:`wake_with`."""
+
+    def __init__(self, node: Node) -> None:
+        self.stopped = False
+        self.node: Stoppable | None = node if isinstance(node, Stoppable) else None
+        self._wake: Callable[[], None] | None = None
+
+    @property
+    def running(self) -> bool:
+        return not (self.stopped or (self.node is not None and self.node.done))
+
+    @property
+    def exit_status(self) -> int:
+        return self.node.exit_status if self.node is not None else 0
+
+    def stop(self) -> None:
+        """End the loop (from a signal handler: sets ``node.done`` and wakes the executor)."""
+        self.stopped = True
+        if self.node is not None:
+            self.node.done = True
+        wake = self._wake
+        if wake is not None:
+            wake()
+
+    def wake_with(self, wake: Callable[[], None] | None) -> None:
+        self._wake = wake
+
+
+def run_node(name: str, build: Callable[[Context], N], args: Sequence[str] | None = None,
+             spin: Callable[[N, Loop], None] | None = None,
+             failed: Callable[[Exception], int | None] | None = None) -> int:
     """main() of every node (ros2/demos shape); returns the exit status.
 
     ``build(context)`` creates the node; a ConfigError (or a parameter type/format error from
     rclpy) at start-up prints ``<name>: invalid parameter ...`` and gives exit status 2.
+    ``spin(node, loop)`` (default :func:`spin_events`) runs it while ``loop.running``.
+    ``failed(error)``, if given, reports another exception of the node (one line on stderr)
+    and returns its exit status, or None when it is not one of the node's own (it propagates).
     SIGINT and SIGTERM (:mod:`rov_control.ros.process`) never raise: before the node exists
     they are remembered (a node stopped while importing or compiling ends right after, without
-    spinning), afterwards they set ``node.done``, which ends the spin loop; either way the node
-    is destroyed, the context shut down, and the exit status is 0.
+    spinning), afterwards they end the loop (:meth:`Loop.stop`); either way the node is
+    destroyed, the context shut down, and the exit status is 0 (or the :class:`Stoppable`
+    node's ``exit_status``).
     """
     with process.handling():
         if process.stop_requested() is not None:     # while importing: nothing to undo
             return process.EXIT_STOPPED
-        return _run(name, build, args, spin)
+        return _run(name, build, args, spin, failed)
 
 
-def _run(name: str, build: Callable[[Any], Node], args: Sequence[str] | None,
-         spin: Callable[[Node], None] | None) -> int:
+def _run(name: str, build: Callable[[Context], N], args: Sequence[str] | None,
+         spin: Callable[[N, Loop], None] | None,
+         failed: Callable[[Exception], int | None] | None) -> int:
     import rclpy
     from rclpy.context import Context
     from rclpy.exceptions import ParameterException
@@ -188,50 +243,57 @@ def _run(name: str, build: Callable[[Any], Node], args: Sequence[str] | None,
     except Exception as error:  # noqa: BLE001 - rcl reports bad params files as RCLError
         print(f'{name}: cannot start: {" ".join(str(error).split())}', file=sys.stderr)
         return EXIT_CONFIG
-    node = None
+    node: N | None = None
+    loop: Loop | None = None
     forget: Callable[[], None] | None = None
     try:
-        node = built = build(context)   # may load or compile numba kernels: takes a while
-        forget = process.on_stop(lambda: request_stop(built))  # now if already requested
-        (spin or spin_events)(node)
+        node = build(context)   # may load or compile numba kernels: takes a while
+        loop = Loop(node)
+        forget = process.on_stop(loop.stop)     # called now if already requested
+        (spin or spin_events)(node, loop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
     except (ConfigError, ParameterException) as error:
         print(f'{name}: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
         return EXIT_CONFIG
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    except Exception as error:
+        status = failed(error) if failed is not None else None
+        if status is None:
+            raise
+        return status
     finally:
         if forget is not None:
             forget()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-    return getattr(node, 'exit_status', 0)
+    return loop.exit_status if loop is not None else 0
 
 
-def request_stop(node: Node) -> None:
-    """End the node's spin loop (from a signal handler: sets ``node.done``, wakes the loop)."""
-    node.done = True  # type: ignore[attr-defined]
-    wake = getattr(node, 'wake_executor', None)
-    if wake is not None:
-        wake()
-
-
-def spin_events(node: Node) -> None:
-    """Spin with the EventsExecutor (about twice as fast as SingleThreaded), until shutdown.
-
-    Its blocking ``spin()`` can hang at shutdown, so it is driven by ``spin_once`` in a loop
-    (the node may set ``node.done = True`` to end the loop).
-    """
-    import rclpy
+def spin_events(node: Node, loop: Loop) -> None:
+    """Spin with the EventsExecutor (about twice as fast as SingleThreaded) while
+    ``loop.running`` (:func:`spin_executor`)."""
     from rclpy.experimental import EventsExecutor
 
+    spin_executor(node, loop, EventsExecutor(context=node.context))
+
+
+def spin_executor(node: Node, loop: Loop, executor: Executor) -> None:
+    """Spin ``executor`` with ``node`` while ``loop.running`` and the context is up, then shut
+    it down.
+
+    The EventsExecutor's blocking ``spin()`` can hang at shutdown, so every executor is driven
+    by ``spin_once`` in a loop; spin_once returns only when no event is pending, and a stop
+    request wakes it (:meth:`Loop.stop`) so that it returns now.
+    """
+    import rclpy
+
     context = node.context
-    executor = EventsExecutor(context=context)
     executor.add_node(node)
-    # spin_once returns only when no event is pending; wake() makes it return now
-    node.wake_executor = executor.wake  # type: ignore[attr-defined]
+    loop.wake_with(executor.wake)
     try:
-        while rclpy.ok(context=context) and not getattr(node, 'done', False):
+        while rclpy.ok(context=context) and loop.running:
             executor.spin_once(timeout_sec=0.1)
     finally:
+        loop.wake_with(None)
         executor.shutdown(timeout_sec=1.0)

@@ -33,7 +33,6 @@ if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM requ
     process.install()
 
 from dataclasses import dataclass, field
-import importlib
 from pathlib import Path
 import signal
 import sys
@@ -43,17 +42,19 @@ from typing import Any, Callable, Mapping, Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import GetParameters, ListParameters
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from rov_control.ros import recording as rec
 from rov_control.bag import BagError, BagExistsError, BagWriter
 from rov_control.ros import process
-from rov_control.ros.params import declare, plain, Spec
+from rov_control.ros.messages import message_class
+from rov_control.ros.params import declare, Loop, plain, run_node, spin_executor, Spec
+from rov_control.ros.qos_choice import offered, qos_profile
 from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.validation import ConfigError
 
@@ -152,15 +153,6 @@ def parse_config(values: Mapping[str, Any], namespace: str) -> RecorderConfig:
                           int(values['reserve_bytes']), stop_after, float(values['stop_settle']))
 
 
-def qos_profile(choice: rec.QosChoice) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=choice.depth,
-        reliability=ReliabilityPolicy.RELIABLE if choice.reliable
-        else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local
-        else DurabilityPolicy.VOLATILE)
-
-
 class RecorderNode(Node):
     """The recorder; ``writer_factory`` builds the BagWriter (tests may wrap it)."""
 
@@ -218,10 +210,7 @@ class RecorderNode(Node):
         for warning in warnings:
             self.get_logger().warn(warning, throttle_duration_sec=30.0)
         for topic, msgtype in new:
-            offered = [(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
-                        p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL)
-                       for p in self.get_publishers_info_by_topic(topic)]
-            self._subscribe(topic, msgtype, offered)
+            self._subscribe(topic, msgtype, offered(self.get_publishers_info_by_topic(topic)))
         self._fetch_parameters()
 
     def _subscribe(self, topic: str, msgtype: str, offered: list[tuple[bool, bool]]) -> None:
@@ -435,65 +424,35 @@ def _value(value: Any) -> Any:
     return plain(Parameter.from_parameter_msg(ParameterMsg(name='p', value=value)).value)
 
 
-def message_class(msgtype: str) -> type:
-    """The Python class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
-    package, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
-
-
-def spin(node: RecorderNode) -> None:
+def spin(node: RecorderNode, loop: Loop) -> None:
+    executor: Executor
     if node.cfg.executor == 'events':
         from rclpy.experimental import EventsExecutor
-        executor: Any = EventsExecutor(context=node.context)
+        executor = EventsExecutor(context=node.context)
     else:
         from rclpy.executors import SingleThreadedExecutor
         executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    try:
-        while rclpy.ok(context=node.context) and not node.done:
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        executor.shutdown(timeout_sec=1.0)
+    spin_executor(node, loop, executor)
+
+
+def failed(error: Exception) -> int | None:
+    """The recorder's own start-up errors: an existing output (2), no bag created (1)."""
+    if isinstance(error, BagExistsError):
+        print(f'recorder: {error} (set parameter overwrite:=true to replace it)',
+              file=sys.stderr)
+        return EXIT_CONFIG
+    if isinstance(error, OSError):
+        print(f'recorder: cannot create the bag: {error}', file=sys.stderr)
+        return EXIT_WRITE_ERROR
+    return None
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """The ``recorder`` executable: exit 0 (closed), 1 (write error), 2 (bad parameter/output)."""
-    from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException
-
-    argv = list(sys.argv if args is None else args)
-    process.install()               # SIGINT/SIGTERM: a request to stop, never an exception
-    if process.stop_requested() is not None:
-        return process.EXIT_STOPPED
-    context = Context()
-    rclpy.init(args=argv, context=context,
-               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node: RecorderNode | None = None
     if hasattr(signal, 'SIGXFSZ'):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)   # "file too large" as an OSError
-    status = 0
-    try:
-        node = built = RecorderNode(context=context)
-        process.on_stop(lambda: setattr(built, 'done', True))
-        spin(node)
-    except BagExistsError as error:
-        print(f'recorder: {error} (set parameter overwrite:=true to replace it)',
-              file=sys.stderr)
-        status = EXIT_CONFIG
-    except (ConfigError, ParameterException) as error:
-        print(f'recorder: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
-        status = EXIT_CONFIG
-    except OSError as error:
-        print(f'recorder: cannot create the bag: {error}', file=sys.stderr)
-        status = EXIT_WRITE_ERROR
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-            status = status or node.exit_status
-        rclpy.try_shutdown(context=context)
-    return status
+    return run_node('recorder', lambda context: RecorderNode(context=context), args, spin=spin,
+                    failed=failed)
 
 
 if __name__ == '__main__':

@@ -26,18 +26,15 @@ if __name__ == '__main__':      # first, before numba/rclpy: SIGINT/SIGTERM requ
     process.install()
 
 from dataclasses import dataclass
-import importlib
 from pathlib import Path
 import sys
 import time
 from typing import Any, Callable, Iterator, Sequence
 
-import rclpy
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 
@@ -45,7 +42,9 @@ from rov_control.ros import recording as rec
 from rov_control.bag import BagError, BagReader
 from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
-from rov_control.ros.params import declare, Spec
+from rov_control.ros.messages import message_class
+from rov_control.ros.params import declare, Loop, run_node, Spec
+from rov_control.ros.qos_choice import qos_profile
 from rov_sim.validation import ConfigError
 
 EXIT_CONFIG = 2
@@ -102,21 +101,6 @@ def parse_config(values: dict[str, Any]) -> ReplayConfig:
                         float(values['wait_timeout']), float(values['delay']))
 
 
-def message_class(msgtype: str) -> type:
-    """The Python class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
-    package, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
-
-
-def qos_profile(choice: rec.QosChoice) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(choice.depth, 1),
-        reliability=ReliabilityPolicy.RELIABLE if choice.reliable
-        else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local
-        else DurabilityPolicy.VOLATILE)
-
-
 class ReplayNode(Node):
     """Opens the bag and creates the publishers; :meth:`play` does the replay."""
 
@@ -163,6 +147,7 @@ class ReplayNode(Node):
         self._clock_pub = (self.create_publisher(Clock, '/clock', 10)
                            if self.cfg.options.clock > 0 else None)
         self._clock_msg = Clock()
+        self._last_clock: int | None = None
         self._first_ns = self._reader.start_ns
         self.get_logger().info(
             f'replaying {self.cfg.bag}: {list(self._pubs)} as '
@@ -205,7 +190,8 @@ class ReplayNode(Node):
 
     def _publish_clock(self, bag_ns: int) -> None:
         self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(bag_ns, NS_PER_S)
-        self._clock_pub.publish(self._clock_msg)  # type: ignore[union-attr]
+        if self._clock_pub is not None:
+            self._clock_pub.publish(self._clock_msg)
         self._last_clock = bag_ns
 
     def wait_for_subscribers(self) -> bool:
@@ -268,40 +254,29 @@ class ReplayNode(Node):
         super().destroy_node()
 
 
+def spin(node: ReplayNode, loop: Loop) -> None:
+    """Play the bag; the executor serves the node's services meanwhile (a stop request sets
+    ``node.done``, which ends :meth:`ReplayNode.play`)."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        node.play(executor)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+
+
+def failed(error: Exception) -> int | None:
+    """A chunk of the bag found corrupt while playing: exit 2."""
+    if isinstance(error, BagError):
+        print(f'replay: {" ".join(str(error).split())}', file=sys.stderr)
+        return EXIT_CONFIG
+    return None
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """The ``replay`` executable: 0 at the end of the bag or on a signal, 2 on a bad option."""
-    from rclpy.exceptions import ParameterException
-
-    process.install()               # SIGINT/SIGTERM: a request to stop, never an exception
-    if process.stop_requested() is not None:
-        return process.EXIT_STOPPED
-    context = Context()
-    rclpy.init(args=list(sys.argv if args is None else args), context=context,
-               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node: ReplayNode | None = None
-    executor: SingleThreadedExecutor | None = None
-    status = 0
-    try:
-        node = built = ReplayNode(context=context)
-        process.on_stop(lambda: setattr(built, 'done', True))
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        node.play(executor)
-    except (ConfigError, ParameterException) as error:
-        print(f'replay: invalid parameter {" ".join(str(error).split())}', file=sys.stderr)
-        status = EXIT_CONFIG
-    except BagError as error:                   # a chunk found corrupt while playing
-        print(f'replay: {" ".join(str(error).split())}', file=sys.stderr)
-        status = EXIT_CONFIG
-    except KeyboardInterrupt:
-        pass
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    return status
+    return run_node('replay', lambda context: ReplayNode(context=context), args, spin=spin,
+                    failed=failed)
 
 
 if __name__ == '__main__':
