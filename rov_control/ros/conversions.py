@@ -1,6 +1,6 @@
 """Every message <-> array conversion of the nodes, in one place (no ``rclpy.init`` needed).
 
-Field layout (DESIGN.md), for the DOFs [surge, sway, heave, yaw] = slots 0..3:
+Field layout (docs/design.md), for the DOFs [surge, sway, heave, yaw] = slots 0..3:
 
 - ``nav_msgs/Odometry``: ``pose.pose.position.{x,y,z}`` = x1..x3 [m], orientation = quaternion
   of yaw x4 [rad] about z; ``twist.twist.linear.{x,y,z}`` = v1..v3 [m/s],

@@ -54,7 +54,7 @@ from rov_control.bag import BagError, BagExistsError, BagWriter
 from rov_control.ros import process
 from rov_control.ros.messages import message_class
 from rov_control.ros.params import declare, Loop, plain, run_node, spin_executor, Spec
-from rov_control.ros.qos_choice import offered, qos_profile
+from rov_control.ros.qos import offered, qos_profile
 from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.validation import ConfigError
 

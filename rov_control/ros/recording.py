@@ -16,7 +16,7 @@ The ``recorder`` and ``replay`` nodes (:mod:`rov_control.ros.recorder_node`,
   and under which names (:meth:`ReplayOptions.plan`; topic names resolved by
   :mod:`rov_control.bag.names`, as ``rov evaluate`` resolves them).
 
-What both nodes need of rclpy is shared too: :mod:`rov_control.ros.qos_choice` (a QosChoice as
+What both nodes need of rclpy is shared too: :mod:`rov_control.ros.qos` (a QosChoice as
 a QoSProfile, the offered QoS of publishers), :mod:`rov_control.ros.messages` (a type name's
 message class), and :func:`rov_control.ros.params.run_node` (their ``main``).
 """

@@ -44,7 +44,7 @@ from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
 from rov_control.ros.messages import message_class
 from rov_control.ros.params import declare, Loop, run_node, Spec
-from rov_control.ros.qos_choice import qos_profile
+from rov_control.ros.qos import qos_profile
 from rov_sim.validation import ConfigError
 
 EXIT_CONFIG = 2

@@ -1,4 +1,4 @@
-"""The offline simulator's compiled kernel: B x D independent sampled-data loops of DESIGN.md,
+"""The offline simulator's compiled kernel: B x D independent sampled-data loops of docs/design.md,
 with the options of :mod:`rov_control.sim.options` (thrusters, sensing, disturbance, safeguards).
 
 Per (run, DOF) and sample k, in this order:
