@@ -75,6 +75,6 @@ def disturbance_from_mapping(values: Any, n: int, *,
 
 
 @jit
-def gauss_markov_step(g, decay, sigma, z):
+def gauss_markov_step(g: float, decay: float, sigma: float, z: float) -> float:
     """g_{k+1} = a g_k + sigma sqrt(1 - a^2) z for a standard normal z."""
     return decay * g + sigma * math.sqrt(1.0 - decay * decay) * z

@@ -11,19 +11,34 @@ kernels loop explicitly so that they compile with numba (see :mod:`rov_sim.jit`)
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
+from rov_sim.arrays import FloatArray, Real
 from rov_sim.jit import jit
 
 
+@overload
+def acceleration(v: float, tau: float, m: float, d_q: float, d_l: float, b: float) -> float:
+    ...
+
+
+@overload
+def acceleration(v: FloatArray, tau: Real, m: Real, d_q: Real, d_l: Real,
+                 b: Real) -> FloatArray:
+    ...
+
+
 @jit
-def acceleration(v, tau, m, d_q, d_l, b):
+def acceleration(v: Real, tau: Real, m: Real, d_q: Real, d_l: Real, b: Real) -> Real:
     """v' of (4) [m/s^2 | rad/s^2] for velocity v, thrust tau and parameters m, d_Q, d_L, b."""
     return (tau - d_q * v * np.abs(v) - d_l * v - b) / m
 
 
 @jit
-def rk4_step(x, v, tau, m, d_q, d_l, b, h):
+def rk4_step(x: float, v: float, tau: float, m: float, d_q: float, d_l: float, b: float,
+             h: float) -> tuple[float, float]:
     """One classical RK4 step of length h [s] of (x' = v, v' = (4)) with tau held constant."""
     k1 = acceleration(v, tau, m, d_q, d_l, b)
     v2 = v + 0.5 * h * k1
@@ -38,7 +53,8 @@ def rk4_step(x, v, tau, m, d_q, d_l, b, h):
 
 
 @jit
-def hold_and_integrate(x, v, tau, m, d_q, d_l, b, period, substeps):
+def hold_and_integrate(x: float, v: float, tau: float, m: float, d_q: float, d_l: float,
+                       b: float, period: float, substeps: int) -> tuple[float, float]:
     """Advance one sample period [s] with tau held (zero-order hold): ``substeps`` RK4 steps.
 
     Scalar version, used inside the compiled batch kernels.
@@ -50,7 +66,9 @@ def hold_and_integrate(x, v, tau, m, d_q, d_l, b, period, substeps):
 
 
 @jit
-def advance_batch(x, v, tau, m, d_q, d_l, b, period, substeps):
+def advance_batch(x: FloatArray, v: FloatArray, tau: FloatArray, m: FloatArray, d_q: FloatArray,
+                  d_l: FloatArray, b: FloatArray, period: float,
+                  substeps: int) -> tuple[FloatArray, FloatArray]:
     """:func:`hold_and_integrate` over arrays of shape (B, D); returns new (x, v)."""
     x_next = np.empty_like(x)
     v_next = np.empty_like(v)

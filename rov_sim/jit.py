@@ -23,13 +23,15 @@ import inspect
 import os
 import stat
 import tempfile
-from typing import Any, Callable, TypeVar
+from types import ModuleType
+from typing import Any, Callable, cast, TypeVar
 import warnings
 
 F = TypeVar('F', bound=Callable[..., Any])
 
 _DISABLED = os.environ.get('ROV_CONTROL_NO_JIT', '') not in ('', '0')
 
+_numba: ModuleType | None
 try:
     if _DISABLED:
         raise ImportError('disabled by ROV_CONTROL_NO_JIT')
@@ -59,13 +61,13 @@ def _njit(function: F, **options: Any) -> F:
     assert _numba is not None
     directory = cache_dir(inspect.getfile(function))
     if directory is None:
-        return _numba.njit(cache=False, **options)(function)
-    config = _numba.config
+        return cast(F, _numba.njit(cache=False, **options)(function))
+    config: Any = _numba.config          # CACHE_DIR is set at run time (numba.config has no stub)
     explicit = config.CACHE_DIR
     if directory:
         config.CACHE_DIR = directory     # numba picks the locator while decorating, so the
     try:                                 # fallback applies to this function only
-        return _numba.njit(cache=True, **options)(function)
+        return cast(F, _numba.njit(cache=True, **options)(function))
     finally:
         config.CACHE_DIR = explicit
 
@@ -85,7 +87,8 @@ def cache_dir(source: str) -> str | None:
 
 def _choose(folder: str) -> str | None:
     assert _numba is not None
-    candidates = [_numba.config.CACHE_DIR] if _numba.config.CACHE_DIR else []
+    config: Any = _numba.config
+    candidates = [config.CACHE_DIR] if config.CACHE_DIR else []
     candidates += [os.path.join(folder, '__pycache__'), _user_wide_dir()]
     if any(_writable(path) for path in candidates):
         return ''
@@ -101,7 +104,8 @@ def _user_wide_dir() -> str:
     """numba's UserWideCacheLocator directory (``$XDG_CACHE_HOME/numba``)."""
     try:
         from numba.misc.appdirs import AppDirs
-        return str(AppDirs(appname='numba', appauthor=False).user_cache_dir)
+        app_dirs: Callable[..., Any] = AppDirs     # numba's AppDirs has no annotations
+        return str(app_dirs(appname='numba', appauthor=False).user_cache_dir)
     except ImportError:  # pragma: no cover - numba moved it
         base = os.environ.get('XDG_CACHE_HOME') or os.path.expanduser('~/.cache')
         return os.path.join(base, 'numba')
@@ -143,4 +147,4 @@ def prange(*args: int) -> range:
 
 
 if _numba is not None:
-    prange = _numba.prange  # type: ignore[assignment]  # noqa: F811
+    prange = _numba.prange  # noqa: F811

@@ -124,19 +124,22 @@ class PlantParameters:
     def from_mapping(cls, values: Mapping[str, Any], *, dof_names: Sequence[str] = DOF_NAMES,
                      prefix: str = '') -> PlantParameters:
         """Parse ``{mass: [...], quadratic_drag: [...], ...}``; errors name ``prefix + key``."""
-        arrays = [dof_array(values, prefix + name, name, len(dof_names)) for name in PARAM_NAMES]
-        return cls(*arrays, dof_names=tuple(dof_names))
+        mass, d_q, d_l, b = [dof_array(values, prefix + name, name, len(dof_names))
+                             for name in PARAM_NAMES]
+        return cls(mass, d_q, d_l, b, dof_names=tuple(dof_names))
 
     def select(self, indices: Sequence[int]) -> PlantParameters:
         """The parameters of a subset of DOFs."""
         idx = list(indices)
-        return PlantParameters(*(c[idx] for c in self.psi_columns()),
+        mass, d_q, d_l, b = (c[idx] for c in self.psi_columns())
+        return PlantParameters(mass, d_q, d_l, b,
                                dof_names=tuple(self.dof_names[i] for i in idx))
 
     @classmethod
     def table3(cls) -> PlantParameters:
         """The JHU ROV of Table 3, all four DOFs."""
-        return cls(*(np.array(TABLE3[name]) for name in PARAM_NAMES), dof_names=DOF_NAMES)
+        mass, d_q, d_l, b = (np.array(TABLE3[name]) for name in PARAM_NAMES)
+        return cls(mass, d_q, d_l, b, dof_names=DOF_NAMES)
 
     def as_mapping(self) -> dict[str, list[float]]:
         return {name: [float(v) for v in column]

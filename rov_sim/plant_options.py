@@ -48,6 +48,7 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
+from rov_sim.arrays import BoolArray, FloatArray
 from rov_sim.disturbance import DisturbanceConfig, gauss_markov_step
 from rov_sim.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, MAX_DELAY, normal_pair,
                              stream_key)
@@ -182,8 +183,11 @@ def options_parameters(options: Any) -> dict[str, object]:
 
 
 @jit
-def advance_options_batch(x, v, tau_a, u, d, m, d_q, d_l, b, lag, limit, disturbed, period,
-                          substeps):
+def advance_options_batch(x: FloatArray, v: FloatArray, tau_a: FloatArray, u: FloatArray,
+                          d: FloatArray, m: FloatArray, d_q: FloatArray, d_l: FloatArray,
+                          b: FloatArray, lag: FloatArray, limit: FloatArray,
+                          disturbed: BoolArray, period: float,
+                          substeps: int) -> tuple[FloatArray, FloatArray]:
     """One period per DOF of arrays (D,): the three plant branches of the offline kernel.
 
     Lag T_th > 0: plant and lag together (tau_a is updated in place); else a disturbed DOF
@@ -220,7 +224,8 @@ def noisy_reading(x: np.ndarray, v: np.ndarray, sigma_x: np.ndarray, sigma_v: np
 
 def _keys(seed: int, n: int, channel: int) -> list[tuple[int, int]]:
     """The stream keys (Python ints) of the DOFs 0..n-1, run stream 0."""
-    return [tuple(int(w) for w in stream_key(seed, 0, j, channel)) for j in range(n)]
+    keys = [stream_key(seed, 0, j, channel) for j in range(n)]
+    return [(int(k1), int(k2)) for k1, k2 in keys]
 
 
 class PlantOptionState:

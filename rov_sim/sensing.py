@@ -95,7 +95,7 @@ def sensing_from_mapping(values: Any, n: int, *, period: float,
 
 
 @jit
-def hash32(x):
+def hash32(x: int) -> int:
     """lowbias32 (C. Wellons): a bijective 32-bit integer hash with good avalanche.
 
     The 32 x 32-bit products are formed from 16-bit halves (:func:`mul32`), so no intermediate
@@ -111,7 +111,7 @@ def hash32(x):
 
 
 @jit
-def mul32(x, c):
+def mul32(x: int, c: int) -> int:
     """(x * c) mod 2^32 for 0 <= x, c < 2^32 without a product above 2^48."""
     low = x * (c & 0xFFFF)
     high = ((x * (c >> 16)) & 0xFFFF) << 16
@@ -119,7 +119,7 @@ def mul32(x, c):
 
 
 @jit
-def stream_key(seed, stream, dof, channel):
+def stream_key(seed: int, stream: int, dof: int, channel: int) -> tuple[int, int]:
     """Two 32-bit keys of the stream (seed, stream, dof, channel); seed, stream >= 0."""
     k = hash32(seed & 0xFFFFFFFF)
     k = hash32(k ^ ((seed >> 32) & 0xFFFFFFFF))
@@ -130,14 +130,14 @@ def stream_key(seed, stream, dof, channel):
 
 
 @jit
-def words(k1, k2, n):
+def words(k1: int, k2: int, n: int) -> tuple[int, int]:
     """Two 32-bit words, draw n (0 <= n < 2^32) of the stream (k1, k2)."""
     a = hash32(hash32(n ^ k1) ^ k2)
     return a, hash32(a ^ k1 ^ 0x68E31DA4)
 
 
 @jit
-def normal_pair(k1, k2, n):
+def normal_pair(k1: int, k2: int, n: int) -> tuple[float, float]:
     """Two independent standard normals, the n-th pair of the stream (Box-Muller on two
     32-bit uniforms in (0, 1); |z| < 6.7)."""
     a, b = words(k1, k2, n)
@@ -149,7 +149,8 @@ def normal_pair(k1, k2, n):
 
 
 @jit
-def velocity_estimate(v_hat, x_prev, x_now, gain, period, is_angle):
+def velocity_estimate(v_hat: float, x_prev: float, x_now: float, gain: float, period: float,
+                      is_angle: bool) -> float:
     """One step of the filtered difference: v^ + a ((x_now - x_prev) / T - v^)."""
     diff = x_now - x_prev
     if is_angle:

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from rov_sim.arrays import BoolArray, FloatArray, Real
 from rov_sim.dynamics import acceleration
 from rov_sim.jit import jit
 from rov_sim.validation import check_keys, ConfigError, float_list
@@ -109,7 +110,7 @@ def limits_from_list(values: Any, key: str, n: int) -> np.ndarray:
 
 
 @jit
-def dead_band(tau, width):
+def dead_band(tau: float, width: float) -> float:
     """0 where |tau| < width [N | N m], else tau (a thruster that does not spin up)."""
     if abs(tau) < width:
         return 0.0
@@ -117,7 +118,7 @@ def dead_band(tau, width):
 
 
 @jit
-def rate_limit(tau, previous, max_step):
+def rate_limit(tau: float, previous: float, max_step: float) -> float:
     """tau moved from ``previous`` by at most ``max_step`` = r T [N | N m] (inf: tau)."""
     step = tau - previous
     if step > max_step:
@@ -128,7 +129,7 @@ def rate_limit(tau, previous, max_step):
 
 
 @jit
-def saturate(tau, limit):
+def saturate(tau: float, limit: float) -> float:
     """tau clipped to [-limit, limit] [N | N m] (inf: tau)."""
     if tau > limit:
         return limit
@@ -138,13 +139,15 @@ def saturate(tau, limit):
 
 
 @jit
-def actuator_output(tau_c, previous, width, max_step, limit):
+def actuator_output(tau_c: float, previous: float, width: float, max_step: float,
+                    limit: float) -> float:
     """The thruster's set value u_k for the command tau_c: dead band, rate limit, saturation."""
     return saturate(rate_limit(dead_band(tau_c, width), previous, max_step), limit)
 
 
 @jit
-def lag_rk4_step(x, v, tau_a, u, d, m, d_q, d_l, b, t_th, h):
+def lag_rk4_step(x: float, v: float, tau_a: float, u: float, d: float, m: float, d_q: float,
+                 d_l: float, b: float, t_th: float, h: float) -> tuple[float, float, float]:
     """One RK4 step of length h [s] of (x' = v, v' = (4) with thrust tau_a + d,
     tau_a' = (u - tau_a) / t_th), u and d held. Returns (x, v, tau_a)."""
     k1 = acceleration(v, tau_a + d, m, d_q, d_l, b)
@@ -168,7 +171,9 @@ def lag_rk4_step(x, v, tau_a, u, d, m, d_q, d_l, b, t_th, h):
 
 
 @jit
-def hold_and_integrate_lag(x, v, tau_a, u, d, m, d_q, d_l, b, t_th, limit, period, substeps):
+def hold_and_integrate_lag(x: float, v: float, tau_a: float, u: float, d: float, m: float,
+                           d_q: float, d_l: float, b: float, t_th: float, limit: float,
+                           period: float, substeps: int) -> tuple[float, float, float]:
     """One sample period with u, d held: ``substeps`` RK4 steps of plant and lag together;
     tau_a stays within [-limit, limit]."""
     h = period / substeps
@@ -178,7 +183,7 @@ def hold_and_integrate_lag(x, v, tau_a, u, d, m, d_q, d_l, b, t_th, limit, perio
     return x, v, tau_a
 
 
-def lag_step_response(t, t_th):
+def lag_step_response(t: Real, t_th: float) -> FloatArray:
     """Continuous-time step response 1 - exp(-t / T_th) of the lag (for tests and docs)."""
     return 1.0 - np.exp(-np.asarray(t, dtype=float) / t_th)
 
@@ -189,7 +194,8 @@ def rk4_lag_factor(z: float) -> float:
 
 
 @jit
-def actuate_batch(tau_c, previous, width, max_step, limit):
+def actuate_batch(tau_c: FloatArray, previous: FloatArray, width: FloatArray,
+                  max_step: FloatArray, limit: FloatArray) -> tuple[FloatArray, BoolArray]:
     """:func:`actuator_output` over arrays (B, D): returns (u, saturated); for the plant node,
     which keeps ``previous`` (the last u) as state."""
     u = np.empty_like(tau_c)

@@ -56,7 +56,8 @@ def quaternion_to_yaw(q_xyzw: np.ndarray) -> np.ndarray:
     """Heading [rad] in (-pi, pi] of quaternions (x, y, z, w) (ZYX yaw; exact for pure yaw)."""
     q = np.asarray(q_xyzw, dtype=float)
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    yaw: np.ndarray = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return yaw
 
 
 def yaw_to_quaternion_scalar(yaw: float) -> tuple[float, float, float, float]:

@@ -27,9 +27,11 @@ from __future__ import annotations
 
 import enum
 import math
+from typing import overload
 
 import numpy as np
 
+from rov_sim.arrays import FloatArray, Real
 from rov_sim.jit import jit
 
 
@@ -76,14 +78,24 @@ LAW_TITLES: dict[str, str] = {key: f'{LAW_NAMES[key]} {LAW_EQUATIONS[key]}' for 
 """Name and equations, the titles of figures and tables: 'PD (8)' ... 'εANL (27)+(34)'."""
 
 
+@overload
+def wrap_angle(angle: float) -> float:
+    ...
+
+
+@overload
+def wrap_angle(angle: FloatArray) -> FloatArray:
+    ...
+
+
 @jit
-def wrap_angle(angle):
+def wrap_angle(angle: Real) -> Real:
     """Wrap an angle [rad] to (-pi, pi]."""
     return angle + 2.0 * math.pi * np.floor((math.pi - angle) / (2.0 * math.pi))
 
 
 @jit
-def position_error(x_d, x, is_angle):
+def position_error(x_d: float, x: float, is_angle: bool) -> float:
     """dx = x_d - x of (9); for an angular DOF (``is_angle``) wrapped to (-pi, pi]."""
     dx = x_d - x
     if is_angle:
@@ -91,57 +103,130 @@ def position_error(x_d, x, is_angle):
     return dx
 
 
+@overload
+def pd(dx: float, dv: float, kp: float, kd: float) -> float:
+    ...
+
+
+@overload
+def pd(dx: FloatArray, dv: Real, kp: Real, kd: Real) -> FloatArray:
+    ...
+
+
 @jit
-def pd(dx, dv, kp, kd):
+def pd(dx: Real, dv: Real, kp: Real, kd: Real) -> Real:
     """PD law (8): tau = kp dx + kd dv."""
     return kp * dx + kd * dv
 
 
+@overload
+def el(dx: float, dv: float, v: float, v_d: float, vd_dot: float, m: float, d_q: float, d_l: float,
+       b: float, kp: float, kd: float) -> float:
+    ...
+
+
+@overload
+def el(dx: FloatArray, dv: Real, v: Real, v_d: Real, vd_dot: Real, m: Real, d_q: Real, d_l: Real,
+       b: Real, kp: Real, kd: Real) -> FloatArray:
+    ...
+
+
 @jit
-def el(dx, dv, v, v_d, vd_dot, m, d_q, d_l, b, kp, kd):
+def el(dx: Real, dv: Real, v: Real, v_d: Real, vd_dot: Real, m: Real, d_q: Real, d_l: Real,
+       b: Real, kp: Real, kd: Real) -> Real:
     """Exact linearising law (11): tau = m vd' + d_Q v|v| + d_L v_d + b + kp dx + kd dv."""
     return m * vd_dot + d_q * v * np.abs(v) + d_l * v_d + b + kp * dx + kd * dv
 
 
+@overload
+def nl(dx: float, dv: float, v_d: float, vd_dot: float, m: float, d_q: float, d_l: float, b: float,
+       kp: float, kd: float) -> float:
+    ...
+
+
+@overload
+def nl(dx: FloatArray, dv: Real, v_d: Real, vd_dot: Real, m: Real, d_q: Real, d_l: Real, b: Real,
+       kp: Real, kd: Real) -> FloatArray:
+    ...
+
+
 @jit
-def nl(dx, dv, v_d, vd_dot, m, d_q, d_l, b, kp, kd):
+def nl(dx: Real, dv: Real, v_d: Real, vd_dot: Real, m: Real, d_q: Real, d_l: Real, b: Real,
+       kp: Real, kd: Real) -> Real:
     """Nonlinear law (15): tau = m vd' + d_Q v_d|v_d| + d_L v_d + b + kp dx + kd dv."""
     return m * vd_dot + d_q * v_d * np.abs(v_d) + d_l * v_d + b + kp * dx + kd * dv
 
 
+@overload
+def ael(dx: float, dv: float, v: float, v_d: float, vd_dot: float, m_hat: float, dq_hat: float,
+        dl_hat: float, b_hat: float, kp: float, kd: float) -> float:
+    ...
+
+
+@overload
+def ael(dx: FloatArray, dv: Real, v: Real, v_d: Real, vd_dot: Real, m_hat: Real, dq_hat: Real,
+        dl_hat: Real, b_hat: Real, kp: Real, kd: Real) -> FloatArray:
+    ...
+
+
 @jit
-def ael(dx, dv, v, v_d, vd_dot, m_hat, dq_hat, dl_hat, b_hat, kp, kd):
+def ael(dx: Real, dv: Real, v: Real, v_d: Real, vd_dot: Real, m_hat: Real, dq_hat: Real,
+        dl_hat: Real, b_hat: Real, kp: Real, kd: Real) -> Real:
     """Adaptive exact linearising law (20): (11) with the estimates Psi^(t)."""
     return (m_hat * vd_dot + dq_hat * v * np.abs(v) + dl_hat * v_d + b_hat
             + kp * dx + kd * dv)
 
 
+@overload
+def anl(dx: float, dv: float, v_d: float, vd_dot: float, m_hat: float, dq_hat: float,
+        dl_hat: float, b_hat: float, kp: float, kd: float) -> float:
+    ...
+
+
+@overload
+def anl(dx: FloatArray, dv: Real, v_d: Real, vd_dot: Real, m_hat: Real, dq_hat: Real, dl_hat: Real,
+        b_hat: Real, kp: Real, kd: Real) -> FloatArray:
+    ...
+
+
 @jit
-def anl(dx, dv, v_d, vd_dot, m_hat, dq_hat, dl_hat, b_hat, kp, kd):
+def anl(dx: Real, dv: Real, v_d: Real, vd_dot: Real, m_hat: Real, dq_hat: Real, dl_hat: Real,
+        b_hat: Real, kp: Real, kd: Real) -> Real:
     """Adaptive nonlinear law (27), used by ANL and eANL: (15) with the estimates Psi^(t)."""
     return (m_hat * vd_dot + dq_hat * v_d * np.abs(v_d) + dl_hat * v_d + b_hat
             + kp * dx + kd * dv)
 
 
-def regressor_ael(v, v_d, vd_dot) -> np.ndarray:
+def regressor_ael(v: Real, v_d: Real, vd_dot: Real) -> FloatArray:
     """X(t) = [vd'; v|v|; v_d; 1] of (23), stacked on a new last axis of length 4."""
     v, v_d, vd_dot = np.broadcast_arrays(v, v_d, vd_dot)
     return np.stack([vd_dot, v * np.abs(v), v_d, np.ones_like(v_d)], axis=-1)
 
 
-def regressor_anl(v_d, vd_dot) -> np.ndarray:
+def regressor_anl(v_d: Real, vd_dot: Real) -> FloatArray:
     """X(t) = [vd'; v_d|v_d|; v_d; 1] of (29), used by ANL (31) and eANL (34)."""
     v_d, vd_dot = np.broadcast_arrays(v_d, vd_dot)
     return np.stack([vd_dot, v_d * np.abs(v_d), v_d, np.ones_like(v_d)], axis=-1)
 
 
+@overload
+def adaptation_rate(gamma: float, regressor: float, dv: float, dx: float, eps: float) -> float:
+    ...
+
+
+@overload
+def adaptation_rate(gamma: FloatArray, regressor: Real, dv: Real, dx: Real,
+                    eps: Real) -> FloatArray:
+    ...
+
+
 @jit
-def adaptation_rate(gamma, regressor, dv, dx, eps):
+def adaptation_rate(gamma: Real, regressor: Real, dv: Real, dx: Real, eps: Real) -> Real:
     """One component of Psi^' = Gamma X (dv + eps dx): (34); with eps = 0 it is (25) and (31)."""
     return gamma * regressor * (dv + eps * dx)
 
 
-def lyapunov_el(dx, dv, m, d_l, kp, kd):
+def lyapunov_el(dx: Real, dv: Real, m: Real, d_l: Real, kp: Real, kd: Real) -> Real:
     """A Lyapunov function of the EL closed loop (12) with W' = -(dx^2 + dv^2), eq. (13)-(14).
 
     (13) as printed gives the dx^2 coefficient as (kp/m + 1) / (2 (d_L + kd)/m) only; with it
@@ -156,19 +241,33 @@ def lyapunov_el(dx, dv, m, d_l, kp, kd):
     return p11 * dx ** 2 + (1.0 / a) * dx * dv + (1.0 / a + 1.0) / (2.0 * c) * dv ** 2
 
 
-def lyapunov_el_as_printed(dx, dv, m, d_l, kp, kd):
+def lyapunov_el_as_printed(dx: Real, dv: Real, m: Real, d_l: Real, kp: Real,
+                           kd: Real) -> Real:
     """(13) exactly as printed (see :func:`lyapunov_el` for why it is not a Lyapunov function)."""
     c = (d_l + kd) / m
     return ((kp / m + 1.0) / (2.0 * c) * dx ** 2 + (m / kp) * dx * dv
             + (m / kp + 1.0) / (2.0 * c) * dv ** 2)
 
 
-def lyapunov_nl(dx, dv, m, kp):
+def lyapunov_nl(dx: Real, dv: Real, m: Real, kp: Real) -> Real:
     """(18): W = 0.5 kp dx^2 + 0.5 m dv^2 [J]."""
     return 0.5 * kp * dx ** 2 + 0.5 * m * dv ** 2
 
 
-def lyapunov_adaptive(dx, dv, d_psi, m, kp, gamma, eps=0.0):
+@overload
+def lyapunov_adaptive(dx: float, dv: float, d_psi: FloatArray, m: float, kp: float,
+                      gamma: FloatArray, eps: float = 0.0) -> float:
+    ...
+
+
+@overload
+def lyapunov_adaptive(dx: FloatArray, dv: FloatArray, d_psi: FloatArray, m: Real, kp: Real,
+                      gamma: FloatArray, eps: Real = 0.0) -> FloatArray:
+    ...
+
+
+def lyapunov_adaptive(dx: Real, dv: Real, d_psi: FloatArray, m: Real, kp: Real,
+                      gamma: FloatArray, eps: Real = 0.0) -> Real:
     """(24) = (30) for eps = 0, and (33) for eps > 0.
 
     W = 0.5 kp dx^2 + 0.5 m dv^2 + eps m dx dv + 0.5 dPsi^T Gamma^-1 dPsi, with dPsi = Psi^ - Psi
@@ -179,5 +278,6 @@ def lyapunov_adaptive(dx, dv, d_psi, m, kp, gamma, eps=0.0):
     d_psi = np.asarray(d_psi, dtype=float)
     adapted = gamma > 0
     inv_gamma = np.where(adapted, 1.0 / np.where(adapted, gamma, 1.0), 0.0)
-    return (0.5 * kp * dx ** 2 + 0.5 * m * dv ** 2 + eps * m * dx * dv
-            + 0.5 * np.sum(inv_gamma * d_psi ** 2, axis=-1))
+    w: Real = (0.5 * kp * dx ** 2 + 0.5 * m * dv ** 2 + eps * m * dx * dv
+               + 0.5 * np.sum(inv_gamma * d_psi ** 2, axis=-1))
+    return w

@@ -21,10 +21,11 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Protocol, Sequence
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
+from rov_sim.arrays import FloatArray, Real
 from rov_sim.jit import jit
 from rov_sim.validation import as_float, check_keys, ConfigError, float_list, require
 
@@ -32,7 +33,9 @@ NS_PER_S = 1_000_000_000
 
 
 class Reference(Protocol):
-    n_dofs: int
+    @property
+    def n_dofs(self) -> int:
+        """The number of DOFs D."""
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """[x_d, v_d, vd'] at times t [s], shape (len(t), D, 3)."""
@@ -74,7 +77,8 @@ class Setpoint:
         return out
 
 
-def quintic_coefficients(h, p0, v0, a0, p1, v1, a1) -> np.ndarray:
+def quintic_coefficients(h: Real, p0: Real, v0: Real, a0: Real, p1: Real, v1: Real,
+                         a1: Real) -> FloatArray:
     """Coefficients c0..c5 (last axis) of p(s) = sum c_k s^k on [0, h] matching both ends."""
     h2, h3 = h * h, h * h * h
     c3 = (20 * (p1 - p0) - (8 * v1 + 12 * v0) * h - (3 * a0 - a1) * h2) / (2 * h3)
@@ -108,7 +112,7 @@ class Knots:
 
     @property
     def n_dofs(self) -> int:
-        return self.positions.shape[1]
+        return int(self.positions.shape[1])
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
@@ -139,7 +143,8 @@ class Knots:
 
 
 @jit
-def _hermite_at(times, coeff, first, last, t, out):
+def _hermite_at(times: FloatArray, coeff: FloatArray, first: FloatArray, last: FloatArray,
+                t: float, out: FloatArray) -> FloatArray:
     """[x_d, v_d, vd'] (D, 3) at time t [s]: :meth:`Knots.sample` for one time, compiled.
 
     ``coeff`` (K-1, D, 6) are the segments' quintic coefficients from
@@ -156,7 +161,7 @@ def _hermite_at(times, coeff, first, last, t, out):
         out[:, 2] = 0.0
         return out
     seg = np.searchsorted(times, t, side='right') - 1
-    seg = min(max(seg, 0), k - 2)
+    seg = min(max(seg, 0), k - 2)  # type: ignore[arg-type]  # numpy int vs int 0 in max()
     h = times[seg + 1] - times[seg]
     s = min(max(t - times[seg], 0.0), h)
     for j in range(out.shape[0]):
@@ -203,7 +208,7 @@ class ReferenceSampler:
         ReferenceSampler(Knots(np.arange(2.0), zeros, zeros, zeros), 0).at(1)
 
 
-def waypoints(times: Sequence[float], positions: np.ndarray) -> Knots:
+def waypoints(times: Sequence[float] | FloatArray, positions: np.ndarray) -> Knots:
     """Timed waypoints joined by rest-to-rest minimum-jerk quintics."""
     positions = np.asarray(positions, dtype=float)
     zeros = np.zeros_like(positions)
@@ -251,7 +256,8 @@ def reference_from_mapping(values: Mapping[str, Any], n_dofs: int, *, path: str 
                       f'{list(REFERENCE_TYPES)})')
 
 
-def _knots(build: Any, t: np.ndarray, p: np.ndarray, path: str) -> Knots:
+def _knots(build: Callable[[FloatArray, FloatArray], Knots], t: FloatArray, p: FloatArray,
+           path: str) -> Knots:
     try:
         return build(t, p)
     except ConfigError as error:

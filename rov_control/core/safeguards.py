@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from rov_sim.arrays import BoolArray, FloatArray, IntArray
 from rov_sim.jit import jit
 from rov_sim.params import PARAM_NAMES
 from rov_sim.validation import check_keys, ConfigError, float_list
@@ -95,7 +96,9 @@ def safeguards_from_mapping(values: Any, n: int, *, path: str = 'safeguards') ->
 
 
 @jit
-def guard_update(psi, psi_next, psi0, lo, hi, dead_zone, sigma, freeze, saturated, e, period):
+def guard_update(psi: FloatArray, psi_next: FloatArray, psi0: FloatArray, lo: FloatArray,
+                 hi: FloatArray, dead_zone: float, sigma: float, freeze: bool, saturated: bool,
+                 e: float, period: float) -> None:
     """Apply the safeguards to the Euler step psi -> psi_next in place (length-4 arrays)."""
     if (freeze and saturated) or abs(e) < dead_zone:
         for p in range(4):
@@ -110,14 +113,16 @@ def guard_update(psi, psi_next, psi0, lo, hi, dead_zone, sigma, freeze, saturate
             psi_next[p] = hi[p]
 
 
-def project(psi: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def project(psi: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
     """Psi^ clipped to [lo, hi] (new array)."""
     return np.minimum(np.maximum(psi, lo), hi)
 
 
 @jit
-def guard_batch(law, psi, psi_next, psi0, lo, hi, dead_zone, sigma, freeze, saturated, dv, dx,
-                eps, period):
+def guard_batch(law: IntArray, psi: FloatArray, psi_next: FloatArray, psi0: FloatArray,
+                lo: FloatArray, hi: FloatArray, dead_zone: FloatArray, sigma: FloatArray,
+                freeze: bool, saturated: BoolArray, dv: FloatArray, dx: FloatArray,
+                eps: FloatArray, period: float) -> FloatArray:
     """:func:`guard_update` for the outputs of :func:`rov_control.core.sampled_data.control_batch`
     (arrays (B, D[, 4]); ``law`` codes, only AEL/ANL/eANL (>= 3) are guarded). Returns the new
     Psi^_{k+1}; the inputs are not modified (for the controller node)."""

@@ -17,14 +17,16 @@ from __future__ import annotations
 import numpy as np
 
 from rov_control.core.laws import adaptation_rate, ael, anl, el, Law, nl, pd, position_error
+from rov_sim.arrays import BoolArray, FloatArray, IntArray
 from rov_sim.jit import jit
 
 PD, EL, NL, AEL, ANL, EANL = (int(law) for law in Law)
 
 
 @jit
-def law_step(code, dx, dv, v, v_d, vd_dot, model, psi_hat, kp, kd, gamma, eps, period,
-             psi_next):
+def law_step(code: int, dx: float, dv: float, v: float, v_d: float, vd_dot: float,
+             model: FloatArray, psi_hat: FloatArray, kp: float, kd: float, gamma: FloatArray,
+             eps: float, period: float, psi_next: FloatArray) -> float:
     """tau of law ``code`` for one DOF; writes Psi^_{k+1} (Euler, step ``period``) to psi_next.
 
     ``model``, ``psi_hat``, ``gamma`` and ``psi_next`` are length-4 arrays ordered
@@ -54,8 +56,10 @@ def law_step(code, dx, dv, v, v_d, vd_dot, model, psi_hat, kp, kd, gamma, eps, p
 
 
 @jit
-def control_batch(law, x, v, x_d, v_d, vd_dot, is_angle, kp, kd, eps, gamma, model, psi_hat,
-                  period):
+def control_batch(law: IntArray, x: FloatArray, v: FloatArray, x_d: FloatArray, v_d: FloatArray,
+                  vd_dot: FloatArray, is_angle: BoolArray, kp: FloatArray, kd: FloatArray,
+                  eps: FloatArray, gamma: FloatArray, model: FloatArray, psi_hat: FloatArray,
+                  period: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """One control sample for arrays (B, D) (Psi arrays (B, D, 4)).
 
     Returns (tau, dx, dv, psi_hat_next); the inputs are not modified.

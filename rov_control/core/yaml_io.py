@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import re
 
@@ -18,9 +18,10 @@ MAX_DEPTH = 100                 # nesting levels of mappings and sequences
 class _NoAliasLoader(yaml.SafeLoader):
     """SafeLoader that refuses anchors/aliases (billion-laughs) instead of expanding them."""
 
-    def compose_node(self, parent: Any, index: Any) -> Any:  # type: ignore[override]
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
         if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
+            peek: Callable[[], Any] = self.peek_event     # untyped in types-PyYAML
+            event = peek()
             line = event.start_mark.line + 1
             raise ConfigError('<yaml>', f'aliases are not allowed (line {line})')
         return super().compose_node(parent, index)
