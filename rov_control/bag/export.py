@@ -9,7 +9,7 @@ fully qualified, as rosbag2 does: ``/odom`` ..., or ``/<namespace>/odom`` ... in
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Literal, Sequence
 
 import numpy as np
 
@@ -71,7 +71,8 @@ def bag_paths(result: SimulationResult, out: Path) -> list[Path]:
 
 
 def write_simulation_bags(result: SimulationResult, out: Path, *, overwrite: bool = False,
-                          compression: str = 'zstd', namespace: str = '/',
+                          compression: Literal['zstd', 'lz4', 'none'] = 'zstd',
+                          namespace: str = '/',
                           extra_metadata: dict[str, str] | None = None) -> list[Path]:
     """One bag per run of ``result`` (see :func:`bag_paths`); returns the bag directories.
 

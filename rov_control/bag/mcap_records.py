@@ -38,7 +38,8 @@ import zstandard
 from rov_control.bag.format import COMPRESSIONS, LIBRARY, MCAP_MAGIC, PROFILE
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Callable, Mapping
+    from typing import BinaryIO
 
 _MSG_HEADER = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, log, publish
 MSG_HEADER_SIZE = _MSG_HEADER.size  # 31
@@ -51,7 +52,7 @@ def _record(rec: McapRecord) -> bytes:
     return builder.end()
 
 
-def compressor(compression: str) -> tuple[str, object]:
+def compressor(compression: str) -> tuple[str, Callable[[bytes], bytes] | None]:
     if compression == 'zstd':
         return 'zstd', zstandard.ZstdCompressor(level=3).compress
     if compression == 'lz4':
@@ -83,7 +84,7 @@ class McapFileWriter:
     def __init__(self, path: Path, *, compression: str = 'zstd', fsync: bool = False) -> None:
         self._compression, self._compress = compressor(compression)
         self.path = Path(path)
-        self._file = open(self.path, 'xb')
+        self._file: BinaryIO = open(self.path, 'xb')
         self._fsync = fsync
         self._pos = 0
         self.schemas: dict[int, Schema] = {}
@@ -212,7 +213,7 @@ class McapFileWriter:
         entries[:, 1] = self.chunk_bytes + np.arange(n, dtype=np.int64) * size
         self._flush_pending(channel_id)
         self._index.setdefault(channel_id, []).append(entries)
-        self._parts.append(memoryview(records.view(np.uint8)))
+        self._parts.append(records.view(np.uint8).data)
         self.chunk_bytes += n * size
         self.channel_counts[channel_id] += n
         self._note_times(int(log_times.min()), int(log_times.max()), n)
@@ -227,7 +228,7 @@ class McapFileWriter:
         if self.chunk_messages == 0:
             return
         raw = b''.join(self._parts)
-        data = self._compress(raw) if self._compress is not None else raw  # type: ignore
+        data = self._compress(raw) if self._compress is not None else raw
         chunk = Chunk(
             compression=self._compression, data=data, message_start_time=self.chunk_start_ns,
             message_end_time=self._chunk_end_ns, uncompressed_crc=zlib.crc32(raw),

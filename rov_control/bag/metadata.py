@@ -69,7 +69,7 @@ class TopicRecord(NamedTuple):
     msgtype: str
     qos_profiles: str
     type_hash: str
-    count: int
+    count: int  # type: ignore[assignment]  # a field named like tuple.count
 
 
 def bag_information(

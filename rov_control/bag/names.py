@@ -165,8 +165,9 @@ def resolve_topics(bag_topics: Iterable[str], names: Mapping[str, str],
         return any(all(full[k] in by_absolute for k in req) for req in requirements)
 
     relative = [n for n in names.values() if not is_absolute(n)]
+    chosen: str | None
     if namespace is not None:
-        chosen: str | None = normalize_namespace(namespace)
+        chosen = normalize_namespace(namespace)
         if not satisfied(chosen):
             need = describe_needs(resolved(chosen), requirements, types)
             raise BagTopicError(f'{bag}: no {need} in namespace {chosen} '

@@ -29,7 +29,7 @@ from rov_control.bag.errors import BagError, BagFormatError, BagNotFoundError
 from rov_control.bag.format import MCAP_MAGIC, ROSBAG2_RECORD
 from rov_control.bag.metadata import custom_data_from_records
 from rov_control.codec.batch import CdrBatch, CdrSegments, gather_rows
-from rov_control.codec.columns import DECODERS
+from rov_control.codec.columns import DecodedArrays, DECODERS
 from rov_control.codec.errors import CdrFormatError
 
 if TYPE_CHECKING:
@@ -144,7 +144,7 @@ class TopicInfo(NamedTuple):
     """Type and message count of one topic."""
 
     msgtype: str
-    count: int
+    count: int  # type: ignore[assignment]  # a field named like tuple.count
 
 
 class TopicArrays(NamedTuple):
@@ -152,7 +152,7 @@ class TopicArrays(NamedTuple):
     :mod:`rov_control.codec.columns`)."""
 
     log_time_ns: np.ndarray
-    data: NamedTuple
+    data: DecodedArrays
 
 
 def _parse_chunk_header(body: _Body, offset: int, data_end: int) -> ChunkRef:

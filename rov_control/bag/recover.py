@@ -162,8 +162,8 @@ def _rewrite(mcap: Path, scan: ScanResult, size: int, compression: str) -> Recov
     for cid in sorted(channels):
         ensure_channel(cid)
     records = [(n, d) for n, d in scan.metadata if n != ROSBAG2_RECORD]
-    for name, data in records:
-        out.add_metadata(name, data)
+    for name, entries in records:
+        out.add_metadata(name, entries)
 
     def add(cid: int, log: int, pub: int, seq: int, data: bytes) -> None:
         new = ensure_channel(cid)

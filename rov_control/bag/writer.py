@@ -331,7 +331,7 @@ class BagWriter:
         if rows is None:
             sizes = np.asarray(lengths, dtype=np.int64).reshape(-1)
             view = memoryview(data).cast('B') if not isinstance(data, np.ndarray) else (
-                memoryview(np.ascontiguousarray(data).reshape(-1)))
+                np.ascontiguousarray(data).reshape(-1).data)
             starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
             for i in range(n):
                 self.write(topic, int(logs[i]), view[starts[i]:starts[i] + sizes[i]],

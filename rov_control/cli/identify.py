@@ -102,10 +102,10 @@ def run(args: argparse.Namespace) -> int:
         experiment = ident.load_experiment(args.experiment)
         if args.no_noise:
             experiment = experiment.without_noise()
-        data = ident.run_experiment(experiment)
-        path = ident.write_experiment_bag(data, args.out, overwrite=args.overwrite,
+        recorded = ident.run_experiment(experiment)
+        path = ident.write_experiment_bag(recorded, args.out, overwrite=args.overwrite,
                                           namespace=args.namespace or '/')
-        print(f'wrote {path}: {data.t.size} samples x {len(experiment.dof_names)} DOFs, '
+        print(f'wrote {path}: {recorded.t.size} samples x {len(experiment.dof_names)} DOFs, '
               f'{experiment.duration:g} s at {1.0 / experiment.sample_period:g} Hz')
         return 0
     if args.bag is None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 import time
+from typing import Any
 
 from rov_control.core.paths import config_dir
 
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = args.study or config_dir() / 'scenarios' / 'robustness.yaml'
     cfg = load_robustness(path)
-    changes = {}
+    changes: dict[str, Any] = {}
     if args.quick:
         changes.update(runs=4, duration=60.0)
     if args.runs is not None:

@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     plant_params: dict[str, object] = {'mode': mode}
     if args.duration is not None:
         plant_params['duration'] = float(args.duration)
-    overrides = {
+    overrides: dict[str, dict[str, Any]] = {
         'plant': plant_params,
         'controller': {'control_period': 1.0 / rate, 'wait_for_reference': mode == 'lockstep',
                        # lockstep: the plant waits for the controller, odometry is never stale
@@ -179,7 +179,8 @@ def run(args: argparse.Namespace) -> int:
         plant = next(c for c in graph.children if c.name == 'plant')
         ended = graph.wait_any(None)
         code = ended.returncode() if ended is not None else 0
-        if ended is not plant and ended.name == 'recorder' and code == 0 and expected:
+        if (ended is not None and ended is not plant and ended.name == 'recorder' and code == 0
+                and expected):
             # it had every counted step before the plant process was done exiting
             graph.wait(30.0, [plant])
             ended, code = plant, plant.returncode()

@@ -20,7 +20,7 @@ Field mapping (DOF order surge, sway, heave, yaw; SI units; stamps in integer na
 
 from __future__ import annotations
 
-from typing import NamedTuple, TYPE_CHECKING
+from typing import NamedTuple, TYPE_CHECKING, Union
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from rov_control.codec.layout import (as_uint8, column, encode_str, layout_of, n
                                       set_time, stamp_array)
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     from numpy.typing import ArrayLike, NDArray
 
@@ -437,7 +437,11 @@ def decode_clock(payloads: Payloads) -> ClockArrays:
     return ClockArrays(**out)
 
 
-DECODERS = {
+DecodedArrays = Union[OdometryArrays, WrenchArrays, JointStateArrays, MultiArrayArrays,
+                      ClockArrays]
+"""What a decoder of :data:`DECODERS` returns."""
+
+DECODERS: dict[str, Callable[[Payloads], DecodedArrays]] = {
     'nav_msgs/msg/Odometry': decode_odometry,
     'geometry_msgs/msg/WrenchStamped': decode_wrench,
     'sensor_msgs/msg/JointState': decode_joint_state,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 import struct
-from typing import NamedTuple, TYPE_CHECKING
+from typing import cast, NamedTuple, TYPE_CHECKING
 
 import numpy as np
 
@@ -111,27 +111,27 @@ def layout_of(spec: tuple[tuple[object, ...], ...], sizes: tuple[object, ...]) -
             add(f'{name}_sec', '<i4', 4, 4)
             add(f'{name}_nanosec', '<u4', 4, 4)
         elif kind == 'string':
-            add_string(name, int(size))  # type: ignore[call-overload]
+            add_string(name, int(cast(int, size)))
         elif kind == 'f8':
-            shape = element[2]
-            count = int(np.prod(shape))  # type: ignore[arg-type]
+            shape = cast('tuple[int, ...]', element[2])
+            count = int(np.prod(shape))
             add(name, ('<f8', shape), 8, 8 * count)
         elif kind == 'u4':
             add(name, '<u4', 4, 4)
         elif kind == 'strseq':
-            raws = tuple(size)  # type: ignore[arg-type]
+            raws = tuple(cast('tuple[int, ...]', size))
             add(f'{name}#cnt', '<u4', 4, 4)
             structural.append((f'{name}#cnt', len(raws)))
             for i, raw in enumerate(raws):
                 add_string(f'{name}#{i}', raw)
         elif kind == 'f8seq':
-            count = int(size)  # type: ignore[call-overload]
+            count = int(cast(int, size))
             add(f'{name}#cnt', '<u4', 4, 4)
             structural.append((f'{name}#cnt', count))
             if count:
                 add(name, ('<f8', (count,)), 8, 8 * count)
         elif kind == 'dimseq':
-            raws = tuple(size)  # type: ignore[arg-type]
+            raws = tuple(cast('tuple[int, ...]', size))
             add(f'{name}#cnt', '<u4', 4, 4)
             structural.append((f'{name}#cnt', len(raws)))
             for i, raw in enumerate(raws):
@@ -174,7 +174,7 @@ def parse_sizes(spec: tuple[tuple[object, ...], ...], row: bytes) -> tuple[objec
             skip(raw)
             sizes.append(raw)
         elif kind == 'f8':
-            skip(8 * int(np.prod(element[2])), 8)  # type: ignore[arg-type]
+            skip(8 * int(np.prod(cast('tuple[int, ...]', element[2]))), 8)
             sizes.append(None)
         elif kind == 'u4':
             u4()

@@ -85,7 +85,7 @@ def register_msg(msgtype: str, text: str) -> None:
     _resolve_dependencies(msgtype, set())
 
 
-def _field_type_names(spec: tuple[object, object]) -> list[str]:
+def _field_type_names(spec: tuple[int, object]) -> list[str]:
     """Names of the message types a rosbags field spec refers to (nested in arrays too)."""
     kind, detail = spec
     if int(kind) == 2 and isinstance(detail, str):  # Nodetype.NAME

@@ -33,7 +33,7 @@ _POSE = struct.Struct('<7d')
 _VEC6 = struct.Struct('<6d')
 
 
-def _offset_of(data: bytes, value: float) -> int:
+def _offset_of(data: bytes | bytearray, value: float) -> int:
     """Offset of the float64 ``value`` (a sentinel placed in a message) in its CDR bytes."""
     needle = struct.pack('<d', value)
     pos = data.find(needle)
@@ -160,6 +160,24 @@ class _Record:
 
     __slots__ = ('x', 'y', 'z', 'w', 'sec', 'nanosec', 'stamp', 'frame_id', 'position',
                  'orientation', 'linear', 'angular', 'force', 'torque', 'pose', 'twist')
+
+    # the slots' types (annotations only: each instance sets the slots it has)
+    x: float
+    y: float
+    z: float
+    w: float
+    sec: int
+    nanosec: int
+    stamp: _Record
+    frame_id: str
+    position: _Record
+    orientation: _Record
+    linear: _Record
+    angular: _Record
+    force: _Record
+    torque: _Record
+    pose: _Record
+    twist: _Record
 
 
 def _record(**fields: object) -> _Record:

@@ -34,6 +34,8 @@ import yaml
 
 from rov_control.bag import (BagError, BagFormatError, BagReader, BagTopicError,
                              decode_multidof_trajectory, resolve_topics)
+from rov_control.codec.columns import (JointStateArrays, MultiArrayArrays, OdometryArrays,
+                                       WrenchArrays)
 from rov_control.core.frames import join_dofs, quaternion_to_yaw, YAW
 from rov_control.core.reference import Knots
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
@@ -323,6 +325,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
         decoded = reader.read_topics_arrays(needed)
         if use_error:
             log, err = decoded[topics.error]
+            assert isinstance(err, JointStateArrays)        # by its type, checked by has()
             stamp = _stamps(err, log)
             recorded = tuple(str(n) for n in err.name[0]) if err.name.size else ()
             if names is None:
@@ -352,6 +355,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             bag_names = dof_names_from_metadata(metadata) or DOF_NAMES
             names = names or bag_names
             log, odom = decoded[topics.odom]
+            assert isinstance(odom, OdometryArrays)
             stamp = _stamps(odom, log)
             yaw = quaternion_to_yaw(odom.orientation_xyzw)
             x = join_dofs(odom.position, yaw, names)
@@ -372,10 +376,11 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             dx, dv = reference_errors(stamp, log, x, v, is_angle, trajectories)
             if has(topics.cmd_wrench, WRENCH):
                 wlog, wrench = decoded[topics.cmd_wrench]
+                assert isinstance(wrench, WrenchArrays)
                 wstamp = _stamps(wrench, wlog)
-                order = np.argsort(wstamp, kind='stable')
-                tau_all = join_dofs(wrench.force, wrench.torque[:, 2], names)[order]
-                tau = held_values(stamp, wstamp[order], tau_all)
+                by_stamp = np.argsort(wstamp, kind='stable')
+                tau_all = join_dofs(wrench.force, wrench.torque[:, 2], names)[by_stamp]
+                tau = held_values(stamp, wstamp[by_stamp], tau_all)
             else:
                 tau = np.full(dx.shape, np.nan)
             keep = np.isfinite(dx).all(axis=1)
@@ -389,15 +394,16 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
         if stamp.size == 0:
             raise EvaluationError(f'{path}: no samples to evaluate')
         if stamp.size > 1 and np.any(np.diff(stamp) < 0):
-            order = np.argsort(stamp, kind='stable')
-            stamp, log = stamp[order], log[order]
-            dx, dv, tau = dx[order], dv[order], tau[order]
+            by_stamp = np.argsort(stamp, kind='stable')
+            stamp, log = stamp[by_stamp], log[by_stamp]
+            dx, dv, tau = dx[by_stamp], dv[by_stamp], tau[by_stamp]
         start_ns = int(stamp[0])
         t = (stamp - start_ns) / NS_PER_S
         t_est = np.zeros(0)
         psi_hat = None
         if has(topics.estimates, MULTIARRAY):
             elog, est = decoded[topics.estimates]
+            assert isinstance(est, MultiArrayArrays)
             data = np.asarray(est.data, dtype=float)
             full = len(bag_names)
             if data.ndim == 2 and data.shape[1] == 4 * full:
@@ -430,11 +436,11 @@ def load_runs(paths: Sequence[str | os.PathLike[str]], *, topics: TopicNames = T
               dof_names: Sequence[str] | None = None) -> list[RunData]:
     """:func:`load_run` for each bag (the namespace found per bag when ``namespace`` is None);
     labels made unique (parent/name when names repeat)."""
-    paths = [Path(p) for p in paths]
-    names = [p.name for p in paths]
-    labels = [f'{p.parent.name}/{p.name}' if names.count(p.name) > 1 else p.name for p in paths]
+    bags = [Path(p) for p in paths]
+    names = [p.name for p in bags]
+    labels = [f'{p.parent.name}/{p.name}' if names.count(p.name) > 1 else p.name for p in bags]
     return [load_run(p, topics=topics, namespace=namespace, dof_names=dof_names, label=lab)
-            for p, lab in zip(paths, labels)]
+            for p, lab in zip(bags, labels)]
 
 
 __all__ = ['ADAPTIVE_LAWS', 'BagError', 'BagFormatError', 'EvaluationError', 'RunData',

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Sequence, TYPE_CHECKING
+from typing import Any, Sequence, TYPE_CHECKING
 
 import matplotlib
 
@@ -79,7 +79,7 @@ def _figure_title(run: RunData, j: int) -> str:
     return f'{_law_title(law)} controller, {DOF_TITLES.get(dof, dof)} DOF{bag}{paper}'
 
 
-def _trace(ax: Axes, t: np.ndarray, y: np.ndarray, **style: object) -> None:
+def _trace(ax: Axes, t: np.ndarray, y: np.ndarray, **style: Any) -> None:
     tt, yy = envelope(t, y)
     ax.plot(tt, yy, linewidth=0.9, **style)
 

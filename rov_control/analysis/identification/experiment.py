@@ -25,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Literal, Mapping
 
 import numpy as np
 import yaml
@@ -213,7 +213,8 @@ def run_experiment(experiment: Experiment) -> ExperimentData:
 
 
 def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
-                         overwrite: bool = False, compression: str = 'zstd',
+                         overwrite: bool = False,
+                         compression: Literal['zstd', 'lz4', 'none'] = 'zstd',
                          namespace: str = '/') -> Path:
     """Record ``odom`` (true pose, measured twist) and ``cmd_wrench`` at each sample, under
     their fully qualified names in ``namespace`` (``/odom``, or ``/rov1/odom``), as rosbag2
@@ -229,7 +230,7 @@ def write_experiment_bag(data: ExperimentData, out: str | os.PathLike[str], *,
     force, torque_z = split_dofs(data.tau, names)
     torque = np.zeros_like(force)
     torque[:, 2] = torque_z
-    with BagWriter(out, overwrite=overwrite, compression=compression) as writer:  # type: ignore
+    with BagWriter(out, overwrite=overwrite, compression=compression) as writer:
         writer.set_metadata('identification', {'yaml': exp.to_yaml()})
         writer.set_metadata('rov_control', {
             'source': 'rov identify --experiment', 'label': exp.name,
@@ -276,6 +277,7 @@ def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
     topic is missing, ambiguous, or the odometry is not uniformly sampled.
     """
     from rov_control.bag import BagFormatError, BagReader, resolve_topics
+    from rov_control.codec.columns import OdometryArrays, WrenchArrays
     from rov_control.analysis.evaluation.loading import (dof_names_from_metadata, held_values,
                                                          ODOMETRY, plant_from_metadata, WRENCH)
     from rov_control.core.frames import join_dofs
@@ -300,6 +302,7 @@ def read_identification_bag(path: str | os.PathLike[str], *, odom: str = 'odom',
                                                                    'yaw')
         _, od = reader.read_topic_arrays(odom)
         _, wr = reader.read_topic_arrays(cmd_wrench)
+    assert isinstance(od, OdometryArrays) and isinstance(wr, WrenchArrays)  # types checked
     stamp = od.stamp_ns
     v = join_dofs(od.linear, od.angular[:, 2], names)
     order = np.argsort(wr.stamp_ns, kind='stable')
