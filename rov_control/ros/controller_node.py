@@ -88,10 +88,10 @@ class ControllerNodeConfig:
     control_period: float
     wait_for_reference: bool
     body_frame: str
-    world_frame: str = 'odom_ned'
-    odom_timeout: float = 0.5
-    max_thrust: np.ndarray | None = None
-    limits: val.Limits = val.Limits()
+    world_frame: str
+    odom_timeout: float
+    max_thrust: np.ndarray
+    limits: val.Limits
 
     @property
     def slots(self) -> np.ndarray:

@@ -100,17 +100,16 @@ def _node_parts(node: str) -> NodeParts:
     """(parameter_specs, parse_config, specs take the names (not their count)), options
     (:mod:`rov_sim.plant_options`, :mod:`rov_control.ros.controller_options`) included."""
     if node == 'plant':
+        from rov_control.ros import plant_node
         from rov_sim import plant_options
-        from rov_control.ros import plant_node as module
-        return _with_options(module, plant_options)
+        return _with_options(plant_node, plant_options)
     if node == 'controller':
-        from rov_control.ros import controller_node as module
-        from rov_control.ros import controller_options
-        specs, parse, _ = _with_options(module, controller_options)
+        from rov_control.ros import controller_node, controller_options
+        specs, parse, _ = _with_options(controller_node, controller_options)
         return specs, parse, True
     if node == 'reference':
-        from rov_control.ros import reference_node as module
-        return module.parameter_specs, module.parse_config, False
+        from rov_control.ros import reference_node
+        return reference_node.parameter_specs, reference_node.parse_config, False
     raise ValueError(f'no parameter check for node {node!r}')
 
 
@@ -129,7 +128,7 @@ def check_parameter_file(node: str, path: str | Path,
             raise ConfigError('dof_names', f'must be distinct names drawn from '
                               f'{list(DOF_NAMES)} (got {names!r:.60})')
         specs_of, parse, by_names = _node_parts(node)
-        specs = specs_of(names if by_names else len(names))  # type: ignore[arg-type]
+        specs = specs_of(names if by_names else len(names))
         merged: dict[str, Any] = {}
         for spec in specs:
             default = spec.default

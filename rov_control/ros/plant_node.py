@@ -87,7 +87,7 @@ class PlantConfig:
     lockstep_retry: float
     lockstep_on_timeout: str
     duration: float
-    max_thrust: np.ndarray | None = None
+    max_thrust: np.ndarray
     max_clock_skew: float = 1.0
     lockstep_wait_odom: int = 0
     lockstep_wait_clock: int = 0

@@ -134,8 +134,9 @@ def check_odometry(msg: Any, *, world_frame: str, body_frame: str, limits: Limit
                            max_skew=limits.max_clock_skew))
 
 
-def check_wrench(msg: Any, *, body_frame: str, max_thrust: Sequence[float] | float = 1.0e5,
-                 slots: Sequence[int] = (0, 1, 2, 3), last_ns: int | None = None,
+def check_wrench(msg: Any, *, body_frame: str,
+                 max_thrust: Sequence[float] | np.ndarray | float = 1.0e5,
+                 slots: Sequence[int] | np.ndarray = (0, 1, 2, 3), last_ns: int | None = None,
                  now_ns: int | None = None, max_skew: float = 0.0) -> Rejection | None:
     """None if the WrenchStamped ``msg`` is usable, else why not.
 
