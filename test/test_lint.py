@@ -1,0 +1,28 @@
+"""``make lint`` as a test, so that CI (``make test``) keeps the style and the types: flake8
+(ament style, setup.cfg) and mypy (whole package, strict for rov_sim and rov_control.core)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+import subprocess
+import sys
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str, tmp: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, '-m', *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600, env={'PATH': '/usr/bin:/bin',
+                                                       'MYPY_CACHE_DIR': str(tmp / 'mypy')})
+
+
+def test_flake8(tmp_path: Path) -> None:
+    out = run('flake8', 'rov_control', 'rov_sim', 'test', 'bench', 'launch', 'setup.py',
+              tmp=tmp_path)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_mypy(tmp_path: Path) -> None:
+    out = run('mypy', tmp=tmp_path)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert 'Success' in out.stdout
