@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import ast
 from pathlib import Path
+import subprocess
+import sys
 from typing import Iterable, Mapping
 
 import pytest
@@ -18,6 +20,18 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS = ('rov_sim', 'rov_control.core', 'rov_control.sim', 'rov_control.codec',
           'rov_control.bag', 'rov_control.ros', 'rov_control.analysis', 'rov_control.cli')
 PACKAGES = ('rov_sim', 'rov_control')
+WITHOUT_ROS = LAYERS[:LAYERS.index('rov_control.ros')]
+"""The layers that run where ROS is not installed: no rclpy, no message package."""
+OFFLINE_TOOLS = ('rov_control.analysis.claims', 'rov_control.analysis.robustness',
+                 'rov_control.analysis.evaluation', 'rov_control.analysis.evaluation.plots',
+                 'rov_control.analysis.identification', 'rov_control.ros.controller_options',
+                 'rov_control.ros.recording', 'rov_control.cli.simulate',
+                 'rov_control.cli.evaluate', 'rov_control.cli.identify', 'rov_control.cli.bag',
+                 'rov_control.cli.robustness')
+"""Modules above those layers that must not need ROS either (the offline commands)."""
+ROS_PACKAGES = ('rclpy', 'rosidl_runtime_py', 'rosidl_parser', 'nav_msgs', 'geometry_msgs',
+                'std_msgs', 'sensor_msgs', 'trajectory_msgs', 'rosgraph_msgs',
+                'diagnostic_msgs', 'builtin_interfaces', 'rcl_interfaces')
 
 
 def module_name(path: Path, root: Path) -> str:
@@ -29,7 +43,7 @@ def module_name(path: Path, root: Path) -> str:
 
 def imported_modules(path: Path, name: str, known: Iterable[str]) -> set[str]:
     """The project modules ``path`` imports; ``from pkg import sub`` counts as ``pkg.sub`` when
-    that is a module, else as ``pkg``."""
+    that is a module, else as ``pkg``; and the packages each of them is in."""
     known = set(known)
     package = name if path.name == '__init__.py' else name.rpartition('.')[0]
     found: set[str] = set()
@@ -46,7 +60,13 @@ def imported_modules(path: Path, name: str, known: Iterable[str]) -> set[str]:
             found.update(sub for sub in subs if sub in known)
             if any(sub not in known for sub in subs):
                 found.add(target)
-    return {m for m in found if m.split('.')[0] in PACKAGES and m != name}
+    # Importing a.b.c runs a/__init__ and a/b/__init__ first: a dependency on those packages,
+    # except on the importer's own (already running) ones.
+    own = {'.'.join(name.split('.')[:i]) for i in range(1, name.count('.') + 2)}
+    for module in list(found):
+        parts = module.split('.')
+        found.update('.'.join(parts[:i]) for i in range(1, len(parts)))
+    return {m for m in found if m.split('.')[0] in PACKAGES and m not in own}
 
 
 def import_graph(root: Path) -> dict[str, set[str]]:
@@ -67,7 +87,7 @@ def upward_imports(graph: Mapping[str, set[str]]) -> list[str]:
     """'a -> b' for each import of a module from a higher layer (or from no layer at all)."""
     bad = []
     for module, targets in sorted(graph.items()):
-        for target in sorted(targets):
+        for target in sorted(targets - {'rov_control'}):    # its __init__ only names it
             if layer_of(target) > layer_of(module) or layer_of(target) < 0:
                 bad.append(f'{module} ({LAYERS[layer_of(module)]}) -> {target}')
     return bad
@@ -146,10 +166,25 @@ def test_the_checks_catch_an_upward_import_and_a_cycle(tmp_path: Path) -> None:
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text(text)
     graph = import_graph(tmp_path)
-    assert upward_imports(graph) == ['rov_sim.params (rov_sim) -> rov_control.ros.plant_node']
+    assert upward_imports(graph) == ['rov_sim.params (rov_sim) -> rov_control.ros',
+                                     'rov_sim.params (rov_sim) -> rov_control.ros.plant_node']
     assert sorted(map(tuple, cycles(graph))) == [
         ('rov_control.core.laws', 'rov_control.core.reference'),
         ('rov_control.ros.plant_node', 'rov_sim.params')]
+
+
+def test_the_layers_below_ros_and_the_offline_tools_run_without_ros() -> None:
+    """Imported together in a fresh interpreter, every module of the layers below ros/ and the
+    offline tools load no rclpy and no message package."""
+    modules = sorted(m for m in GRAPH if LAYERS[layer_of(m)] in WITHOUT_ROS) + list(OFFLINE_TOOLS)
+    code = ('import sys\n'
+            f'for name in {modules!r}:\n'
+            '    __import__(name)\n'
+            f'print(sorted(m for m in sys.modules if m.split(".")[0] in {ROS_PACKAGES!r}))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    assert out.stdout.strip() == '[]', out.stdout
+    assert len(modules) > 50
 
 
 @pytest.mark.parametrize('layer', LAYERS)
