@@ -279,9 +279,9 @@ def write_report(result: StudyResult, path: Path) -> Path:
              '## Scenario and gains', '']
     lines += _scenario_section(result)
     lines += ['## Claims of Section 4 and of the conclusion', '',
-              'Criteria as in `test/core/test_paper_claims.py` (`rov_control/claims.py`). The '
-              'claims about the continuous-time loop compare the run at T with an offline '
-              'companion run at T/2. Analysis window: '
+              'Criteria as in `test/core/test_paper_claims.py` '
+              '(`rov_control/analysis/claims.py`). The claims about the continuous-time loop '
+              'compare the run at T with an offline companion run at T/2. Analysis window: '
               f'{result.options.window:g} s; "final" = the last window.', '']
     lines += _claims_table(claims)
     lines += ['', '**Justifications of the thresholds**', '']

@@ -149,7 +149,7 @@ def _hermite_at(times: FloatArray, coeff: FloatArray, first: FloatArray, last: F
 
     ``coeff`` (K-1, D, 6) are the segments' quintic coefficients from
     :func:`quintic_coefficients`; the evaluation (clamping, Horner order) is the one of
-    Knots.sample, so both give the same numbers (checked in test/test_conversions.py).
+    Knots.sample, so both give the same numbers (checked in test/ros/test_conversions.py).
     """
     k = times.shape[0]
     if t < times[0]:
