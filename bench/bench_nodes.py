@@ -1,13 +1,21 @@
 """Node benchmark (``make bench``; not a test): the plant <-> controller loop over DDS.
 
-1. Realtime at 1 kHz: plant + controller (+ reference) vs plant + a bare rclpy responder that
-   answers each odometry with a constant wrench. Achieved rate, dropped cycles (command not
-   back before the next tick), p50/p99/max latency from odometry stamp to command receipt at
-   the plant (measured inside the plant), CPU per node from /proc/<pid>/stat.
+1. Realtime at 1 kHz: plant + controller (+ reference), our plant + a bare rclpy responder
+   that answers each odometry with a constant wrench, and the bare baseline: a bare realtime
+   plant + the bare responder (bench/bare_nodes.py) in the best bare rclpy configuration found
+   here (:data:`BEST_BARE`, chosen with ``--sweep``; the reasons and figures in
+   :data:`BARE_WHY` / :data:`BARE_SWEEP`, printed with the table). Achieved rate, dropped
+   cycles (command not back before the next tick), p50/p99/max latency from odometry stamp to
+   command receipt at the plant (measured inside the plant), CPU per node.
 2. Lockstep at a 10 ms step: steps/s and real-time factor of plant + controller, of our plant
    + the bare responder, and of a bare lockstep plant + the bare responder.
 
-Usage: ``python bench/bench_nodes.py [--json out.json] [--seconds 10] [--steps 10000]``.
+``--sweep``: only the bare pair in every configuration of :data:`BARE_CONFIGS`.
+``--profile``: only plant + controller at 1 kHz realtime, each under ``python -m cProfile``;
+a table per node of where the time goes in its callback path (slow-ish: not in ``make bench``).
+
+Usage: ``python bench/bench_nodes.py [--quick] [--json out.json] [--seconds 10]
+[--steps 10000] [--sweep | --profile]``.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ import argparse
 import json
 import os
 from pathlib import Path
+import pstats
 import sys
 import tempfile
 import threading
@@ -84,8 +93,79 @@ def stamp_s(msg: DiagnosticArray) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def bare_responder(graph: bringup.NodeGraph, ns: str) -> bringup.Child:
-    return graph.start(f'{ns}-bare', BARE + ['responder', '--ros-args', '-r', f'__ns:=/{ns}'])
+# Configurations of the bare pair (bare realtime plant + bare responder, the same options on
+# both sides; bench/bare_nodes.py): the probe of issue 15 (EventsExecutor, message objects),
+# then one option changed at a time. ``--sweep`` measures them all.
+BARE_CONFIGS: dict[str, dict[str, str]] = {
+    'events/reliable10/objects/timer': {},
+    'single/reliable10/objects/timer': {'executor': 'single'},
+    'events/reliable10/raw/timer': {'callback': 'raw'},
+    'events/reliable1/raw/timer': {'callback': 'raw', 'depth': '1'},
+    'events/besteffort1/raw/timer': {'callback': 'raw', 'qos': 'best_effort', 'depth': '1'},
+    'events/reliable10/raw/loop': {'callback': 'raw', 'drive': 'loop'},
+    'events/besteffort1/raw/loop': {'callback': 'raw', 'qos': 'best_effort', 'depth': '1',
+                                    'drive': 'loop'},
+    'single/reliable10/raw/loop': {'executor': 'single', 'callback': 'raw', 'drive': 'loop'},
+}
+BEST_BARE = 'events/besteffort1/raw/timer'
+# ``--sweep`` on this machine (2 CPUs, quiet), 10 s per configuration, two rounds for the
+# leaders: (p50 us, p99 us, dropped, CPU plant %, CPU responder %)
+BARE_SWEEP: dict[str, list[tuple[float, float, int, float, float]]] = {
+    'events/reliable10/objects/timer': [(446, 687, 28, 29.8, 27.0)],
+    'single/reliable10/objects/timer': [(471, 759, 67, 72.5, 52.7)],
+    'events/reliable10/raw/timer': [(224, 362, 30, 19.5, 12.3), (243, 379, 4, 21.6, 14.3)],
+    'events/reliable1/raw/timer': [(254, 377, 8, 21.1, 14.6)],
+    'events/besteffort1/raw/timer': [(184, 296, 6, 16.8, 10.3), (184, 298, 3, 17.1, 10.1)],
+    'events/reliable10/raw/loop': [(232, 338, 7, 16.9, 13.4), (244, 383, 0, 17.9, 13.8)],
+    'events/besteffort1/raw/loop': [(183, 332, 9, 14.1, 10.6)],
+    'single/reliable10/raw/loop': [(377, 755, 7, 52.2, 37.7)],
+}
+BARE_WHY = ('Chosen from --sweep (p50/p99 us, dropped, 10 s each): raw CDR bytes both ways '
+            'halve the latency and CPU of message objects (446/687 -> 224-243/362-379); the '
+            'SingleThreadedExecutor costs 2-3x the CPU and a higher p99 (471/759, 377/755 raw); '
+            'best effort depth 1 takes another ~50 us off p50 and ~70 us off p99 (184/296-298, '
+            'lowest CPU); a deadline loop instead of the timer is no better (183/332). Dropped '
+            'cycles (0-9 in 10 s for every raw configuration) come with overruns, i.e. '
+            'scheduling stalls of the 2-CPU machine, not losses. Our plant subscribes '
+            'reliably, so the plant+bare responder row uses reliable depth 10.')
+
+
+def bare_flags(config: dict[str, str]) -> list[str]:
+    return [a for key, value in config.items() for a in (f'--{key}', value)]
+
+
+def bare_responder(graph: bringup.NodeGraph, ns: str, config: dict[str, str] | None = None
+                   ) -> bringup.Child:
+    """The bare responder; by default in the best configuration's executor and callback
+    structure, with our nodes' loop QoS (reliable, depth 10), so that our plant and the
+    lockstep bare plant match it."""
+    if config is None:
+        config = {**BARE_CONFIGS[BEST_BARE], 'qos': 'reliable', 'depth': '10'}
+    return graph.start(f'{ns}-bare', BARE + ['responder'] + bare_flags(config) + [
+        '--ros-args', '-r', f'__ns:=/{ns}'])
+
+
+def realtime_bare_pair(session: harness.Session, probe: harness.Probe, ns: str,
+                       config: dict[str, str], seconds: float) -> dict[str, Any]:
+    """The bare realtime plant + the bare responder at 1 kHz, both in ``config``."""
+    poller = CpuPoller()
+    with session.graph(ns) as graph:
+        answer = bare_responder(graph, ns, config)
+        probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
+        plant = graph.start(f'{ns}-bare-rtplant', BARE + [
+            'rtplant', '--seconds', str(seconds), '--rate', '1000'] + bare_flags(config) + [
+            '--ros-args', '-r', f'__ns:=/{ns}'])
+        poller.watch('answer', answer.pid)
+        probe.wait_exit(plant, seconds + 60.0)
+        poller.stop()
+        lines = plant.output().strip().splitlines()
+        if not lines or not lines[-1].startswith('{'):
+            raise RuntimeError(f'bare rtplant ({config}) gave no result: {plant.output()}')
+        result = json.loads(lines[-1])
+    t0, t1 = result.pop('start_monotonic'), result.pop('end_monotonic')
+    result['cpu_answer_pct'] = 100.0 * (poller.at('answer', t1) - poller.at('answer', t0)) / (
+        t1 - t0)
+    return result
 
 
 def realtime_run(session: harness.Session, probe: harness.Probe, ns: str, bare: bool,
@@ -143,8 +223,10 @@ def lockstep_run(session: harness.Session, probe: harness.Probe, ns: str, kind: 
             graph.cwd = source                   # python -m finds the modules there first
         if kind == 'bare-pair':
             answer = bare_responder(graph, ns)
-            plant = graph.start(f'{ns}-bare-plant', BARE + [
-                'plant', '--steps', str(steps), '--ros-args', '-r', f'__ns:=/{ns}'])
+            plant = graph.start(f'{ns}-bare-plant', BARE + [   # as bare_responder's default
+                'plant', '--steps', str(steps)] + bare_flags(
+                    {**BARE_CONFIGS[BEST_BARE], 'qos': 'reliable', 'depth': '10'}) + [
+                '--ros-args', '-r', f'__ns:=/{ns}'])
             poller.watch('plant', plant.pid)
             poller.watch('answer', answer.pid)
             probe.wait_exit(plant, 120.0)
@@ -189,6 +271,163 @@ def lockstep_run(session: harness.Session, probe: harness.Probe, ns: str, kind: 
             'cpu_us_per_step': cpu['plant'] + cpu['answer']}
 
 
+def sweep(session: harness.Session, probe: harness.Probe, seconds: float) -> dict[str, Any]:
+    """Every configuration of :data:`BARE_CONFIGS` once; prints a table."""
+    out = {}
+    print(f'bare pair sweep, 1 kHz realtime, {seconds:g} s each')
+    print('configuration                      dropped overrun  p50[us]  p99[us]  max[us] '
+          'cpu plant% cpu answer%', flush=True)
+    for i, (name, config) in enumerate(BARE_CONFIGS.items()):
+        r = out[name] = realtime_bare_pair(session, probe, f'sw{i}', config, seconds)
+        print(f'{name:<34} {r["dropped"]:7d} {r["overruns"]:7d} {r["latency_p50_us"]:8.0f} '
+              f'{r["latency_p99_us"]:8.0f} {r["latency_max_us"]:8.0f} '
+              f'{r["cpu_plant_pct"]:10.1f} {r["cpu_answer_pct"]:11.1f}', flush=True)
+    return out
+
+
+# --profile: the callbacks of the hot path per node, and the stage a function belongs to
+# (matched against "file:function"; the first match wins)
+PROFILE_ROOTS = {'plant': ('plant_node.py', ('_on_tick', '_on_cmd_cdr')),
+                 'controller': ('controller_node.py', ('_on_odom_cdr',))}
+STAGES = (('decode (CDR view)', ('views.py:decode', 'decode_')),
+          ('validation', ('validation.py:',)),
+          ('core step (ControlLoop.step)', ('loop.py:step',)),
+          ('plant step (advance)', ('plant_node.py:_advance', 'plant_options', 'kernel')),
+          ('encode (CDR)', ('views.py:encode', 'encode_')),
+          ('publish (rclpy + DDS write)', (':publish', "'publish'")),
+          ('conversion', ('conversions.py:',)),
+          ('diagnostics counters', ('diagnostics.py:',)),
+          ('clock / time', ('get_clock', ':now', 'monotonic_ns', 'time_ns')))
+
+
+def func_label(key: tuple[str, int, str]) -> str:
+    file, line, name = key
+    if file == '~':
+        return name                      # a builtin: '<method ...>'
+    return f'{Path(file).name}:{name}'
+
+
+def callback_profile(path: Path, file: str, roots: tuple[str, ...], seconds: float
+                     ) -> dict[str, Any]:
+    """The callback path of one node's cProfile output: the roots (the callbacks), each
+    function below them with the cumulative time spent in it from within the path (the
+    caller->callee edges of pstats, so a helper also called elsewhere counts only here), and
+    the time by stage (:data:`STAGES`)."""
+    stats = pstats.Stats(str(path)).stats  # type: ignore[attr-defined]
+    children: dict[Any, set[Any]] = {}
+    for key, (_, _, _, _, callers) in stats.items():
+        for caller in callers:
+            children.setdefault(caller, set()).add(key)
+    root_keys = [k for k in stats if k[0].endswith(file) and k[2] in roots]
+    inside, todo = set(root_keys), list(root_keys)
+    while todo:                          # not through the import machinery (lazy imports
+        for child in children.get(todo.pop(), ()):   # lead from it to everything else)
+            if child not in inside and not child[0].startswith('<frozen') and \
+                    child[2] != '<built-in method builtins.exec>':
+                inside.add(child)
+                todo.append(child)
+    total = sum(stats[k][3] for k in root_keys)
+    rows, stage_of = [], {}
+    for key in inside:
+        label = func_label(key)
+        stage_of[key] = next((stage for stage, patterns in STAGES
+                              if any(p in label for p in patterns)), None)
+    for key in inside - set(root_keys):
+        edges = {c: e for c, e in stats[key][4].items() if c in inside}
+        rows.append({'function': func_label(key), 'calls': sum(e[1] for e in edges.values()),
+                     'cum_s': sum(e[3] for e in edges.values()),
+                     'own_s': sum(e[2] for e in edges.values()), 'stage': stage_of[key],
+                     # outermost of its stage: no caller in the path is of the same stage
+                     'outer': all(stage_of[c] != stage_of[key] for c in edges)})
+    rows.sort(key=lambda r: -r['cum_s'])
+    stages: dict[str, float] = {}
+    for r in rows:
+        if r['stage'] is not None and r['outer']:
+            stages[r['stage']] = stages.get(r['stage'], 0.0) + r['cum_s']
+    spin = [v for k, v in stats.items() if 'spin_once' in k[2]]
+    return {'roots': [{'function': func_label(k), 'calls': stats[k][1], 'cum_s': stats[k][3]}
+                      for k in root_keys],
+            'callback_s': total, 'callback_cpu_pct': 100.0 * total / seconds,
+            'spin_once_own_s': sum(v[2] for v in spin), 'functions': rows,
+            'stage_cum_s': stages}
+
+
+def print_profile(node: str, prof: dict[str, Any], top: int) -> None:
+    calls = max(r['calls'] for r in prof['roots']) or 1
+    print(f'\n{node}: callbacks ' + ', '.join(
+        f'{r["function"]} {r["calls"]} calls {1e6 * r["cum_s"] / max(r["calls"], 1):.0f} us/call'
+        for r in prof['roots']) + f'; {prof["callback_cpu_pct"]:.1f}% of the window in them')
+    print(f'  {"function (top by cumulative time in the callback path)":<58} {"calls":>7} '
+          f'{"cum us/cycle":>12} {"own us/cycle":>12} {"% cb":>5}')
+    for r in prof['functions'][:top]:
+        print(f'  {r["function"][:58]:<58} {r["calls"]:7d} {1e6 * r["cum_s"] / calls:12.1f} '
+              f'{1e6 * r["own_s"] / calls:12.1f} {100 * r["cum_s"] / prof["callback_s"]:5.1f}')
+    stages = sorted(prof['stage_cum_s'].items(), key=lambda kv: -kv[1])
+    print('  by stage (cumulative, us/cycle; stages may nest): ' + ', '.join(
+        f'{k} {1e6 * v / calls:.1f}' for k, v in stages))
+
+
+def profile_run(session: harness.Session, probe: harness.Probe, seconds: float,
+                top: int = 14) -> dict[str, Any]:
+    """Plant + controller (+ reference) at 1 kHz realtime, each under ``python -m cProfile``
+    (deterministic, wall clock: it slows every Python call, so the loop's own figures under it
+    are worse than without); the callback path of each node (:func:`callback_profile`)."""
+    ns = 'prof'
+    out = session.tmp / 'profile'
+    out.mkdir(parents=True, exist_ok=True)
+    files = {name: out / f'{name}.prof' for name in PROFILE_ROOTS}
+
+    def profiled(graph: bringup.NodeGraph, module: str, name: str, **kwargs: Any
+                 ) -> bringup.Child:
+        argv = bringup.node_argv(module, name=name, namespace=ns, **kwargs)
+        return graph.start(f'{ns}-{name}', [argv[0], '-m', 'cProfile', '-o', str(files[name])]
+                           + argv[1:])
+    statuses = probe.collect(DiagnosticArray, f'/{ns}/plant/status', 100)
+    with session.graph(ns) as graph:
+        profiled(graph, 'rov_control.ros.controller_node', 'controller',
+                 params_files=[CONFIG / 'controller.yaml'], parameters={'control_period': 0.001})
+        harness.node(graph, 'rov_control.ros.reference_node', name='reference', namespace=ns,
+                     params_files=[CONFIG / 'reference.yaml'])
+        probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
+        plant = profiled(graph, 'rov_control.ros.plant_node', 'plant',
+                         params_files=[CONFIG / 'jhu_rov.yaml'],
+                         parameters={'mode': 'realtime', 'rate': 1000.0})
+        probe.wait_for(lambda: bool(statuses) and int(status_values(statuses[-1])['commands'])
+                       > 2000, 60.0, 'a warmed-up loop')
+        probe.call(Trigger, f'/{ns}/plant/reset_stats', Trigger.Request())
+        t0 = time.monotonic()
+        n0 = len(statuses)
+        probe.wait_for(lambda: time.monotonic() - t0 >= seconds and len(statuses) > n0 + 1,
+                       seconds + 10.0, 'the measurement window')
+        loop = status_values(statuses[-1])
+        started = child_started(plant)
+    run_s = time.monotonic() - started           # the plant's lifetime: the loop ran in it
+    missing = [str(f) for f in files.values() if not f.exists()]
+    if missing:
+        raise RuntimeError(f'no profile written: {missing}')
+    print(f'profile: plant + controller at 1 kHz realtime under cProfile, {run_s:.0f} s '
+          f'(warm-up included); under the profiler: dropped {loop["dropped"]}, '
+          f'p50 {float(loop["latency_p50_us"]):.0f} us, p99 {float(loop["latency_p99_us"]):.0f} '
+          'us. Not seen by cProfile: the DDS take, done in C++ by the EventsExecutor before it '
+          'calls the callback (in "spin_once own").')
+    result: dict[str, Any] = {'loop_under_profiler': loop, 'profiled_s': run_s}
+    for name, (file, roots) in PROFILE_ROOTS.items():
+        prof = callback_profile(files[name], file, roots, run_s)
+        print_profile(name, prof, top)
+        print(f'  spin_once own (wait + DDS take + dispatch, wall): '
+              f'{prof["spin_once_own_s"]:.1f} s of {run_s:.0f} s')
+        prof['functions'] = prof['functions'][:40]
+        result[name] = prof
+    return result
+
+
+def child_started(child: bringup.Child) -> float:
+    """Monotonic time ``child`` started (from its /proc start time)."""
+    with open(f'/proc/{child.pid}/stat') as f:
+        start = int(f.read().rsplit(')', 1)[1].split()[19]) / CLK_TCK
+    return time.monotonic() - (time.clock_gettime(time.CLOCK_BOOTTIME) - start)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
@@ -199,6 +438,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--baseline', type=Path, default=None, metavar='SRC',
                         help='also run our nodes from this source tree (e.g. a checkout of an '
                         'older commit), interleaved with ours, for before/after figures')
+    parser.add_argument('--sweep', action='store_true', help='only measure every bare pair '
+                        'configuration (BARE_CONFIGS) for --seconds each')
+    parser.add_argument('--profile', action='store_true', help='only profile the callback '
+                        'paths of plant and controller at 1 kHz realtime (cProfile, --seconds)')
     parser.add_argument('--repeat', type=int, default=1, help='lockstep rounds (interleaved)')
     args = parser.parse_args(argv)
     if args.quick:
@@ -207,14 +450,29 @@ def main(argv: list[str] | None = None) -> int:
     session = harness.Session(tmp, domain_id=150 + os.getpid() % 50)
     session.apply_to_this_process()
     results: dict[str, Any] = {'machine': {'cpus': os.cpu_count(),
-                                           'load_avg': os.getloadavg()}}
+                                           'load_avg': os.getloadavg()},
+                               'bare_baseline': {'config': BEST_BARE, 'why': BARE_WHY,
+                                                 'sweep': BARE_SWEEP}}
     try:
         with harness.Probe('bench') as probe:
+            if args.profile:
+                results['profile'] = profile_run(session, probe, args.seconds)
+                if args.json is not None:
+                    args.json.write_text(json.dumps(results, indent=2, default=str) + '\n')
+                return 0
+            if args.sweep:
+                results['sweep'] = sweep(session, probe, args.seconds)
+                if args.json is not None:
+                    args.json.write_text(json.dumps(results, indent=2) + '\n')
+                return 0
             if not args.lockstep_only:
                 results['realtime_controller'] = realtime_run(session, probe, 'rt_ours', False,
                                                               args.seconds)
-                results['realtime_bare'] = realtime_run(session, probe, 'rt_bare', True,
-                                                        args.seconds)
+                results['realtime_plant_bare'] = realtime_run(session, probe, 'rt_bare', True,
+                                                              args.seconds)
+                results['realtime_bare'] = realtime_bare_pair(
+                    session, probe, 'rt_pair', BARE_CONFIGS[BEST_BARE], args.seconds)
+                results['realtime_bare']['config'] = BEST_BARE
                 if args.baseline is not None:
                     results['realtime_baseline'] = realtime_run(
                         session, probe, 'rt_base', False, args.seconds, args.baseline)
@@ -243,11 +501,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f'machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}')
     if not args.lockstep_only:
         rc, rb = results['realtime_controller'], results['realtime_bare']
+        print(f'bare baseline: bare plant + bare responder, {BEST_BARE} '
+              '(executor/QoS/callback/drive, both sides). ' + BARE_WHY)
         results['ratios']['realtime_p99_latency_controller_over_bare'] = (
             rc['latency_p99_us'] / rb['latency_p99_us'])
         print('realtime 1 kHz          rate[Hz] dropped overrun  p50[us]  p99[us]  max[us] '
               'cpu plant% cpu answer%')
-        rows = [('plant+controller', rc), ('plant+bare responder', rb)]
+        rows = [('plant+controller', rc), ('plant+bare responder', results[
+            'realtime_plant_bare']), ('bare plant+bare resp.', rb)]
         if 'realtime_baseline' in results:
             rows.append(('baseline plant+ctrl', results['realtime_baseline']))
         for label, r in rows:
