@@ -103,10 +103,14 @@ class ControlLoop:
             self.psi_hat = options.project(self.law, self.psi_hat)
 
     def warm_up(self) -> None:
-        """Load the compiled kernels now, not in the first control cycle."""
+        """Load the compiled kernels now, not in the first control cycle: with the array
+        layouts :meth:`step` passes (x_d, v_d, v̇_d are strided views of a (D, 3) sample), since
+        numba compiles one version per layout."""
         zeros = np.zeros(self._x.shape)
-        control_batch(self.law, zeros, zeros, zeros, zeros, zeros, self.is_angle, self.kp,
-                      self.kd, self.eps, self.gamma, self.model, self.psi_hat, 0.01)
+        ref = np.zeros((self._x.shape[1], 3))
+        control_batch(self.law, zeros, zeros, ref[None, :, 0], ref[None, :, 1],
+                      ref[None, :, 2], self.is_angle, self.kp, self.kd, self.eps, self.gamma,
+                      self.model, self.psi_hat, 0.01)
         ReferenceSampler.warm_up(self._x.shape[1])
 
     def step(self, x: np.ndarray, v: np.ndarray, ref: np.ndarray | None) -> Sample:

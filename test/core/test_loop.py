@@ -162,3 +162,16 @@ def test_configure_keeps_or_resets_the_estimates() -> None:
     np.testing.assert_array_equal(loop.psi_hat, moved)
     loop.configure(config('anl'), PERIOD, np.full(2, 1e5), reset_estimates=True)
     np.testing.assert_array_equal(loop.psi_hat, cfg.psi_hat0[None])
+
+
+def test_warm_up_compiles_what_the_first_samples_run() -> None:
+    """numba compiles one version per array layout: after warm_up, neither a sample before
+    any reference (the held pose) nor one with a reference compiles anything (on a cold cache
+    that compile took about 0.5 s inside the first control cycle)."""
+    loop = ControlLoop(config(), PERIOD, np.full(2, 1e5), IS_ANGLE)
+    loop.warm_up()
+    compiled = list(control_batch.signatures)
+    assert compiled
+    loop.step(np.zeros(2), np.zeros(2), None)
+    loop.step(np.array([0.1, 0.2]), np.zeros(2), reference())
+    assert list(control_batch.signatures) == compiled
