@@ -14,6 +14,9 @@ description: >-
   all four DOFs of Table 3, sinusoidal references, start at rest, no prior parameter knowledge.
 plant: jhu_rov.yaml            # Table 3, physical form
 dofs: [surge, sway, heave, yaw]
+# The paper's Section 4 simulates each DOF on its own, x_i' = v_i (no rotation by the heading);
+# `body` (the default) would put the vehicle in the world (rov_sim.kinematics).
+kinematics: decoupled
 
 # Reference: x_d = A sin(2 pi t / P). Low speed, as in the paper's setting (peak speeds
 # A 2 pi / P = 0.31, 0.31, 0.16 m/s, 0.16 rad/s, inside the range the identification of Table 3

@@ -8,11 +8,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from rov_control.core.laws import Law
+from rov_sim.kinematics import KINEMATICS
 from rov_sim.params import PARAM_NAMES, PlantParameters
 from rov_sim.validation import check_keys, ConfigError, float_list, require
 
-CONTROLLER_KEYS = frozenset({'law', 'law_per_dof', 'kp', 'kd', 'gamma', 'epsilon', 'model',
-                             'psi_hat0'})
+CONTROLLER_KEYS = frozenset({'law', 'law_per_dof', 'kp', 'kd', 'ki', 'gamma', 'epsilon',
+                             'model', 'psi_hat0', 'kinematics'})
 
 
 @dataclass(frozen=True)
@@ -20,7 +21,9 @@ class ControllerConfig:
     """Law and gains per DOF (arrays of shape (D,), (D, 4) for Gamma, model and Psi^(0)).
 
     ``model`` is [m, d_Q, d_L, b] used by EL (11) and NL (15); ``gamma`` the diagonal of Gamma
-    in the order of Psi; ``psi_hat0`` the initial estimates Psi^(0) of the adaptive laws.
+    in the order of Psi; ``psi_hat0`` the initial estimates Psi^(0) of the adaptive laws; ``ki``
+    PID's integral gain (7) [N/(m s) | N m/(rad s)]. ``kinematics`` is the model the errors
+    are formed for (:data:`rov_sim.kinematics.KINEMATICS`); '' means the plant's.
     """
 
     laws: tuple[Law, ...]
@@ -30,6 +33,8 @@ class ControllerConfig:
     epsilon: np.ndarray
     model: np.ndarray
     psi_hat0: np.ndarray
+    ki: np.ndarray
+    kinematics: str = ''
 
     @property
     def n_dofs(self) -> int:
@@ -109,10 +114,18 @@ def controller_from_mapping(values: Mapping[str, Any], plant: PlantParameters | 
         model = plant.psi
     else:
         raise ConfigError(f'{prefix}model', 'missing (needed by el/nl without a plant)')
+    if 'ki' in values or Law.PID in laws:
+        ki = float_list(require(values, 'ki', f'{prefix}ki'), f'{prefix}ki', n, minimum=0.0)
+    else:
+        ki = np.zeros(n)
+    kinematics = values.get('kinematics', '')
+    if kinematics not in ('', *KINEMATICS):
+        raise ConfigError(f'{prefix}kinematics', f'must be one of {list(KINEMATICS)} (got '
+                          f'{kinematics!r})')
     for i, law in enumerate(laws):
         if law is Law.EANL and not epsilon[i] > 0:
             raise ConfigError(f'{prefix}epsilon[{i}]', 'eANL needs eps > 0 (34)')
-    return ControllerConfig(laws, kp, kd, gamma, epsilon, model, psi_hat0)
+    return ControllerConfig(laws, kp, kd, gamma, epsilon, model, psi_hat0, ki, kinematics)
 
 
 def stack_controllers(configs: Sequence[ControllerConfig]) -> dict[str, np.ndarray]:
@@ -121,6 +134,7 @@ def stack_controllers(configs: Sequence[ControllerConfig]) -> dict[str, np.ndarr
         'law': np.stack([c.law_codes for c in configs]),
         'kp': np.stack([c.kp for c in configs]),
         'kd': np.stack([c.kd for c in configs]),
+        'ki': np.stack([c.ki for c in configs]),
         'epsilon': np.stack([c.epsilon for c in configs]),
         'gamma': np.stack([c.gamma for c in configs]),
         'model': np.stack([c.model for c in configs]),

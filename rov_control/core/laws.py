@@ -1,4 +1,5 @@
-"""The six tracking laws of Section 3, their regressors, adaptation laws and Lyapunov functions.
+"""The tracking laws of Section 3 and the PID baseline (7), their regressors, adaptation laws
+and Lyapunov functions.
 
 Per DOF, with the state error coordinates (9)
 
@@ -7,6 +8,7 @@ Per DOF, with the state error coordinates (9)
 and the parameter vector Psi = [m, d_Q, d_L, b] of (21), the laws are
 
     PD   (8)   tau = kp dx + kd dv
+    PID  (7)   tau = kp dx + kd dv + ki I,   I = integral of dx over [0, t]
     EL   (11)  tau = m vd' + d_Q v|v|     + d_L v_d + b + kp dx + kd dv
     NL   (15)  tau = m vd' + d_Q v_d|v_d| + d_L v_d + b + kp dx + kd dv
     AEL  (20)  as EL  with Psi replaced by its estimate Psi^, update (25)
@@ -36,9 +38,11 @@ from rov_sim.jit import jit
 
 
 class Law(enum.IntEnum):
-    """The control laws of Section 3; the value is the code used by the compiled kernels."""
+    """The control laws of Section 3 and the baseline (7); the value is the code used by the
+    compiled kernels (iteration order is the order of tables and figures: PD, PID, EL, ...)."""
 
     PD = 0
+    PID = 6
     EL = 1
     NL = 2
     AEL = 3
@@ -68,14 +72,24 @@ class Law(enum.IntEnum):
 
 
 LAW_KEYS: tuple[str, ...] = tuple(law.key for law in Law)
-LAW_NAMES: dict[str, str] = {'pd': 'PD', 'el': 'EL', 'nl': 'NL', 'ael': 'AEL', 'anl': 'ANL',
-                             'eanl': 'εANL'}
+LAW_NAMES: dict[str, str] = {'pd': 'PD', 'pid': 'PID', 'el': 'EL', 'nl': 'NL', 'ael': 'AEL',
+                             'anl': 'ANL', 'eanl': 'εANL'}
 """The laws' names as the paper writes them."""
-LAW_EQUATIONS: dict[str, str] = {'pd': '(8)', 'el': '(11)', 'nl': '(15)', 'ael': '(20)+(25)',
-                                 'anl': '(27)+(31)', 'eanl': '(27)+(34)'}
+LAW_EQUATIONS: dict[str, str] = {'pd': '(8)', 'pid': '(7)', 'el': '(11)', 'nl': '(15)',
+                                 'ael': '(20)+(25)', 'anl': '(27)+(31)', 'eanl': '(27)+(34)'}
 """The equations of each law: the control law, and for the adaptive ones its update law."""
 LAW_TITLES: dict[str, str] = {key: f'{LAW_NAMES[key]} {LAW_EQUATIONS[key]}' for key in LAW_KEYS}
 """Name and equations, the titles of figures and tables: 'PD (8)' ... 'εANL (27)+(34)'."""
+
+
+_AEL, _ANL, _EANL = int(Law.AEL), int(Law.ANL), int(Law.EANL)
+
+
+@jit
+def is_adaptive_code(code: int) -> bool:
+    """Whether law ``code`` adapts Psi^ (AEL, ANL, eANL): the compiled form of
+    :attr:`Law.is_adaptive`."""
+    return code == _AEL or code == _ANL or code == _EANL
 
 
 @overload
@@ -117,6 +131,35 @@ def pd(dx: FloatArray, dv: Real, kp: Real, kd: Real) -> FloatArray:
 def pd(dx: Real, dv: Real, kp: Real, kd: Real) -> Real:
     """PD law (8): tau = kp dx + kd dv."""
     return kp * dx + kd * dv
+
+
+@overload
+def pid(dx: float, dv: float, integral: float, kp: float, kd: float, ki: float) -> float:
+    ...
+
+
+@overload
+def pid(dx: FloatArray, dv: Real, integral: Real, kp: Real, kd: Real, ki: Real) -> FloatArray:
+    ...
+
+
+@jit
+def pid(dx: Real, dv: Real, integral: Real, kp: Real, kd: Real, ki: Real) -> Real:
+    """PID baseline (7): tau = kp dx + kd dv + ki I, with I the integral of dx [m s | rad s]
+    (:func:`pid_integral`) and ki [N/(m s) | N m/(rad s)]."""
+    return kp * dx + kd * dv + ki * integral
+
+
+@jit
+def pid_integral(integral: float, dx: float, tau: float, saturated: bool,
+                 period: float) -> float:
+    """I_{k+1} of (7) by the same explicit Euler as Psi^: I_k + T dx_k, with anti-windup by
+    conditional integration: while the thrust saturates and dx_k drives tau further into the
+    limit (dx_k tau_k > 0, ki >= 0), I is held. Without the hold I grows for as long as the
+    thrusters saturate and must then be unwound by an overshoot of the same area."""
+    if saturated and dx * tau > 0.0:
+        return integral
+    return integral + period * dx
 
 
 @overload

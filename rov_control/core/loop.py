@@ -12,15 +12,19 @@ velocities [m/s | rad/s], τ [N | N m], Ψ̂ = [m, d_Q, d_L, b] per DOF in Table
    replaced by v̂_k, the filtered difference of the positions (:mod:`rov_sim.sensing`).
 2. Reference: the sample [x_d, v_d, vd'](t_k) given by the caller; none (no reference yet):
    the position of the first sample is held, v_d = vd' = 0.
-3. Law: Δx, Δv (9) and τ_k of the law of each DOF with the estimates Ψ̂_k, and the Euler step
-   Ψ̂_k + T Ψ̂'(t_k) of (25), (31) or (34)
-   (:func:`rov_control.core.sampled_data.control_batch`).
+3. Law: Δx, Δv (9), in body coordinates along ``axes`` (the world reference rotated by the
+   heading ψ, :mod:`rov_control.core.tracking_errors`), and τ_k of the law of each DOF with the
+   estimates Ψ̂_k (and PID's integral I_k), and the Euler step Ψ̂_k + T Ψ̂'(t_k) of (25), (31)
+   or (34) (:func:`rov_control.core.sampled_data.control_batch`).
 4. Non-finite: if τ_k or the Euler step is not finite, τ_k = 0 and the step is dropped
    (Ψ̂ is held): a zero wrench is commanded, never a NaN.
 5. Clip: τ_k is clipped to ±``max_thrust`` per DOF.
 6. Guard: the safeguards of the adaptive update (projection, dead zone, σ-modification,
    freeze while saturated; :mod:`rov_control.core.safeguards`) turn the Euler step into
    Ψ̂_{k+1}, from the clipped τ_k. Without options Ψ̂_{k+1} is the Euler step.
+7. Integral: PID's I_{k+1} = I_k + T Δx_k, held while τ_k saturates towards Δx_k (clipped at
+   ``max_thrust``, or by the thruster model of the options) — anti-windup
+   (:func:`rov_control.core.laws.pid_integral`). A change of law resets I to 0.
 
 The step returns τ_k, Δx, Δv, Ψ̂_k (the estimates τ_k was computed with) and whether steps 4
 and 5 acted; :attr:`ControlLoop.psi_hat` is then Ψ̂_{k+1}.
@@ -34,7 +38,8 @@ import numpy as np
 
 from rov_control.core.config import ControllerConfig
 from rov_control.core.reference import ReferenceSampler
-from rov_control.core.sampled_data import control_batch
+from rov_control.core.sampled_data import control_batch, integral_batch
+from rov_sim.kinematics import NO_AXES
 
 
 class LoopOptions(Protocol):
@@ -52,12 +57,17 @@ class LoopOptions(Protocol):
               eps: np.ndarray) -> np.ndarray:
         """Ψ̂_{k+1} from the Euler step ``psi_next``."""
 
+    @property
+    def thrust_saturated(self) -> np.ndarray | None:
+        """Per DOF (1, D), whether the thruster model saturated the last τ given to
+        :meth:`guard` (None: no thruster model)."""
+
 
 class Sample(NamedTuple):
     """What one step gives the node to publish (arrays (D,), ``psi_hat`` (D, 4))."""
 
     tau: np.ndarray          # τ_k [N | N m], finite, within ±max_thrust
-    dx: np.ndarray           # Δx = x_d - x (9) [m | rad], yaw wrapped to (-π, π]
+    dx: np.ndarray           # Δx = x_d - x (9) [m | rad] in body coordinates, yaw wrapped
     dv: np.ndarray           # Δv = v_d - v (9) [m/s | rad/s] (v̂ with position-only sensing)
     psi_hat: np.ndarray      # Ψ̂_k, the estimates τ_k was computed with
     clipped: bool            # τ_k exceeded ±max_thrust in some DOF and was clipped
@@ -67,16 +77,21 @@ class Sample(NamedTuple):
 class ControlLoop:
     """The controller state across samples and its per-sample :meth:`step`.
 
-    State: the estimates :attr:`psi_hat` Ψ̂ (1, D, 4), the held pose (before any reference)
-    and the options' state (velocity estimator, thruster model of the freeze), if any.
-    ``is_angle`` (D,) marks the DOFs whose Δx is wrapped (yaw).
+    State: the estimates :attr:`psi_hat` Ψ̂ (1, D, 4), PID's :attr:`integral` I (1, D), the
+    held pose (before any reference) and the options' state (velocity estimator, thruster
+    model of the freeze), if any. ``is_angle`` (D,) marks the DOFs whose Δx is wrapped (yaw);
+    ``axes`` the (surge, sway, yaw) indices of body kinematics
+    (:func:`rov_sim.kinematics.body_axes`), (-1, -1, -1) for decoupled errors.
     """
 
     def __init__(self, controller: ControllerConfig, period: float, max_thrust: np.ndarray,
-                 is_angle: np.ndarray) -> None:
+                 is_angle: np.ndarray, axes: tuple[int, int, int] = NO_AXES) -> None:
         n = controller.n_dofs
         self.is_angle = np.asarray(is_angle, dtype=np.bool_)
+        self.axes = np.asarray(axes, dtype=np.int64)
         self.psi_hat = controller.psi_hat0[None].copy()
+        self.integral = np.zeros((1, n))
+        self.law = controller.law_codes[None]
         self.options: LoopOptions | None = None
         self.hold: np.ndarray | None = None
         self._x, self._v = np.zeros((1, n)), np.zeros((1, n))
@@ -85,10 +100,13 @@ class ControlLoop:
     def configure(self, controller: ControllerConfig, period: float, max_thrust: np.ndarray,
                   *, reset_estimates: bool = False) -> None:
         """Install gains, laws and model (a live change); Ψ̂ is kept unless
-        ``reset_estimates`` (then Ψ̂ = Ψ̂(0)). ``period`` T [s], ``max_thrust`` (D,)."""
+        ``reset_estimates`` (then Ψ̂ = Ψ̂(0)); PID's integral is reset on the DOFs whose law
+        changes. ``period`` T [s], ``max_thrust`` (D,)."""
         c = controller
+        law = c.law_codes[None]
+        self.integral[law != self.law] = 0.0
         self.controller = c
-        self.law, self.kp, self.kd = c.law_codes[None], c.kp[None], c.kd[None]
+        self.law, self.kp, self.kd, self.ki = law, c.kp[None], c.kd[None], c.ki[None]
         self.eps, self.gamma, self.model = c.epsilon[None], c.gamma[None], c.model[None]
         self.period = period
         self.max_tau = max_thrust[None]
@@ -108,9 +126,11 @@ class ControlLoop:
         numba compiles one version per layout."""
         zeros = np.zeros(self._x.shape)
         ref = np.zeros((self._x.shape[1], 3))
-        control_batch(self.law, zeros, zeros, ref[None, :, 0], ref[None, :, 1],
-                      ref[None, :, 2], self.is_angle, self.kp, self.kd, self.eps, self.gamma,
-                      self.model, self.psi_hat, 0.01)
+        tau, dx, _, _ = control_batch(
+            self.law, zeros, zeros, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
+            self.is_angle, self.axes, self.kp, self.kd, self.ki, self.integral, self.eps,
+            self.gamma, self.model, self.psi_hat, 0.01)
+        integral_batch(self.law, self.integral, dx, tau, np.zeros(tau.shape, np.bool_), 0.01)
         ReferenceSampler.warm_up(self._x.shape[1])
 
     def step(self, x: np.ndarray, v: np.ndarray, ref: np.ndarray | None) -> Sample:
@@ -131,17 +151,25 @@ class ControlLoop:
         psi_hat = self.psi_hat
         tau, dx, dv, psi_next = control_batch(
             self.law, xb, vb, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
-            self.is_angle, self.kp, self.kd, self.eps, self.gamma, self.model, psi_hat,
-            self.period)
+            self.is_angle, self.axes, self.kp, self.kd, self.ki, self.integral, self.eps,
+            self.gamma, self.model, psi_hat, self.period)
         non_finite = not (np.isfinite(tau).all() and np.isfinite(psi_next).all())
         if non_finite:
             tau[:] = 0.0
             psi_next = psi_hat
-        clipped = bool((np.abs(tau) > self.max_tau).any())
+        over = np.abs(tau) > self.max_tau
+        clipped = bool(over.any())
         if clipped:
             tau = np.clip(tau, -self.max_tau, self.max_tau)
+        saturated = over
         if options is not None:          # safeguards of the adaptive update
             psi_next = options.guard(self.law, psi_hat, psi_next,
                                      self.controller.psi_hat0[None], tau, dx, dv, self.eps)
+            thrusters = options.thrust_saturated
+            if thrusters is not None:
+                saturated = saturated | thrusters
         self.psi_hat = psi_next
+        if not non_finite and np.isfinite(dx).all():
+            self.integral = integral_batch(self.law, self.integral, dx, tau, saturated,
+                                           self.period)
         return Sample(tau[0], dx[0], dv[0], psi_hat[0], clipped, non_finite)

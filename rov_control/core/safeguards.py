@@ -24,11 +24,13 @@ from typing import Any
 
 import numpy as np
 
+from rov_control.core.laws import is_adaptive_code, Law
 from rov_sim.arrays import BoolArray, FloatArray, IntArray
 from rov_sim.jit import jit
 from rov_sim.params import PARAM_NAMES
 from rov_sim.validation import check_keys, ConfigError, float_list
 
+EANL = int(Law.EANL)
 SAFEGUARD_KEYS = frozenset({'projection', 'dead_zone', 'sigma', 'freeze_when_saturated'})
 
 
@@ -124,13 +126,13 @@ def guard_batch(law: IntArray, psi: FloatArray, psi_next: FloatArray, psi0: Floa
                 freeze: bool, saturated: BoolArray, dv: FloatArray, dx: FloatArray,
                 eps: FloatArray, period: float) -> FloatArray:
     """:func:`guard_update` for the outputs of :func:`rov_control.core.sampled_data.control_batch`
-    (arrays (B, D[, 4]); ``law`` codes, only AEL/ANL/eANL (>= 3) are guarded). Returns the new
+    (arrays (B, D[, 4]); ``law`` codes, only AEL/ANL/eANL are guarded). Returns the new
     Psi^_{k+1}; the inputs are not modified (for the controller node)."""
     out = psi_next.copy()
     for i in range(psi.shape[0]):
         for j in range(psi.shape[1]):
-            if law[i, j] >= 3:
-                e = dv[i, j] + (eps[i, j] * dx[i, j] if law[i, j] == 5 else 0.0)
+            if is_adaptive_code(law[i, j]):
+                e = dv[i, j] + (eps[i, j] * dx[i, j] if law[i, j] == EANL else 0.0)
                 guard_update(psi[i, j], out[i, j], psi0[i, j], lo[i, j], hi[i, j],
                              dead_zone[i, j], sigma[i, j], freeze, saturated[i, j], e, period)
     return out

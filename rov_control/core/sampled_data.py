@@ -1,8 +1,10 @@
 """The sampled-data closed loop of docs/design.md, compiled once and shared by nodes and simulator.
 
 At each sample t_k = k T the controller reads (x_k, v_k) and the reference (x_d, v_d, vd')(t_k),
-forms dx, dv (9), computes tau_k with its law and the estimates Psi^_k, and advances the
-estimates by explicit Euler, Psi^_{k+1} = Psi^_k + T Psi^'(t_k) with (25), (31) or (34). The
+forms dx, dv (9) in body coordinates (:mod:`rov_control.core.tracking_errors`), computes tau_k
+with its law and the estimates Psi^_k, and advances the estimates by explicit Euler,
+Psi^_{k+1} = Psi^_k + T Psi^'(t_k) with (25), (31) or (34), and PID's integral likewise,
+I_{k+1} = I_k + T dx_k (held while saturated, :func:`rov_control.core.laws.pid_integral`). The
 plant holds tau_k over [t_k, t_{k+1}) and integrates (4) with ``substeps`` RK4 steps.
 
 The controller node calls :func:`control_batch` once per odometry message (inside the
@@ -16,26 +18,34 @@ from __future__ import annotations
 
 import numpy as np
 
-from rov_control.core.laws import adaptation_rate, ael, anl, el, Law, nl, pd, position_error
+from rov_control.core.laws import (adaptation_rate, ael, anl, el, Law, nl, pd, pid,
+                                   pid_integral)
+from rov_control.core.tracking_errors import tracking_errors
 from rov_sim.arrays import BoolArray, FloatArray, IntArray
 from rov_sim.jit import jit
 
-PD, EL, NL, AEL, ANL, EANL = (int(law) for law in Law)
+PD, PID, EL, NL = int(Law.PD), int(Law.PID), int(Law.EL), int(Law.NL)
+AEL, ANL, EANL = int(Law.AEL), int(Law.ANL), int(Law.EANL)
 
 
 @jit
 def law_step(code: int, dx: float, dv: float, v: float, v_d: float, vd_dot: float,
-             model: FloatArray, psi_hat: FloatArray, kp: float, kd: float, gamma: FloatArray,
-             eps: float, period: float, psi_next: FloatArray) -> float:
+             model: FloatArray, psi_hat: FloatArray, kp: float, kd: float, ki: float,
+             integral: float, gamma: FloatArray, eps: float, period: float,
+             psi_next: FloatArray) -> float:
     """tau of law ``code`` for one DOF; writes Psi^_{k+1} (Euler, step ``period``) to psi_next.
 
     ``model``, ``psi_hat``, ``gamma`` and ``psi_next`` are length-4 arrays ordered
-    [m, d_Q, d_L, b]; non-adaptive laws copy psi_hat unchanged.
+    [m, d_Q, d_L, b]; non-adaptive laws copy psi_hat unchanged. ``integral`` is PID's I_k
+    (the caller advances it with :func:`rov_control.core.laws.pid_integral`, which needs the
+    saturation of tau_k).
     """
     for p in range(4):
         psi_next[p] = psi_hat[p]
     if code == PD:
         return pd(dx, dv, kp, kd)
+    if code == PID:
+        return pid(dx, dv, integral, kp, kd, ki)
     if code == EL:
         return el(dx, dv, v, v_d, vd_dot, model[0], model[1], model[2], model[3], kp, kd)
     if code == NL:
@@ -57,10 +67,13 @@ def law_step(code: int, dx: float, dv: float, v: float, v_d: float, vd_dot: floa
 
 @jit
 def control_batch(law: IntArray, x: FloatArray, v: FloatArray, x_d: FloatArray, v_d: FloatArray,
-                  vd_dot: FloatArray, is_angle: BoolArray, kp: FloatArray, kd: FloatArray,
-                  eps: FloatArray, gamma: FloatArray, model: FloatArray, psi_hat: FloatArray,
+                  vd_dot: FloatArray, is_angle: BoolArray, axes: IntArray, kp: FloatArray,
+                  kd: FloatArray, ki: FloatArray, integral: FloatArray, eps: FloatArray,
+                  gamma: FloatArray, model: FloatArray, psi_hat: FloatArray,
                   period: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """One control sample for arrays (B, D) (Psi arrays (B, D, 4)).
+    """One control sample for arrays (B, D) (Psi arrays (B, D, 4)); the reference x_d, v_d,
+    vd_dot in the world frame, the errors in body coordinates along ``axes``
+    (:func:`rov_control.core.tracking_errors.tracking_errors`).
 
     Returns (tau, dx, dv, psi_hat_next); the inputs are not modified.
     """
@@ -69,11 +82,29 @@ def control_batch(law: IntArray, x: FloatArray, v: FloatArray, x_d: FloatArray, 
     dx = np.empty((n_b, n_d))
     dv = np.empty((n_b, n_d))
     psi_next = np.empty((n_b, n_d, 4))
+    v_db = np.empty(n_d)
+    a_db = np.empty(n_d)
     for i in range(n_b):
+        tracking_errors(x[i], v[i], x_d[i], v_d[i], vd_dot[i], is_angle, axes, dx[i], v_db,
+                        a_db)
         for j in range(n_d):
-            dx[i, j] = position_error(x_d[i, j], x[i, j], is_angle[j])
-            dv[i, j] = v_d[i, j] - v[i, j]
-            tau[i, j] = law_step(law[i, j], dx[i, j], dv[i, j], v[i, j], v_d[i, j],
-                                 vd_dot[i, j], model[i, j], psi_hat[i, j], kp[i, j], kd[i, j],
-                                 gamma[i, j], eps[i, j], period, psi_next[i, j])
+            dv[i, j] = v_db[j] - v[i, j]
+            tau[i, j] = law_step(law[i, j], dx[i, j], dv[i, j], v[i, j], v_db[j], a_db[j],
+                                 model[i, j], psi_hat[i, j], kp[i, j], kd[i, j], ki[i, j],
+                                 integral[i, j], gamma[i, j], eps[i, j], period,
+                                 psi_next[i, j])
     return tau, dx, dv, psi_next
+
+
+@jit
+def integral_batch(law: IntArray, integral: FloatArray, dx: FloatArray, tau: FloatArray,
+                   saturated: BoolArray, period: float) -> FloatArray:
+    """PID's I_{k+1} (B, D) from I_k, dx_k and the saturation of tau_k
+    (:func:`rov_control.core.laws.pid_integral`); zero for the other laws."""
+    out = np.zeros_like(integral)
+    for i in range(integral.shape[0]):
+        for j in range(integral.shape[1]):
+            if law[i, j] == PID:
+                out[i, j] = pid_integral(integral[i, j], dx[i, j], tau[i, j], saturated[i, j],
+                                         period)
+    return out

@@ -36,6 +36,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from rov_control.core.laws import Law
 from rov_control.core.safeguards import guard_batch, SafeguardConfig
 from rov_sim.sensing import velocity_estimate
 from rov_sim.params import PARAM_NAMES
@@ -43,7 +44,7 @@ from rov_sim.plant_options import Row
 from rov_sim.thrusters import actuate_batch, check_dead_band, limits_from_list
 from rov_sim.validation import as_float, ConfigError, float_list
 
-ADAPTIVE = 3                 # law codes >= this are adaptive (AEL, ANL, eANL)
+ADAPTIVE_CODES = [int(law) for law in Law if law.is_adaptive]
 CUTOFF = 'velocity_from_position_cutoff_hz'
 PREFIX = 'safeguards.'
 
@@ -182,6 +183,7 @@ class ControllerOptionState:
         self._x_prev = np.zeros(n)
         self._started = False
         self.u_prev = np.zeros((1, n))
+        self._last_saturated: np.ndarray | None = None
         self.options = options
         self.configure(options, period)
 
@@ -205,8 +207,9 @@ class ControllerOptionState:
         z = np.zeros((1, n))
         psi = np.zeros((1, n, 4))
         actuate_batch(z, z, z, z + np.inf, z + np.inf)
-        guard_batch(np.full((1, n), ADAPTIVE, dtype=np.int64), psi, psi, psi, psi - np.inf,
-                    psi + np.inf, z, z, False, np.zeros((1, n), dtype=np.bool_), z, z, z, 0.01)
+        guard_batch(np.full((1, n), ADAPTIVE_CODES[0], dtype=np.int64), psi, psi, psi,
+                    psi - np.inf, psi + np.inf, z, z, False, np.zeros((1, n), dtype=np.bool_),
+                    z, z, z, 0.01)
         for angle in (False, True):
             velocity_estimate(0.0, 0.0, 0.0, 0.5, 0.01, angle)
 
@@ -247,7 +250,7 @@ class ControllerOptionState:
         if not self.guarding:
             return psi_hat
         out = psi_hat.copy()
-        adaptive = law[0] >= ADAPTIVE
+        adaptive = np.isin(law[0], ADAPTIVE_CODES)
         out[0, adaptive] = np.minimum(np.maximum(out[0, adaptive], self._lo[0, adaptive]),
                                       self._hi[0, adaptive])
         return out
@@ -265,11 +268,18 @@ class ControllerOptionState:
         model advances on every sample (even with the safeguards off) when the freeze is on."""
         saturated = (self.saturated(tau) if self._freeze
                      else np.zeros(tau.shape, dtype=np.bool_))
+        self._last_saturated = saturated if self._freeze else None
         if not self.guarding:
             return psi_next
         return guard_batch(law, psi_hat, psi_next, psi_hat0, self._lo, self._hi,
                            self._dead_zone, self._sigma, self._freeze, saturated, dv, dx, eps,
                            self.period)
+
+    @property
+    def thrust_saturated(self) -> np.ndarray | None:
+        """Whether the thruster model (on with freeze_when_saturated) saturated the last τ given
+        to :meth:`guard` (1, D); None without the model. PID's anti-windup reads it."""
+        return self._last_saturated
 
     @property
     def active(self) -> bool:

@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from rov_sim.disturbance import gauss_markov_step
-from rov_control.core.laws import Law, position_error
+from rov_control.core.laws import is_adaptive_code, Law, pid_integral, position_error
 from rov_control.core.safeguards import guard_update
 from rov_control.core.sampled_data import law_step
 from rov_sim.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, normal_pair, stream_key,
@@ -42,7 +42,7 @@ from rov_sim.thrusters import actuator_output, dead_band, hold_and_integrate_lag
 from rov_control.sim.kernel_types import (Controller, Disturbance, Plant, Records, Reference,
                                           Safeguards, Sensing, Stops, Streams, Thrusters, Timing)
 
-AEL, EANL = int(Law.AEL), int(Law.EANL)
+EANL, PID = int(Law.EANL), int(Law.PID)
 # Columns of the per-(run, DOF) metrics array filled by simulate_kernel.
 METRICS = ('sum_dx2', 'sum_dv2', 'max_abs_dx', 'max_abs_dv', 'sum_abs_tau', 'sum_tau2',
            'final_sum_dx2', 'final_sum_dv2', 'final_max_abs_dx', 'final_max_abs_dv',
@@ -61,7 +61,7 @@ def simulate_kernel(controller: Controller, plant: Plant, reference: Reference, 
     The groups and their shapes are those of :mod:`rov_control.sim.kernel_types`. metrics
     (B, D, len(ALL_METRICS)) is filled; the records (M, B, D[, 4]) when M > 0.
     """
-    law, kp, kd, eps, gamma, model, psi_hat0 = controller
+    law, kp, kd, ki, eps, gamma, model, psi_hat0 = controller
     mass, d_q, d_l, buoyancy, x0, v0 = plant
     ref, is_angle = reference
     period, substeps, stride, final_steps = timing
@@ -91,9 +91,9 @@ def simulate_kernel(controller: Controller, plant: Plant, reference: Reference, 
             v = v0[i, j]
             for p in range(4):
                 psi[p] = psi_hat0[i, j, p]
-            guarded = code >= AEL and (freeze[i] or dead_zone[i, j] > 0.0 or leak[i, j] > 0.0
-                                       or np.any(np.isfinite(psi_lo[i, j]))
-                                       or np.any(np.isfinite(psi_hi[i, j])))
+            guarded = is_adaptive_code(code) and (
+                freeze[i] or dead_zone[i, j] > 0.0 or leak[i, j] > 0.0
+                or np.any(np.isfinite(psi_lo[i, j])) or np.any(np.isfinite(psi_hi[i, j])))
             if guarded:
                 for p in range(4):
                     psi[p] = min(max(psi[p], psi_lo[i, j, p]), psi_hi[i, j, p])
@@ -110,6 +110,7 @@ def simulate_kernel(controller: Controller, plant: Plant, reference: Reference, 
             estimating = vel_gain[i, j] >= 0.0
             u_prev = 0.0
             tau_a = 0.0
+            integral = 0.0
             v_hat = 0.0
             x_prev = 0.0
             s_dx2 = 0.0
@@ -154,13 +155,16 @@ def simulate_kernel(controller: Controller, plant: Plant, reference: Reference, 
                 dx = position_error(x_d, xm, angle)
                 dv = v_d - vm
                 tau = law_step(code, dx, dv, vm, v_d, ref[k, r, j, 2], model[i, j], psi,
-                               kp[i, j], kd[i, j], gamma[i, j], eps[i, j], period, psi_next)
+                               kp[i, j], kd[i, j], ki[i, j], integral, gamma[i, j], eps[i, j],
+                               period, psi_next)
                 u = tau
                 saturated = False
                 if actuated:
                     u = actuator_output(tau, u_prev, band[i, j], rate_step[i, j], limit[i, j])
                     saturated = u != dead_band(tau, band[i, j])
                     u_prev = u
+                if code == PID:
+                    integral = pid_integral(integral, dx, tau, saturated, period)
                 if guarded:
                     guard_update(psi, psi_next, psi_hat0[i, j], psi_lo[i, j], psi_hi[i, j],
                                  dead_zone[i, j], leak[i, j], freeze[i], saturated,

@@ -20,6 +20,7 @@ class Controller(NamedTuple):
     law: np.ndarray        # int64 :class:`rov_control.core.laws.Law` code
     kp: np.ndarray
     kd: np.ndarray
+    ki: np.ndarray         # PID's integral gain (used by the PID code only)
     epsilon: np.ndarray    # eANL's eps (used by the eANL code only)
     gamma: np.ndarray      # (B, D, 4) adaptation gains
     model: np.ndarray      # (B, D, 4) the model of EL/NL
@@ -42,6 +43,14 @@ class Reference(NamedTuple):
 
     samples: np.ndarray    # (N, R, D, 3): x_d, v_d, a_d per sample; R = 1 (shared) or B
     is_angle: np.ndarray   # (D,) bool: position errors wrapped to (-pi, pi]
+
+
+class Kinematics(NamedTuple):
+    """The frames of each run (:mod:`rov_sim.kinematics`): (B, 3) int64 (surge, sway, yaw)
+    indices, or (-1, -1, -1) where the rotation does not act."""
+
+    plant_axes: np.ndarray   # the plant's kinematics (body: the pose rotates with psi)
+    error_axes: np.ndarray   # the frame the controller forms its errors in (7)
 
 
 class Timing(NamedTuple):

@@ -5,11 +5,16 @@ name: section4
 plant: jhu_rov.yaml            # a plant parameter file (relative to this file or config/),
                                # or a mapping {mass: [...], quadratic_drag: [...], ...}
 dofs: [surge, sway, heave, yaw]  # optional subset of the plant's DOFs
+kinematics: body               # body (default): pose in the world, velocity in the body frame
+                               # (rov_sim.kinematics); decoupled: x_i' = v_i, the paper's Sec. 4
 controller:
-  law: anl                     # pd | el | nl | ael | anl | eanl, for every DOF
+  law: anl                     # pd | pid | el | nl | ael | anl | eanl, for every DOF
   law_per_dof: ['', '', '', pd]  # optional per-DOF override ('' keeps law)
   kp: [...]                    # [N/m | N m/rad], > 0
   kd: [...]                    # [N s/m | N m s/rad], > 0
+  ki: [...]                    # [N/(m s) | N m/(rad s)], >= 0, PID (7) only
+  kinematics: decoupled        # optional: the frame of the errors if not the plant's (decoupled
+                               # on a body plant: world-frame errors, the naive controller)
   gamma: {mass: [...], quadratic_drag: [...], linear_drag: [...], buoyancy: [...]}  # >= 0
   epsilon: [...]               # [1/s], eANL only, > 0
   model: plant                 # or {mass: ..., ...}: the parameters EL/NL believe
@@ -45,13 +50,14 @@ from rov_control.sim.options import apply_model_error, options_from_mapping, OPT
 from rov_control.core.paths import config_dir
 from rov_control.core.reference import Reference, reference_from_mapping
 from rov_control.core.yaml_io import load_yaml_file, load_yaml_text
+from rov_sim.kinematics import BODY, body_axes
 from rov_sim.params import DOF_NAMES, PlantParameters
 from rov_sim.plant_options import parameter_rows as plant_option_rows
 from rov_sim.validation import as_float, as_int, check_keys, ConfigError, float_list, require
 
-SCENARIO_KEYS = frozenset({'name', 'description', 'plant', 'dofs', 'controller', 'reference',
-                           'duration', 'control_period', 'plant_substeps', 'initial_state',
-                           'sweep'}) | OPTION_KEYS
+SCENARIO_KEYS = frozenset({'name', 'description', 'plant', 'dofs', 'kinematics', 'controller',
+                           'reference', 'duration', 'control_period', 'plant_substeps',
+                           'initial_state', 'sweep'}) | OPTION_KEYS
 MAX_STEPS = 50_000_000
 
 
@@ -75,6 +81,17 @@ class Scenario:
     initial_velocity: np.ndarray
     document: Mapping[str, Any]
     options: ScenarioOptions | None = None   # thrusters, sensing, ... (rov_control.sim.options)
+    kinematics: str = BODY                   # the plant's (rov_sim.kinematics)
+
+    @property
+    def plant_axes(self) -> tuple[int, int, int]:
+        """(surge, sway, yaw) indices the plant rotates (:func:`rov_sim.kinematics.body_axes`)."""
+        return body_axes(self.kinematics, self.dof_names)
+
+    @property
+    def error_axes(self) -> tuple[int, int, int]:
+        """The same for the frame the controller forms its errors in."""
+        return body_axes(self.controller.kinematics or self.kinematics, self.dof_names)
 
     @property
     def dof_names(self) -> tuple[str, ...]:
@@ -253,5 +270,12 @@ def scenario_from_mapping(doc: Mapping[str, Any], *, base_dir: Path | None = Non
         raise ConfigError('name', 'must be a string')
     options = options_from_mapping(doc, n, period=period, substeps=substeps)
     controller = apply_model_error(doc.get('model_error'), controller, plant, n)
+    kinematics = doc.get('kinematics', BODY)
+    for key, value in (('kinematics', kinematics),
+                       ('controller.kinematics', controller.kinematics or kinematics)):
+        try:
+            body_axes(value, plant.dof_names)
+        except ValueError as error:
+            raise ConfigError(key, str(error)) from None
     return Scenario(title, label or title, plant, controller, reference, duration, period,
-                    substeps, x0, v0, copy.deepcopy(dict(doc)), options)
+                    substeps, x0, v0, copy.deepcopy(dict(doc)), options, kinematics)

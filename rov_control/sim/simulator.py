@@ -9,9 +9,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from rov_control.core.config import stack_controllers
+from rov_control.sim.body_kernel import simulate_body_kernel
 from rov_control.sim.kernel import ALL_METRICS, simulate_kernel
-from rov_control.sim.kernel_types import (Controller, Disturbance, Plant, Records, Reference,
-                                          Safeguards, Sensing, Stops, Streams, Thrusters, Timing)
+from rov_control.sim.kernel_types import (Controller, Disturbance, Kinematics, Plant, Records,
+                                          Reference, Safeguards, Sensing, Stops, Streams,
+                                          Thrusters, Timing)
 from rov_control.sim.options import option_arrays, ScenarioOptions
 from rov_control.sim.scenario import Scenario, ScenarioError
 
@@ -68,7 +70,9 @@ def batch_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
     arrays.update(mass=plants[..., 0], d_q=plants[..., 1], d_l=plants[..., 2],
                   buoyancy=plants[..., 3],
                   x0=np.stack([s.initial_position for s in scenarios]),
-                  v0=np.stack([s.initial_velocity for s in scenarios]))
+                  v0=np.stack([s.initial_velocity for s in scenarios]),
+                  plant_axes=np.array([s.plant_axes for s in scenarios], dtype=np.int64),
+                  error_axes=np.array([s.error_axes for s in scenarios], dtype=np.int64))
     return {k: np.ascontiguousarray(v) for k, v in arrays.items()}
 
 
@@ -94,7 +98,13 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
                period: float, substeps: int, final_steps: int, divergence: float,
                record: bool = False, stride: int = 1) -> tuple[dict[str, np.ndarray],
                                                                dict[str, np.ndarray]]:
-    """Run the kernel on prepared arrays; returns (records, named metrics)."""
+    """Run the kernels on prepared arrays; returns (records, named metrics).
+
+    Runs in which neither the plant nor the errors rotate with the heading (``plant_axes`` and
+    ``error_axes`` (B, 3) all -1, or absent) go to the per-DOF kernel
+    (:func:`rov_control.sim.kernel.simulate_kernel`), the others to
+    :func:`rov_control.sim.body_kernel.simulate_body_kernel`.
+    """
     n_b, n_d = arrays['law'].shape
     n_steps = ref.shape[0]
     n_rec = (n_steps + stride - 1) // stride if record else 0
@@ -102,17 +112,45 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
                                        else (n_rec, n_b, n_d), np.nan)
                          for name in Records._fields})
     metrics = np.zeros((n_b, n_d, len(ALL_METRICS)))
-    simulate_kernel(_group(Controller, arrays), _group(Plant, arrays),
-                    Reference(np.ascontiguousarray(ref), np.ascontiguousarray(is_angle)),
-                    Timing(period, substeps, stride, final_steps),
-                    _group(Thrusters, arrays), _group(Sensing, arrays),
-                    _group(Disturbance, arrays), _group(Safeguards, arrays),
-                    _group(Streams, arrays),
-                    Stops(divergence, np.ascontiguousarray(arrays['error_limit'])),
-                    records, metrics)
+    no_axes = np.full((n_b, 3), -1, dtype=np.int64)
+    axes = Kinematics(np.asarray(arrays.get('plant_axes', no_axes), dtype=np.int64),
+                      np.asarray(arrays.get('error_axes', no_axes), dtype=np.int64))
+    body = (axes.plant_axes[:, 0] >= 0) | (axes.error_axes[:, 0] >= 0)
+    timing = Timing(period, substeps, stride, final_steps)
+    for runs in (np.flatnonzero(~body), np.flatnonzero(body)):
+        if runs.size == 0:
+            continue
+        whole = runs.size == n_b
+        part = arrays if whole else _rows(arrays, runs, n_b)
+        part_ref = ref if whole or ref.shape[1] == 1 else ref[:, runs]
+        part_records = records if whole else Records(*(r[:, runs] for r in records))
+        part_metrics = metrics if whole else metrics[runs]
+        reference = Reference(np.ascontiguousarray(part_ref), np.ascontiguousarray(is_angle))
+        groups = (_group(Thrusters, part), _group(Sensing, part), _group(Disturbance, part),
+                  _group(Safeguards, part), _group(Streams, part),
+                  Stops(divergence, np.ascontiguousarray(part['error_limit'])))
+        if body[runs[0]]:
+            simulate_body_kernel(_group(Controller, part), _group(Plant, part), reference,
+                                 Kinematics(np.ascontiguousarray(axes.plant_axes[runs]),
+                                            np.ascontiguousarray(axes.error_axes[runs])),
+                                 timing, *groups, part_records, part_metrics)
+        else:
+            simulate_kernel(_group(Controller, part), _group(Plant, part), reference, timing,
+                            *groups, part_records, part_metrics)
+        if not whole:
+            for full, piece in zip(records, part_records):
+                full[:, runs] = piece
+            metrics[runs] = part_metrics
     named = {name: metrics[..., c] for c, name in enumerate(ALL_METRICS)}
     named['final_steps'] = np.minimum(named['steps'], final_steps)
     return records._asdict(), named
+
+
+def _rows(arrays: Mapping[str, np.ndarray], runs: np.ndarray, n_b: int
+          ) -> dict[str, np.ndarray]:
+    """The per-run arrays (first axis B) of ``runs``; the others (scalars) as they are."""
+    return {k: np.ascontiguousarray(a[runs]) if np.ndim(a) and len(a) == n_b else a
+            for k, a in arrays.items()}
 
 
 def _same(a: object, b: object) -> bool:

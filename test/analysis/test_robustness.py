@@ -26,6 +26,7 @@ import pytest
 import yaml
 
 from rov_sim.disturbance import gauss_markov_step
+from rov_sim.kinematics import NO_AXES
 from rov_control.analysis.robustness import load_robustness, run_robustness, summarise, Scales
 from rov_control.sim.scenario import scenarios_from_document
 from rov_sim.sensing import normals
@@ -60,6 +61,8 @@ def node_path(scenarios: list, n_steps: int) -> dict[str, np.ndarray]:
     x = np.stack([s.initial_position for s in scenarios])
     v = np.stack([s.initial_velocity for s in scenarios])
     psi = c['psi_hat0'].copy()
+    zeros = np.zeros(x.shape)
+    assert all(s.kinematics == 'decoupled' for s in scenarios)
     first = scenarios[0]
     t = np.arange(n_steps) * first.control_period
     ref = first.reference.sample(t)
@@ -67,8 +70,9 @@ def node_path(scenarios: list, n_steps: int) -> dict[str, np.ndarray]:
     for k in range(n_steps):
         xd, vd, ad = (np.broadcast_to(ref[k, :, i], x.shape).copy() for i in range(3))
         tau, dx, dv, psi_next = control_batch(c['law'], x, v, xd, vd, ad, first.is_angle,
-                                              c['kp'], c['kd'], c['epsilon'], c['gamma'],
-                                              c['model'], psi, first.control_period)
+                                              NO_AXES, c['kp'], c['kd'], c['ki'], zeros,
+                                              c['epsilon'], c['gamma'], c['model'], psi,
+                                              first.control_period)
         for name, value in zip(RECORDS, (x, v, tau, dx, dv, psi)):
             out[name].append(value)
         psi = psi_next

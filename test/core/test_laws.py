@@ -9,11 +9,13 @@ from rov_control.core import laws
 from rov_control.core.laws import Law
 from rov_control.core.sampled_data import control_batch
 from rov_sim.dynamics import acceleration
+from rov_sim.kinematics import NO_AXES
 
 RNG = np.random.default_rng(11)
 N = 200
 M, DQ, DL, B = 266.3, 1173.4, 3.0, -1.96
 KP, KD = 266.3, 532.6
+KI = 50.0
 X, V = RNG.normal(size=N), RNG.normal(scale=0.3, size=N)
 XD, VD, AD = RNG.normal(size=N), RNG.normal(scale=0.3, size=N), RNG.normal(scale=0.1, size=N)
 DX, DV = XD - X, VD - V
@@ -77,15 +79,18 @@ def test_control_batch_applies_each_law_and_its_update(law: Law) -> None:
     model = np.tile([M, DQ, DL, B], (1, n, 1))
     psi_hat = PSI_HAT[None, :n]
     eps = np.full(shape, 0.3)
+    integral = rng.normal(size=shape)
     period = 0.01
     tau, dx, dv, psi_next = control_batch(
         np.full(shape, int(law), dtype=np.int64), x, v, xd, vd, ad, np.zeros(n, dtype=bool),
-        np.full(shape, KP), np.full(shape, KD), eps, gamma, model, psi_hat, period)
+        np.array(NO_AXES), np.full(shape, KP), np.full(shape, KD), np.full(shape, KI),
+        integral, eps, gamma, model, psi_hat, period)
     np.testing.assert_array_equal(dx, xd - x)
     np.testing.assert_array_equal(dv, vd - v)
     m_h, dq_h, dl_h, b_h = np.moveaxis(psi_hat, -1, 0)
     expected = {
         Law.PD: laws.pd(dx, dv, KP, KD),
+        Law.PID: KP * dx + KD * dv + KI * integral,
         Law.EL: laws.el(dx, dv, v, vd, ad, M, DQ, DL, B, KP, KD),
         Law.NL: laws.nl(dx, dv, vd, ad, M, DQ, DL, B, KP, KD),
         Law.AEL: laws.ael(dx, dv, v, vd, ad, m_h, dq_h, dl_h, b_h, KP, KD),
@@ -111,8 +116,9 @@ def test_yaw_error_is_wrapped() -> None:
     shape = (1, 1)
     _, dx, _, _ = control_batch(np.zeros(shape, dtype=np.int64), np.full(shape, 3.0),
                                 np.zeros(shape), np.full(shape, -3.0), np.zeros(shape),
-                                np.zeros(shape), np.array([True]), np.ones(shape),
-                                np.ones(shape), np.zeros(shape), np.zeros((1, 1, 4)),
+                                np.zeros(shape), np.array([True]), np.array(NO_AXES),
+                                np.ones(shape), np.ones(shape), np.zeros(shape),
+                                np.zeros(shape), np.zeros(shape), np.zeros((1, 1, 4)),
                                 np.zeros((1, 1, 4)), np.zeros((1, 1, 4)), 0.01)
     np.testing.assert_allclose(dx, 2 * np.pi - 6.0)
 
@@ -120,5 +126,6 @@ def test_yaw_error_is_wrapped() -> None:
 def test_law_names_parse() -> None:
     assert [Law.parse(k) for k in laws.LAW_KEYS] == list(Law)
     assert Law.parse('εANL') is Law.EANL
+    assert Law.parse('PID') is Law.PID
     with pytest.raises(ValueError, match='unknown law'):
-        Law.parse('pid')
+        Law.parse('pi')

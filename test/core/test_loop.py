@@ -19,6 +19,7 @@ from rov_control.core.config import controller_from_mapping, ControllerConfig
 from rov_control.core.loop import ControlLoop
 from rov_control.core.sampled_data import control_batch
 from rov_control.ros import controller_options as copt
+from rov_sim.kinematics import NO_AXES
 
 PERIOD = 0.01
 IS_ANGLE = np.array([False, True])
@@ -44,7 +45,8 @@ def reference(x_d: float = 0.5) -> np.ndarray:
 def direct(cfg: ControllerConfig, x: np.ndarray, v: np.ndarray, ref: np.ndarray,
            psi_hat: np.ndarray) -> tuple[np.ndarray, ...]:
     return control_batch(cfg.law_codes[None], x[None], v[None], ref[None, :, 0],
-                         ref[None, :, 1], ref[None, :, 2], IS_ANGLE, cfg.kp[None], cfg.kd[None],
+                         ref[None, :, 1], ref[None, :, 2], IS_ANGLE, np.array(NO_AXES),
+                         cfg.kp[None], cfg.kd[None], cfg.ki[None], np.zeros((1, cfg.n_dofs)),
                          cfg.epsilon[None], cfg.gamma[None], cfg.model[None], psi_hat, PERIOD)
 
 

@@ -24,8 +24,9 @@ SIGMA_V = np.array([0.01, 0.02, 0.004, 0.003])
 
 
 def doc(**options) -> dict:
-    """PD tracking a sinusoid on the four DOFs of Table 3."""
-    base = {'plant': 'jhu_rov.yaml',
+    """PD tracking a sinusoid on the four DOFs of Table 3, each DOF on its own (decoupled, so
+    that x~ = x_d - dx)."""
+    base = {'plant': 'jhu_rov.yaml', 'kinematics': 'decoupled',
             'controller': {'law': 'pd', 'kp': [266.3, 424.6, 1603.3, 98.04],
                            'kd': [532.6, 849.2, 3206.6, 196.08]},
             'reference': {'type': 'sinusoid', 'amplitude': [1.0, 1.0, 0.5, 0.5],

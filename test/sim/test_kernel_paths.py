@@ -1,7 +1,8 @@
 """The numba-compiled kernel is an accelerator, not a different model.
 
-The same short batch (all six laws, a yaw error that wraps past pi, a mismatched model for
-EL/NL, eANL's eps term, a per-run reference and one loop that diverges and stops) is simulated
+The same short batch (all seven laws, each with decoupled and with body kinematics, a yaw error
+that wraps past pi, a mismatched model for EL/NL, eANL's eps term, PID's integral, a per-run
+reference and one loop that diverges and stops) is simulated
 twice in fresh interpreters: once compiled by numba and once with ``ROV_CONTROL_NO_JIT=1`` (read
 at import, hence the subprocesses), where the very same functions run as plain Python. Records
 and metrics must agree to 1e-12; in practice they are bit-identical, since neither path
@@ -18,6 +19,8 @@ import sys
 
 import numpy as np
 import pytest
+
+from rov_control.core.laws import LAW_KEYS
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDS = ('t', 'x', 'v', 'tau', 'dx', 'dv', 'psi_hat', 'reference')
@@ -36,6 +39,7 @@ doc = {
     'name': 'paths', 'plant': 'jhu_rov.yaml',
     'controller': {
         'law': 'anl', 'kp': [400.0, 600.0, 2500.0, 150.0], 'kd': [250.0, 400.0, 1500.0, 80.0],
+        'ki': [100.0, 150.0, 600.0, 40.0],
         'gamma': psi([50.0] * 4, [20.0] * 4, [5.0] * 4, [10.0] * 4),
         'epsilon': [0.5, 0.4, 0.3, 0.6],
         'model': psi([250.0, 400.0, 1500.0, 90.0], [1100.0, 2000.0, 1700.0, 180.0],
@@ -47,7 +51,7 @@ doc = {
                   'offset': [0.0, 0.0, 0.0, -2.9]},
     'duration': 1.5, 'control_period': 0.01, 'plant_substeps': 5,
     'initial_state': {'position': [0.2, -0.1, 0.3, 3.0], 'velocity': [0.1, 0.0, -0.1, 0.2]},
-    'sweep': {'controller.law': list(LAW_KEYS)},
+    'sweep': {'kinematics': ['decoupled', 'body'], 'controller.law': list(LAW_KEYS)},
 }
 scenarios = scenarios_from_document(doc)
 # One more run with its own reference (so the per-run reference path is used) and a PD gain
@@ -104,15 +108,21 @@ def test_compiled_and_python_kernels_give_the_same_records(both_paths, stride) -
 
 
 def test_the_compared_batch_exercises_every_branch(both_paths) -> None:
-    """Guards against a vacuous comparison: all laws ran, yaw wrapped, one loop diverged."""
+    """Guards against a vacuous comparison: all laws ran in both kinematics (and body differs
+    from decoupled), yaw wrapped, one loop diverged."""
     rec = both_paths[1]['stride1']
     tau = as_float(rec['tau'])
     diverged = as_float(rec['metrics']['diverged_at'])
-    assert tau.shape[1] == 7 and np.all(np.isfinite(tau[0])) and np.all(tau[0] != 0.0)
-    assert diverged[6, 0] > 0, 'the stiff PD run should diverge and stop'
-    assert np.all(diverged[:6] == 0), 'the six law runs should run to the end'
-    dx = as_float(rec['dx'])[:, :6, 3]
-    raw = as_float(rec['reference'])[:, 0, 3, 0][:, None] - as_float(rec['x'])[:, :6, 3]
+    n = 2 * len(LAW_KEYS)
+    assert tau.shape[1] == n + 1 and np.all(np.isfinite(tau[0])) and np.all(tau[0] != 0.0)
+    assert diverged[n, 0] > 0, 'the stiff PD run should diverge and stop'
+    assert np.all(diverged[:n] == 0), 'the law runs should run to the end'
+    x = as_float(rec['x'])
+    assert np.abs(x[-1, :n // 2, :2] - x[-1, n // 2:n, :2]).max() > 1e-3, 'body = decoupled'
+    dx = as_float(rec['dx'])[:, :n, 3]
+    raw = as_float(rec['reference'])[:, 0, 3, 0][:, None] - x[:, :n, 3]
     assert np.all(np.abs(dx) <= np.pi) and np.any(np.abs(raw) > np.pi), 'yaw did not wrap'
     psi = as_float(rec['psi_hat'])
-    assert np.any(psi[-1, 3:6] != psi[0, 3:6]), 'adaptive estimates did not move'
+    adaptive = [i for i, law in enumerate(LAW_KEYS * 2) if law in ('ael', 'anl', 'eanl')]
+    assert np.all(np.any(psi[-1, adaptive] != psi[0, adaptive], axis=(1, 2))), \
+        'adaptive estimates did not move'

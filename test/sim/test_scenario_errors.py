@@ -71,7 +71,7 @@ def both(*changes: Callable[[dict], None]) -> Callable[[dict], None]:
 # (id, change, the key the message must name)
 CASES = [
     # unknown law
-    ('unknown-law', both(single_law('pd'), setter('controller.law', 'pid')), 'controller.law'),
+    ('unknown-law', both(single_law('pd'), setter('controller.law', 'lqg')), 'controller.law'),
     ('unknown-law-in-sweep', setter('sweep', {'controller.law': ['pd', 'lqr']}),
      'controller.law'),
     ('unknown-law-per-dof', setter('controller.law_per_dof', ['', '', 'mpc', '']),
