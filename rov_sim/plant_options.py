@@ -53,6 +53,7 @@ from rov_sim.disturbance import DisturbanceConfig, gauss_markov_step
 from rov_sim.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, MAX_DELAY, normal_pair,
                              stream_key)
 from rov_sim.dynamics import hold_and_integrate
+from rov_sim.kinematics import advance_body, body_work
 from rov_sim.jit import jit
 from rov_sim.thrusters import (actuate_batch, check_lag_and_band, hold_and_integrate_lag,
                                limits_from_list, ThrusterConfig)
@@ -241,6 +242,7 @@ class PlantOptionState:
         self._g = np.zeros(n)
         self._g_k = -1                         # the step g belongs to (-1: draw afresh)
         self._readings: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=1)
+        self._work = body_work(n)
         self.options = options
         self.configure(options, period)
         self.warm_up()
@@ -302,9 +304,11 @@ class PlantOptionState:
 
     def advance(self, k: int, x: np.ndarray, v: np.ndarray, tau: np.ndarray, m: np.ndarray,
                 d_q: np.ndarray, d_l: np.ndarray, b: np.ndarray, period: float,
-                substeps: int) -> tuple[np.ndarray, np.ndarray]:
+                substeps: int, axes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Step k with the command tau (1, D): thrusters, current, RK4; returns new (x, v)
-        rows (1, D) like :func:`rov_sim.dynamics.advance_batch`."""
+        rows (1, D) like :func:`rov_sim.dynamics.advance_batch`. With body ``axes``
+        (:func:`rov_sim.kinematics.body_axes`) the pose rotates with the heading
+        (:func:`rov_sim.kinematics.advance_body`, the lag a state of the same RK4)."""
         if self.options.thrusters.active:
             u, _ = actuate_batch(tau, self.u_prev, self._band, self._rate_step, self._limit)
         else:
@@ -313,6 +317,13 @@ class PlantOptionState:
         lagged = self._lag > 0
         self.applied = np.where(lagged, self.tau_a, u[0])
         d = self._current_at(k)
+        if axes is not None and axes[0] >= 0:
+            x_next, v_next = x[0].copy(), v[0].copy()
+            d_held = np.where(self._disturbed, d, 0.0)
+            advance_body(x_next, v_next, self.tau_a, u[0], d_held, m[0], d_q[0], d_l[0], b[0],
+                         self._lag, self._thrust_limit, axes, period, substeps, self._work)
+            self._advance_current(k)
+            return x_next[None], v_next[None]
         x_next, v_next = advance_options_batch(
             x[0], v[0], self.tau_a, u[0], np.ascontiguousarray(d), m[0], d_q[0], d_l[0], b[0],
             self._lag, self._thrust_limit, self._disturbed, period, substeps)

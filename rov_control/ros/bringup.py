@@ -335,6 +335,7 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
     plant_params: dict[str, object] = {
         'dof_names': names, **lists, 'mode': mode, 'rate': 1.0 / s.control_period,  # type: ignore
         'substeps': int(s.plant_substeps), 'duration': float(s.duration),  # type: ignore
+        'kinematics': str(getattr(s, 'kinematics', 'body')),
         'initial_position': [float(v) for v in s.initial_position],  # type: ignore
         'initial_velocity': [float(v) for v in s.initial_velocity]}  # type: ignore
     controller: dict[str, object] = {
@@ -344,6 +345,8 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
                         else [law.key for law in ctl.laws]),
         'kp': [float(v) for v in ctl.kp],
         'kd': [float(v) for v in ctl.kd], 'epsilon': [float(v) for v in ctl.epsilon],
+        'ki': [float(v) for v in ctl.ki],
+        'kinematics': ctl.kinematics or str(getattr(s, 'kinematics', 'body')),
         'control_period': float(s.control_period),  # type: ignore[attr-defined]
         'wait_for_reference': mode == 'lockstep',
         # lockstep: the plant waits for the controller, so odometry is never stale

@@ -1,4 +1,4 @@
-"""``controller``: the six laws of Section 3 as a ROS 2 node (a thin adapter of the core).
+"""``controller``: the laws of Section 3 and PID (7) as a ROS 2 node (a thin adapter of the core).
 
 Subscribes ``odom`` (nav_msgs/Odometry) and ``reference`` (trajectory_msgs/
 MultiDOFJointTrajectory, transient local); every valid odometry message is converted to arrays
@@ -7,6 +7,14 @@ guard, and the non-finite handling), and the node publishes what the step return
 ``cmd_wrench`` stamped like that odometry, then ``controller/error`` (dx, dv, tau) and
 ``controller/estimates`` (Psi^_k, the estimates tau_k was computed with). Time is taken from
 message stamps only, never from the wall clock, so a lockstep run is deterministic.
+
+- Frames (``kinematics``, read-only): ``body`` (default) reads odom as REP-105 has it, the pose
+  in the world frame and the twist in the body frame, and forms dx, dv and the feed-forward in
+  body coordinates (:mod:`rov_control.core.tracking_errors`), so ``controller/error`` is in
+  body coordinates, as the laws see it; ``decoupled`` treats every DOF on its own (the paper's
+  Section 4; on a body plant it is the naive controller).
+- PID (7): ``ki`` per DOF; its integral is reset when ``law`` changes and held while the thrust
+  saturates (clipped at ``max_thrust``, or by the thruster model of ``safeguards.*``).
 
 - Reference timing: ``header.stamp`` is the start time; a zero stamp starts the trajectory at
   the stamp of the next odometry. Before any reference the pose of the first odometry is held.
@@ -49,7 +57,7 @@ import time
 from typing import Any, Mapping, Sequence
 
 from geometry_msgs.msg import WrenchStamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
@@ -72,7 +80,9 @@ from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
 from rov_control.ros import validation as val
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
+from rov_control.ros.vehicle_path import VehiclePath
 from rov_control.ros.qos import CONTROLLER_OUTPUT_DEPTH as OUTPUT_DEPTH, LOOP_DEPTH, REFERENCE_QOS
+from rov_sim.kinematics import BODY, body_axes, KINEMATICS
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, TABLE3
 from rov_sim.validation import as_float, ConfigError, float_list
 
@@ -97,6 +107,11 @@ class ControllerNodeConfig:
     def slots(self) -> np.ndarray:
         return conv.dof_slots(self.dof_names)
 
+    @property
+    def axes(self) -> tuple[int, int, int]:
+        """(surge, sway, yaw) indices the errors rotate with (rov_sim.kinematics.body_axes)."""
+        return body_axes(self.controller.kinematics, self.dof_names)
+
 
 def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
     """Every parameter of the node; per-DOF defaults for the DOFs in ``dof_names``."""
@@ -109,6 +124,10 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
              'position gain k_p per DOF [N/m | N m/rad], > 0'),
         Spec('kd', defaults.per_dof(defaults.KD, dof_names),
              'velocity gain k_d per DOF [N s/m | N m s/rad], > 0'),
+        Spec('ki', [0.0] * n, 'PID (7) integral gain K_i per DOF [N/(m s) | N m/(rad s)], >= 0'),
+        Spec('kinematics', BODY, f'frame of the errors, one of {list(KINEMATICS)}: body (odom '
+             'twist in the body frame, errors rotated by the heading) or decoupled (per DOF)',
+             read_only=True),
         Spec('epsilon', [0.0] * n, 'eANL cross-term eps per DOF [1/s], >= 0 (> 0 for eANL)'),
         Spec('control_period', 0.01, 'control period T [s] of the Euler update of Psi^; must '
              'equal the plant step', minimum=1e-6, maximum=10.0),
@@ -127,6 +146,11 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
              '[m/s | rad/s]', minimum=1e-3, maximum=1e9),
         Spec('max_clock_skew', 0.0, 'odom stamps farther than this from the node clock are '
              'rejected [s]; 0: off (time comes from the stamps)', minimum=0.0, maximum=1e9),
+        Spec('path_spacing', 0.5, 'the vehicle path (nav_msgs/Path on path, published at 1 Hz '
+             'when it grew) keeps one odometry pose per this much stamp time [s]; 0: off',
+             minimum=0.0, maximum=3600.0, read_only=True),
+        Spec('path_length', 2000, 'poses the vehicle path keeps (the newest)', minimum=1,
+             maximum=1_000_000, read_only=True),
     ]
     for name in PARAM_NAMES:
         specs.append(Spec(f'model.{name}', defaults.per_dof(TABLE3[name], dof_names),
@@ -141,12 +165,16 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
 def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> ControllerNodeConfig:
     """The node's flat parameter values -> ControllerNodeConfig; ConfigError names the key."""
     tree = nested(values)
-    mapping: dict[str, Any] = {k: tree[k] for k in ('law', 'kp', 'kd', 'epsilon', 'gamma',
-                                                    'model', 'psi_hat0')}
+    mapping: dict[str, Any] = {k: tree[k] for k in ('law', 'kp', 'kd', 'ki', 'kinematics',
+                                                    'epsilon', 'gamma', 'model', 'psi_hat0')}
     per_dof = tree.get('law_per_dof')
     if per_dof and any(entry != '' for entry in per_dof):
         mapping['law_per_dof'] = list(per_dof)
     controller = controller_from_mapping(mapping, None, len(dof_names), prefix='')
+    try:
+        body_axes(controller.kinematics, dof_names)
+    except ValueError as error:
+        raise ConfigError('kinematics', str(error)) from None
     period = as_float(tree['control_period'], 'control_period', strictly_positive=True)
     limits = val.Limits(
         max_position=as_float(tree['max_position'], 'max_position', strictly_positive=True),
@@ -166,7 +194,8 @@ class ControllerNode(Node):
     def __init__(self, *, context: Context | None = None, node_name: str = 'controller',
                  odom_topic: str = 'odom', cmd_topic: str = 'cmd_wrench',
                  reference_topic: str = 'reference', error_topic: str = 'controller/error',
-                 estimates_topic: str = 'controller/estimates', **kwargs: Any) -> None:
+                 estimates_topic: str = 'controller/estimates', path_topic: str = 'path',
+                 **kwargs: Any) -> None:
         super().__init__(node_name, context=context, **kwargs)
         names = self.declare_parameter(
             'dof_names', list(DOF_NAMES), Spec('dof_names', list(DOF_NAMES),
@@ -184,7 +213,7 @@ class ControllerNode(Node):
         self._is_angle = np.array([name == 'yaw' for name in names])
         # the per-sample step and its state (Psi^, held pose, options): rov_control.core.loop
         self._loop = ControlLoop(cfg.controller, cfg.control_period, cfg.max_thrust,
-                                 self._is_angle)
+                                 self._is_angle, cfg.axes)
         self._sampler: ReferenceSampler | None = None
         self._pending: Knots | None = None       # a zero-stamp reference awaiting its start
         self._on_receipt: Knots | None = None    # the zero-stamp reference once started
@@ -222,6 +251,13 @@ class ControllerNode(Node):
         self._reference_wait_since: float | None = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.1, self._watchdog, clock=self._steady)
+        self._path: VehiclePath | None = None
+        spacing = float(values['path_spacing'])
+        if spacing > 0:
+            self._path = VehiclePath(names, cfg.world_frame, conv.seconds_to_ns(spacing),
+                                     int(values['path_length']))
+            self._path_pub = self.create_publisher(Path, path_topic, 1)
+            self.create_timer(1.0, self._publish_path, clock=self._steady)
         self.publish_status = diag.attach(self, self._status, before=self._status_values)
         self.get_logger().info(f'controller: laws {[law.key for law in cfg.controller.laws]} '
                                f'on {list(names)}')
@@ -353,10 +389,17 @@ class ControllerNode(Node):
                                    'process start')
         self._error_pub.publish(self._error_cdr.encode(ns, step.dx, step.dv, tau))
         self._estimates_pub.publish(self._estimates_cdr.encode(step.psi_hat))
+        if self._path is not None:
+            self._path.add(ns, self._x)
         # the same as message objects (retransmission, introspection)
         conv.write_wrench(self._cmd, ns, self._slots, tau)
         conv.write_error(self._error, ns, step.dx, step.dv, tau)
         conv.write_estimates(self._estimates, step.psi_hat)
+
+    def _publish_path(self) -> None:
+        data = self._path.take() if self._path is not None else None
+        if data is not None:
+            self._path_pub.publish(data)
 
     def _watchdog(self) -> None:
         """Stale odometry -> zero wrench (every tick while stale), flagged and logged once."""

@@ -2,7 +2,13 @@
 
 Subscribes ``cmd_wrench`` (geometry_msgs/WrenchStamped, body frame), publishes ``odom``
 (nav_msgs/Odometry) and ``plant/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz and at the end).
-The state advances with :func:`rov_sim.dynamics.advance_batch` (tau held, ``substeps`` RK4).
+The state advances with tau held, ``substeps`` RK4 per period.
+
+- ``kinematics`` (read-only): ``body`` (default) puts the vehicle in the world as (1)-(2) do
+  (:mod:`rov_sim.kinematics`): odom carries, as REP-105 has it, the pose in ``world_frame``
+  (position, the yaw quaternion) and the twist in ``body_frame`` (surge, sway, heave, yaw
+  rate); the horizontal position rotates with the heading. ``decoupled`` integrates
+  x_i' = v_i per DOF (:func:`rov_sim.dynamics.advance_batch`), the paper's Section 4.
 
 - ``realtime``: a wall-clock timer at ``rate`` [Hz] advances one period with the latest command
   and publishes odometry stamped with the node clock. The thrust is zero until the first
@@ -62,6 +68,7 @@ from rov_control.ros.params import declare, nested, run_node, Spec, Validated
 from rov_control.ros.qos import LOOP_DEPTH
 from rov_sim import plant_options
 from rov_sim.dynamics import advance_batch
+from rov_sim.kinematics import advance_body, BODY, body_axes, body_work, KINEMATICS
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
 from rov_sim.validation import as_float, as_int, ConfigError, float_list
 
@@ -91,10 +98,16 @@ class PlantConfig:
     max_clock_skew: float = 1.0
     lockstep_wait_odom: int = 0
     lockstep_wait_clock: int = 0
+    kinematics: str = BODY
 
     @property
     def period_ns(self) -> int:
         return conv.seconds_to_ns(1.0 / self.rate)
+
+    @property
+    def axes(self) -> tuple[int, int, int]:
+        """(surge, sway, yaw) indices the pose rotates with (rov_sim.kinematics.body_axes)."""
+        return body_axes(self.kinematics, self.plant.dof_names)
 
 
 def parameter_specs(n: int) -> list[Spec]:
@@ -104,6 +117,9 @@ def parameter_specs(n: int) -> list[Spec]:
             for name in PARAM_NAMES] + [
         Spec('initial_position', zeros, 'initial position per DOF [m | rad] in world frame'),
         Spec('initial_velocity', zeros, 'initial body velocity per DOF [m/s | rad/s]'),
+        Spec('kinematics', BODY, f'one of {list(KINEMATICS)}: body (pose in the world frame, '
+             'velocity in the body frame, (1)-(2)) or decoupled (each DOF on its own, Sec. 4)',
+             read_only=True),
         Spec('world_frame', 'odom_ned', 'frame_id of odom', read_only=True),
         Spec('body_frame', 'base_link_fsd', 'child_frame_id of odom', read_only=True),
         Spec('mode', 'realtime', f'one of {list(MODES)}', read_only=True),
@@ -139,6 +155,11 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
     mode = str(tree['mode'])
     if mode not in MODES:
         raise ConfigError('mode', f'must be one of {list(MODES)} (got {mode!r})')
+    kinematics = str(tree['kinematics'])
+    try:
+        body_axes(kinematics, names)
+    except ValueError as error:
+        raise ConfigError('kinematics', str(error)) from None
     on_timeout = str(tree['lockstep_on_timeout'])
     if on_timeout not in ('wait', 'hold'):
         raise ConfigError('lockstep_on_timeout', f"must be 'wait' or 'hold' (got {on_timeout!r})")
@@ -154,7 +175,7 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
         float_list(tree['max_thrust'], 'max_thrust', n, strictly_positive=True),
         as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0),
         as_int(tree['lockstep_wait_odom'], 'lockstep_wait_odom', minimum=0),
-        as_int(tree['lockstep_wait_clock'], 'lockstep_wait_clock', minimum=0))
+        as_int(tree['lockstep_wait_clock'], 'lockstep_wait_clock', minimum=0), kinematics)
 
 
 class PlantNode(Node):
@@ -182,9 +203,19 @@ class PlantNode(Node):
         self._x = cfg.initial_position[None].copy()
         self._v = cfg.initial_velocity[None].copy()
         self._tau = np.zeros((1, len(names)))
+        n = len(names)
+        self._axes = np.array(cfg.axes, dtype=np.int64)
+        self._body = self._axes[0] >= 0
+        self._work = body_work(n)
+        self._no_lag, self._no_limit = np.zeros(n), np.full(n, np.inf)
         if process.stop_requested() is None:     # load the compiled kernel before the first step
-            advance_batch(self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b,
-                          0.01, 1)
+            if self._body:
+                advance_body(self._x[0].copy(), self._v[0].copy(), np.zeros(n), np.zeros(n),
+                             np.zeros(n), self._m[0], self._dq[0], self._dl[0], self._b[0],
+                             self._no_lag, self._no_limit, self._axes, 0.01, 1, self._work)
+            else:
+                advance_batch(self._x, self._v, self._tau, self._m, self._dq, self._dl,
+                              self._b, 0.01, 1)
         self._lockstep = cfg.mode == 'lockstep'
         self._period_ns = cfg.period_ns
         self._end_ns = conv.seconds_to_ns(cfg.duration) if cfg.duration > 0 else None
@@ -264,7 +295,12 @@ class PlantNode(Node):
         if self._opts is not None:          # thrusters and current (rov_sim.plant_options)
             self._x, self._v = self._opts.advance(
                 self._k, self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b,
-                self._period_ns / conv.NS_PER_S, self._substeps)
+                self._period_ns / conv.NS_PER_S, self._substeps, self._axes)
+        elif self._body:                    # in place: the pose rotates with the heading
+            advance_body(self._x[0], self._v[0], self._no_lag, self._tau[0], self._no_lag,
+                         self._m[0], self._dq[0], self._dl[0], self._b[0], self._no_lag,
+                         self._no_limit, self._axes, self._period_ns / conv.NS_PER_S,
+                         self._substeps, self._work)
         else:
             self._x, self._v = advance_batch(self._x, self._v, self._tau, self._m, self._dq,
                                              self._dl, self._b, self._period_ns / conv.NS_PER_S,

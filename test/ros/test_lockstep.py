@@ -10,6 +10,8 @@ what remains is the time of a sample, [ns] / 1e9 over ROS vs k * T offline (1 ul
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -20,15 +22,20 @@ from rov_control.sim.scenario import load_scenarios
 from rov_control.sim.simulator import simulate
 
 TOLERANCE = 1e-9
+TURN = Path(__file__).with_name('scenario_turn.yaml')
 
 
-@pytest.mark.parametrize('law', ['el', 'anl'])
-def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, law):
-    scenario = load_scenarios(scenario_path, laws=[law])[0]
+@pytest.mark.parametrize('law, body', [('el', False), ('anl', False), ('anl', True),
+                                       ('pid', True)])
+def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, law, body):
+    """Surge alone (decoupled), and all four DOFs with body kinematics (scenario_turn.yaml:
+    the pose rotates with the heading, errors in body coordinates)."""
+    scenario = load_scenarios(TURN if body else scenario_path, laws=[law])[0]
+    assert (scenario.plant_axes[0] >= 0) == body
     offline = simulate(scenario)
     n = scenario.n_steps
     params = scenario_node_parameters(scenario, mode='lockstep')
-    ns = f'lock_{law}'
+    ns = f'lock_{law}_{"body" if body else "dof"}'
     errors, estimates = harness.run_lockstep(ros_session, probe, ns, params, n, 120.0)
     assert len(errors) == n and len(estimates) == n     # one message per step, no duplicates
     stamps = np.array([stamp_to_ns(m.header.stamp) for m in errors])
@@ -43,3 +50,6 @@ def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, l
     np.testing.assert_allclose(psi, offline.psi_hat[:, 0], rtol=0, atol=TOLERANCE)
     if law == 'anl':   # the estimates really moved, so the comparison is not vacuous
         assert np.abs(psi[-1] - psi[0]).max() > 1.0
+    if body:           # and the heading rotated the errors: body != world-frame errors
+        world = offline.reference[:, 0, :2, 0] - offline.x[:, 0, :2]
+        assert np.abs(dx[:, :2] - world).max() > 0.05
