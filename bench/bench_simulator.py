@@ -14,7 +14,9 @@ In the same invocation this script
    at batch 1, 100, 1000 and 10,000 with durations chosen so that each call does a few million
    DOF-steps, and runs the C loop on exactly the same arrays, checking that its metrics match
    numba's to 1e-9 (relative) and printing both checksums (sum of every metric);
-3. times one 600 s, 100 Hz, four-DOF scenario (target <= 0.3 s), start-up in a fresh process
+3. times the same batch with body kinematics beside decoupled (the C loop's model) at batch 1
+   and 1000 (target body >= 0.8 of decoupled);
+4. times one 600 s, 100 Hz, four-DOF scenario (target <= 0.3 s), start-up in a fresh process
    (import + numba compile from a cold cache, and from the warm on-disk cache) and bag writing.
 
 The fair comparison is numba against the OpenMP C loop at numba's thread count (both use every
@@ -54,11 +56,13 @@ N_DOFS = 4
 TOLERANCE = 1e-9
 SINGLE_TARGET_S = 0.3
 RATIO_TARGET = 0.5
+BODY_TARGET = 0.8       # issue 12: the body kernel at >= 0.8 of the decoupled one
 
 # The benchmark scenario: ANL on all four DOFs of Table 3, Psi^(0) = 0, a sinusoid per DOF.
 BENCH_DOC: dict[str, Any] = {
     'name': 'bench',
     'plant': 'jhu_rov.yaml',
+    'kinematics': 'decoupled',      # the C loop's model; measure_kinematics times body beside it
     'controller': {
         'law': 'anl',
         'kp': [500.0, 800.0, 3000.0, 200.0],
@@ -329,6 +333,12 @@ def format_report(report: dict[str, Any]) -> str:
         worst = min(row['numba_rate'] / row['c']['O2-omp']['rate'] for row in big)
         lines.append(f'target >= {RATIO_TARGET} of C at batch >= 1000 (fair): worst '
                      f'{worst:.2f} -> {"met" if worst >= RATIO_TARGET else "NOT MET"}')
+    for row in report['kinematics']:
+        ratio = row['body_over_decoupled']
+        lines.append(f'body vs decoupled kinematics, batch {row["batch"]}: body '
+                     f'{row["body_rate"] / 1e6:.2f}, decoupled {row["decoupled_rate"] / 1e6:.2f} '
+                     f'M DOF-steps/s -> {ratio:.2f} (target >= {BODY_TARGET}: '
+                     f'{"met" if ratio >= BODY_TARGET else "NOT MET"})')
     single = report['single']
     verdict = 'met' if single['record_s'] <= SINGLE_TARGET_S else 'NOT MET'
     lines.append(f'single 600 s, 100 Hz, 4-DOF scenario: {single["record_s"]:.3f} s with '
@@ -346,6 +356,26 @@ def format_report(report: dict[str, Any]) -> str:
                      f'{bag["write_s"]:.3f} s')
     lines.extend(f'note: {n}' for n in report['notes'])
     return '\n'.join(lines)
+
+
+def measure_kinematics(n_runs: int, duration: float, repeats: int = 3) -> dict[str, Any]:
+    """The same batch with decoupled and with body kinematics (:mod:`rov_sim.kinematics`),
+    interleaved rounds, best of ``repeats`` each (issue 12 target: body >= 0.8 of decoupled)."""
+    decoupled = bench_batch(n_runs, duration)
+    body = [dataclasses.replace(s, kinematics='body') for s in decoupled]
+    best = {'decoupled': float('inf'), 'body': float('inf')}
+    for batch in (decoupled, body):
+        simulate(batch, record=False)          # warm-up (compile or load), excluded
+    for _ in range(repeats):
+        for name, batch in (('decoupled', decoupled), ('body', body)):
+            started = time.perf_counter()
+            simulate(batch, record=False)
+            best[name] = min(best[name], time.perf_counter() - started)
+    dof_steps = n_runs * N_DOFS * decoupled[0].n_steps
+    return {'batch': n_runs, 'dof_steps': dof_steps, 'decoupled_s': best['decoupled'],
+            'body_s': best['body'], 'body_rate': dof_steps / best['body'],
+            'decoupled_rate': dof_steps / best['decoupled'],
+            'body_over_decoupled': best['decoupled'] / best['body']}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -370,6 +400,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         n_steps = max(10, int(round(dof_steps / (n_runs * N_DOFS))))
         rows.append(measure_batch(n_runs, n_steps * BENCH_DOC['control_period'], c_exes,
                                   threads))
+    kinematics = [measure_kinematics(n, max(10, int(round(budget[n] / (n * N_DOFS))))
+                                     * BENCH_DOC['control_period']) for n in (1, 1000)]
     (single,) = bench_batch(1, 600.0)
     record_s, single_result = time_simulate([single], record=True)
     no_record_s, _ = time_simulate([single], record=False)
@@ -381,6 +413,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         'threading_layer': numba.threading_layer(), 'numpy_version': np.__version__,
         'cc': cc_version[0] if cc_version else args.cc,
         'c_builds': {name: C_BUILDS[name] for name in c_exes}, 'batches': rows,
+        'kinematics': kinematics,
         'single': {'duration_s': 600.0, 'record_s': record_s, 'no_record_s': no_record_s},
         'startup': measure_startup(),
         'bag': measure_bag(single_result),

@@ -12,6 +12,8 @@
     initial_position: [0.0, 0.0, 0.0, 0.0]   # [m, m, m, rad] in odom_ned
     initial_velocity: [0.0, 0.0, 0.0, 0.0]   # [m/s, m/s, m/s, rad/s] in base_link_fsd
     world_frame: odom_ned
+    # body: the pose rotates with the heading, (1)-(2); decoupled: x_i' = v_i (paper Sec. 4)
+    kinematics: body
     body_frame: base_link_fsd
     mode: realtime          # realtime | lockstep
     rate: 100.0             # [Hz] realtime integration rate and lockstep step rate

@@ -31,13 +31,17 @@ def recorded_qos(*, latched: bool = False) -> Qos:
                INFINITE, INFINITE, QosLiveliness.AUTOMATIC, INFINITE, False)
 
 
+# Each DOF on its own (decoupled): the yaw reference of 3 rad makes ANL's yaw loop nearly
+# unstable (|tau| ~ 1e7 N m), harmless per DOF but enough to spin a body-frame vehicle.
 SCENARIO = """
 name: offline
 plant: jhu_rov.yaml
+kinematics: decoupled
 controller:
   law: anl
   kp: [266.3, 424.6, 1603.3, 98.04]
   kd: [532.6, 849.2, 3206.6, 196.08]
+  ki: [53.3, 84.9, 320.7, 19.6]
   gamma:
     mass: [2.73e+4, 4.36e+4, 6.58e+5, 4.03e+4]
     quadratic_drag: [1.46e+6, 2.32e+6, 1.40e+8, 8.59e+6]

@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from rov_control.core.laws import position_error
 from rov_sim.arrays import BoolArray, FloatArray, IntArray
 from rov_sim.jit import jit
@@ -62,3 +64,21 @@ def tracking_errors(x: FloatArray, v: FloatArray, x_d: FloatArray, v_d: FloatArr
     v_db[iv] = sway_d
     a_db[iu] = c * vd_dot[iu] + s * vd_dot[iv] + r * sway_d
     a_db[iv] = -s * vd_dot[iu] + c * vd_dot[iv] - r * surge_d
+
+
+@jit
+def tracking_errors_batch(x: FloatArray, v: FloatArray, ref: FloatArray, is_angle: BoolArray,
+                          axes: IntArray) -> tuple[FloatArray, FloatArray]:
+    """(dx, dv) (N, D) of :func:`tracking_errors` at N samples: pose x, body velocity v (N, D)
+    and the world reference ``ref`` (N, D, 3) [x_d, v_d, vd']."""
+    n, d = x.shape
+    dx = np.empty((n, d))
+    dv = np.empty((n, d))
+    v_db = np.empty(d)
+    a_db = np.empty(d)
+    for k in range(n):
+        tracking_errors(x[k], v[k], ref[k, :, 0], ref[k, :, 1], ref[k, :, 2], is_angle, axes,
+                        dx[k], v_db, a_db)
+        for j in range(d):
+            dv[k, j] = v_db[j] - v[k, j]
+    return dx, dv

@@ -21,10 +21,12 @@ SCENARIO = """
 name: short
 plant: jhu_rov.yaml
 dofs: [surge, heave, yaw]
+kinematics: decoupled          # yaw without sway: body kinematics would need sway too
 controller:
   law: anl
   kp: [266.3, 1603.3, 98.04]
   kd: [532.6, 3206.6, 196.08]
+  ki: [53.3, 320.7, 19.6]
   gamma: {mass: [5.0e+5, 3.0e+6, 2.0e+5], quadratic_drag: [2.0e+6, 3.0e+6, 3.0e+5],
           linear_drag: [1.0e+5, 8.0e+5, 5.0e+4], buoyancy: [266.3, 1603.3, 98.04]}
   epsilon: [0.5, 0.5, 0.5]
@@ -111,11 +113,11 @@ def test_existing_output_is_not_overwritten(scenario_file: Path, tmp_path: Path,
 def test_bad_scenario_exits_2_naming_the_key(tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / 'bad.yaml'
-    bad.write_text(SCENARIO.replace('law: anl', 'law: pid'))
+    bad.write_text(SCENARIO.replace('law: anl', 'law: lqr'))
     out = tmp_path / 'never'
     assert main(['simulate', str(bad), '--out', str(out)]) == 2
     err = capsys.readouterr().err
-    assert 'controller.law' in err and 'pid' in err and 'Traceback' not in err
+    assert 'controller.law' in err and 'lqr' in err and 'Traceback' not in err
     assert not out.exists()
 
 

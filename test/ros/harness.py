@@ -91,9 +91,11 @@ def node(graph: bringup.NodeGraph, module: str, *, name: str, namespace: str | N
 
 
 def run_lockstep(session: Session, probe: Probe, ns: str, params: dict[str, dict[str, Any]],
-                 n: int, timeout: float) -> tuple[list[Any], list[Any]]:
+                 n: int, timeout: float, *, then: Callable[[], bool] | None = None
+                 ) -> tuple[list[Any], list[Any]]:
     """Run plant, controller and reference of ``params`` (scenario_node_parameters, lockstep)
-    in ``ns`` until the plant ends after ``n`` steps with no miss; (errors, estimates)."""
+    in ``ns`` until the plant ends after ``n`` steps with no miss; (errors, estimates).
+    ``then``: a condition waited for (10 s) after the plant ended, the graph still up."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     errors = probe.collect(JointState, f'/{ns}/controller/error', 5000)
@@ -113,6 +115,8 @@ def run_lockstep(session: Session, probe: Probe, ns: str, params: dict[str, dict
                        plant.returncode() not in (None, 0), timeout, f'{n} control cycles')
         assert probe.wait_exit(plant, 10.0) == 0, plant.output()
         assert 'misses=0' in plant.output()
+        if then is not None:
+            probe.wait_for(then, 10.0, 'the condition after the run')
     return errors, estimates
 
 

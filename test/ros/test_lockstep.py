@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import harness
+from nav_msgs.msg import Path as PathMsg
 from rov_control.ros.bringup import scenario_node_parameters
 from rov_control.ros.conversions import read_estimates, stamp_to_ns
 from rov_control.sim.scenario import load_scenarios
@@ -36,7 +37,11 @@ def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, l
     n = scenario.n_steps
     params = scenario_node_parameters(scenario, mode='lockstep')
     ns = f'lock_{law}_{"body" if body else "dof"}'
-    errors, estimates = harness.run_lockstep(ros_session, probe, ns, params, n, 120.0)
+    paths = probe.collect(PathMsg, f'/{ns}/path', 10)
+    last_ns = (n - 1) * 10_000_000 // 500_000_000 * 500_000_000    # path_spacing 0.5 s
+    errors, estimates = harness.run_lockstep(
+        ros_session, probe, ns, params, n, 120.0,
+        then=lambda: bool(paths) and stamp_to_ns(paths[-1].poses[-1].header.stamp) >= last_ns)
     assert len(errors) == n and len(estimates) == n     # one message per step, no duplicates
     stamps = np.array([stamp_to_ns(m.header.stamp) for m in errors])
     np.testing.assert_array_equal(stamps, np.arange(n) * 10_000_000)
@@ -53,3 +58,13 @@ def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, l
     if body:           # and the heading rotated the errors: body != world-frame errors
         world = offline.reference[:, 0, :2, 0] - offline.x[:, 0, :2]
         assert np.abs(dx[:, :2] - world).max() > 0.05
+    # the vehicle path (nav_msgs/Path): one pose per 0.5 s, the offline pose at its stamp
+    poses = paths[-1].poses
+    k = np.array([stamp_to_ns(p.header.stamp) for p in poses]) // 10_000_000
+    np.testing.assert_array_equal(k, np.arange(0, n, 50))
+    xyz = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in poses])
+    dofs = list(scenario.dof_names)
+    for axis, name in enumerate(('surge', 'sway', 'heave')):
+        expected = offline.x[k, 0, dofs.index(name)] if name in dofs else np.zeros(len(k))
+        np.testing.assert_allclose(xyz[:, axis], expected, rtol=0, atol=TOLERANCE)
+    assert paths[-1].header.frame_id == 'odom_ned' and poses[0].header.frame_id == 'odom_ned'

@@ -64,7 +64,8 @@ def test_lockstep_with_options_matches_offline_simulator(ros_session, probe, sce
     assert mass.min() >= 150.0 and mass.max() <= 300.0 and np.ptp(mass) > 1.0
 
 
-REST = {'dof_names': ['surge', 'yaw'], 'mass': [100.0, 50.0], 'quadratic_drag': [0.0, 0.0],
+REST = {'dof_names': ['surge', 'yaw'], 'kinematics': 'decoupled', 'mass': [100.0, 50.0],
+        'quadratic_drag': [0.0, 0.0],
         'linear_drag': [0.0, 0.0], 'buoyancy': [0.0, 0.0], 'mode': 'lockstep', 'rate': 100.0,
         'position_noise': [0.05, 0.0], 'velocity_noise': [0.0, 0.02]}
 STEPS = 800

@@ -9,7 +9,9 @@ Source of the tracking errors, in order of preference:
    ``trajectory_msgs/msg/MultiDOFJointTrajectory`` (quintic
    :class:`~rov_control.core.reference.Knots`) at the odometry stamps; tau from ``cmd_wrench``
    held (zero-order hold) until the next command. The yaw error is wrapped to (-pi, pi] as
-   the controller does.
+   the controller does. The errors are formed in body coordinates as the controller forms them
+   (:mod:`rov_control.core.tracking_errors`: odometry as REP-105 has it, the twist in the body
+   frame), unless the bag's scenario says ``kinematics: decoupled`` (the paper's Section 4).
 
 Topic names are resolved by :func:`rov_control.bag.names.resolve_topics`: relative names (the
 defaults of :class:`TopicNames`) against ``namespace``, or the only namespace of the bag that
@@ -38,6 +40,8 @@ from rov_control.codec.columns import (JointStateArrays, MultiArrayArrays, Odome
                                        WrenchArrays)
 from rov_control.core.frames import join_dofs, quaternion_to_yaw, YAW
 from rov_control.core.reference import Knots
+from rov_control.core.tracking_errors import tracking_errors_batch
+from rov_sim.kinematics import BODY, body_axes, KINEMATICS, NO_AXES
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
 
 NS_PER_S = 1_000_000_000
@@ -144,6 +148,18 @@ def dof_names_from_metadata(metadata: Mapping[str, Mapping[str, str]]) -> tuple[
     return None
 
 
+def kinematics_from_metadata(metadata: Mapping[str, Mapping[str, str]]) -> str:
+    """The frame the controller formed its errors in, from the bag's scenario (the controller's
+    ``kinematics``, else the scenario's); ``body`` (REP-105 odometry) when none is stored."""
+    scenario = _scenario_document(metadata)
+    if not isinstance(scenario, Mapping):
+        return BODY
+    controller = scenario.get('controller')
+    value = controller.get('kinematics') if isinstance(controller, Mapping) else None
+    value = value or scenario.get('kinematics') or BODY
+    return str(value) if value in KINEMATICS else BODY
+
+
 def _scenario_document(metadata: Mapping[str, Mapping[str, str]]) -> Any:
     text = (metadata.get('scenario') or {}).get('yaml')
     if not text:
@@ -217,9 +233,10 @@ def knots_from_points(points: Any, dof_names: Sequence[str]) -> Knots:
 
 def reference_errors(odom_stamp_ns: np.ndarray, odom_log_ns: np.ndarray, x: np.ndarray,
                      v: np.ndarray, is_angle: np.ndarray,
-                     trajectories: Sequence[tuple[int, int, Knots]]
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """dx = x_d - x, dv = v_d - v of (9) at the odometry samples (NaN before any reference).
+                     trajectories: Sequence[tuple[int, int, Knots]],
+                     axes: tuple[int, int, int] = NO_AXES) -> tuple[np.ndarray, np.ndarray]:
+    """dx = x_d - x, dv = v_d - v of (9) at the odometry samples (NaN before any reference),
+    in body coordinates along ``axes`` (:func:`rov_sim.kinematics.body_axes`).
 
     Args:
         odom_stamp_ns: (N,) odometry header stamps [ns].
@@ -244,6 +261,11 @@ def reference_errors(odom_stamp_ns: np.ndarray, odom_log_ns: np.ndarray, x: np.n
         start = stamp if stamp != 0 else int(odom_stamp_ns[begin])
         t = (odom_stamp_ns[begin:end] - start) / NS_PER_S
         ref = knots.sample(t)
+        if axes[0] >= 0:
+            dx[begin:end], dv[begin:end] = tracking_errors_batch(
+                np.ascontiguousarray(x[begin:end]), np.ascontiguousarray(v[begin:end]),
+                np.ascontiguousarray(ref), is_angle, np.array(axes, dtype=np.int64))
+            continue
         dx[begin:end] = ref[:, :, 0] - x[begin:end]
         dv[begin:end] = ref[:, :, 1] - v[begin:end]
     dx[:, is_angle] = wrap_angle(dx[:, is_angle])
@@ -373,7 +395,11 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             if not trajectories:
                 raise EvaluationError(f'{path}: {topics.reference} holds no trajectory points')
             is_angle = np.array([n == YAW for n in names])
-            dx, dv = reference_errors(stamp, log, x, v, is_angle, trajectories)
+            try:
+                axes = body_axes(kinematics_from_metadata(metadata), names)
+            except ValueError:
+                axes = NO_AXES
+            dx, dv = reference_errors(stamp, log, x, v, is_angle, trajectories, axes)
             if has(topics.cmd_wrench, WRENCH):
                 wlog, wrench = decoded[topics.cmd_wrench]
                 assert isinstance(wrench, WrenchArrays)
