@@ -7,9 +7,13 @@ Every reference has ``sample(t) -> array (len(t), D, 3)`` holding [x_d, v_d, vd'
 - :class:`Setpoint`: constant x_d, v_d = vd' = 0.
 - :class:`Knots`: quintic Hermite through knots with position, velocity and acceleration (what a
   ``trajectory_msgs/MultiDOFJointTrajectory`` carries). Before the first knot the first knot is
-  held, after the last one its position is held at rest.
+  held, after the last one its position is held at rest. (Defined in
+  :mod:`rov_control.core.knots`, which the tracks build on; imported from here as before.)
 - :func:`waypoints`: timed waypoints joined by minimum-jerk (quintic, rest-to-rest) segments,
   a :class:`Knots` with zero velocity and acceleration at every waypoint.
+- ``circle``, ``survey``: horizontal tracks at constant depth on all four DOFs (world x, y, z and
+  heading), as dense :class:`Knots` holding the exact values of the track
+  (:mod:`rov_control.core.tracks`).
 - :class:`ReferenceSampler`: one :class:`Knots` sample at a time (a controller's per-sample
   reference, at stamps [ns]), compiled, the same numbers as :meth:`Knots.sample`.
 
@@ -25,7 +29,9 @@ from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
-from rov_sim.arrays import FloatArray, Real
+from rov_control.core.knots import Knots as Knots, quintic_coefficients as quintic_coefficients
+from rov_control.core.tracks import circle_from_mapping, survey_from_mapping
+from rov_sim.arrays import FloatArray
 from rov_sim.jit import jit
 from rov_sim.validation import as_float, check_keys, ConfigError, float_list, require
 
@@ -74,71 +80,6 @@ class Setpoint:
     def sample(self, t: np.ndarray) -> np.ndarray:
         out = np.zeros((len(np.asarray(t)), self.n_dofs, 3))
         out[:, :, 0] = self.position
-        return out
-
-
-def quintic_coefficients(h: Real, p0: Real, v0: Real, a0: Real, p1: Real, v1: Real,
-                         a1: Real) -> FloatArray:
-    """Coefficients c0..c5 (last axis) of p(s) = sum c_k s^k on [0, h] matching both ends."""
-    h2, h3 = h * h, h * h * h
-    c3 = (20 * (p1 - p0) - (8 * v1 + 12 * v0) * h - (3 * a0 - a1) * h2) / (2 * h3)
-    c4 = (30 * (p0 - p1) + (14 * v1 + 16 * v0) * h + (3 * a0 - 2 * a1) * h2) / (2 * h3 * h)
-    c5 = (12 * (p1 - p0) - 6 * (v1 + v0) * h - (a0 - a1) * h2) / (2 * h3 * h2)
-    return np.stack(np.broadcast_arrays(p0, v0, 0.5 * a0, c3, c4, c5), axis=-1)
-
-
-@dataclass(frozen=True)
-class Knots:
-    """Quintic Hermite interpolation through knots: times (K,), positions/velocities/accelerations
-    (K, D)."""
-
-    times: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray
-    accelerations: np.ndarray
-
-    def __post_init__(self) -> None:
-        k = len(self.times)
-        if k == 0:
-            raise ConfigError('points', 'a trajectory needs at least one point')
-        for name in ('positions', 'velocities', 'accelerations'):
-            if getattr(self, name).shape != self.positions.shape or len(getattr(self, name)) != k:
-                raise ConfigError(name, 'must have one row per knot and one column per DOF')
-        if k > 1 and not np.all(np.diff(self.times) > 0):
-            raise ConfigError('times', 'knot times must be strictly increasing')
-        for name in ('times', 'positions', 'velocities', 'accelerations'):
-            if not np.all(np.isfinite(getattr(self, name))):
-                raise ConfigError(name, 'must be finite')
-
-    @property
-    def n_dofs(self) -> int:
-        return int(self.positions.shape[1])
-
-    def sample(self, t: np.ndarray) -> np.ndarray:
-        t = np.asarray(t, dtype=float)
-        out = np.zeros((len(t), self.n_dofs, 3))
-        times = self.times
-        if len(times) == 1:
-            out[:, :, 0] = self.positions[0]
-            return out
-        seg = np.clip(np.searchsorted(times, t, side='right') - 1, 0, len(times) - 2)
-        h = (times[seg + 1] - times[seg])[:, None]
-        coeff = quintic_coefficients(h, self.positions[seg], self.velocities[seg],
-                                     self.accelerations[seg], self.positions[seg + 1],
-                                     self.velocities[seg + 1], self.accelerations[seg + 1])
-        s = np.clip(t - times[seg], 0.0, None)[:, None]
-        s = np.minimum(s, h)
-        c0, c1, c2, c3, c4, c5 = np.moveaxis(coeff, -1, 0)
-        out[:, :, 0] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
-        out[:, :, 1] = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
-        out[:, :, 2] = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
-        before = t < times[0]
-        out[before, :, 0] = self.positions[0]
-        out[before, :, 1] = self.velocities[0]
-        out[before, :, 2] = self.accelerations[0]
-        after = t > times[-1]
-        out[after, :, 0] = self.positions[-1]
-        out[after, :, 1:] = 0.0
         return out
 
 
@@ -215,7 +156,7 @@ def waypoints(times: Sequence[float] | FloatArray, positions: np.ndarray) -> Kno
     return Knots(np.asarray(times, dtype=float), positions, zeros, zeros.copy())
 
 
-REFERENCE_TYPES = ('sinusoid', 'setpoint', 'waypoints', 'csv')
+REFERENCE_TYPES = ('sinusoid', 'setpoint', 'waypoints', 'csv', 'circle', 'survey')
 
 
 def reference_from_mapping(values: Mapping[str, Any], n_dofs: int, *, path: str = 'reference',
@@ -252,6 +193,10 @@ def reference_from_mapping(values: Mapping[str, Any], n_dofs: int, *, path: str 
             file = base_dir / file
         t, p = read_waypoint_csv(file, n_dofs)
         return _knots(waypoints, t, p, path)
+    if kind == 'circle':
+        return circle_from_mapping(values, n_dofs, path)
+    if kind == 'survey':
+        return survey_from_mapping(values, n_dofs, path)
     raise ConfigError(f'{path}.type', f'unknown reference type {kind!r} (expected one of '
                       f'{list(REFERENCE_TYPES)})')
 
