@@ -5,7 +5,7 @@
 /**/reference:
   ros__parameters:
     dof_names: [surge, sway, heave, yaw]
-    type: sinusoid               # sinusoid | setpoint | waypoints | csv
+    type: sinusoid               # sinusoid | setpoint | waypoints | csv | circle | survey
     amplitude: [1.0, 1.0, 0.5, 0.5]   # [m, m, m, rad]
     period: [30.0, 30.0, 30.0, 30.0]  # [s]
     phase: [0.0, 0.0, 0.0, 0.0]       # [rad]
@@ -16,3 +16,12 @@
     frame_id: odom_ned
     # setpoint: {position: [...]}; waypoints: times: [...], positions: [flattened rows];
     # csv: file: path with columns t, x1..xD
+    # circle and survey (rov_control.core.tracks; all four DOFs, world x, y, z and heading,
+    # heading along the track, rest to rest; knots knot_spacing apart with the exact values):
+    #   circle: radius [m], speed [m/s], depth [m], start [x, y] [m] (or center [x, y]; empty
+    #     start/center: the origin), course [rad] (first heading), direction (right | left),
+    #     laps, ramp [s] (minimum-jerk speed ramps from and to rest)
+    #   survey: legs, leg_length [m], spacing [m] (between legs), speed, depth, start, course,
+    #     first_turn (right | left), ramp
+    #   e.g. config/scenarios/circle.yaml and survey.yaml; every trajectory is also published
+    #   as a nav_msgs/Path on reference/path for RViz and Foxglove

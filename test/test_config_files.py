@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rov_control.ros.param_files import _node_parts, check_parameter_file, read_parameter_file
@@ -22,7 +23,9 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config'
 NOT_KEYS = {
     'controller': {f'safeguards.projection.{side}.{name}' for side in ('min', 'max')
                    for name in ('mass', 'quadratic_drag', 'linear_drag', 'buoyancy')},
-    'reference': {'position', 'times', 'positions', 'file'},
+    'reference': {'position', 'times', 'positions', 'file', 'radius', 'speed', 'depth', 'start',
+                  'center', 'course', 'direction', 'laps', 'ramp', 'legs', 'leg_length',
+                  'spacing', 'first_turn'},
     'plant': set(),
     'recorder': {'stop_after'},
 }
@@ -160,3 +163,57 @@ def test_the_section4_scenario_states_its_gains_from_table3() -> None:
     assert ctl['kp'] == mass
     assert ctl['kd'] == [2.0 * m for m in mass]
     assert ctl['gamma']['buoyancy'] == mass
+
+
+# --- the tracks of issue 12 ---------------------------------------------------------------------
+
+TRACK_SCENARIOS = ('circle', 'survey', 'diagonal')
+
+
+@pytest.mark.parametrize('name', TRACK_SCENARIOS)
+def test_the_track_scenarios_load_and_their_references_are_continuous(name: str) -> None:
+    """config/scenarios/{circle,survey,diagonal}.yaml: six runs (one per law) on all four DOFs
+    sharing one reference, continuous in x_d, v_d, vd' at every knot and at rest at both ends,
+    whose v_d and vd' are the derivatives of x_d; the duration covers the track plus >= 30 s."""
+    from reference_checks import assert_continuous, between, derivative_errors
+    from rov_control.core.reference import Knots
+    from rov_control.sim.scenario import load_scenarios
+    runs = load_scenarios(CONFIG / 'scenarios' / f'{name}.yaml')
+    assert [r.controller.laws[0].key for r in runs] == ['pd', 'el', 'nl', 'ael', 'anl', 'eanl']
+    ref = runs[0].reference
+    assert isinstance(ref, Knots)
+    for run in runs[1:]:
+        for field in ('times', 'positions', 'velocities', 'accelerations'):
+            np.testing.assert_array_equal(getattr(run.reference, field), getattr(ref, field))
+    assert runs[0].dof_names == tuple(DOF_NAMES)
+    assert_continuous(ref, ref.times)
+    assert derivative_errors(ref, between(ref.times)).max() < 1e-8
+    assert not ref.velocities[[0, -1]].any() and not ref.accelerations[[0, -1]].any()
+    assert runs[0].duration >= ref.times[-1] + 30.0
+    assert runs[0].control_period == 0.01 and runs[0].plant_substeps == 10
+    offset = runs[0].initial_position - ref.positions[0]
+    assert 0.0 < np.abs(offset).max() <= 0.5
+    text = (CONFIG / 'scenarios' / f'{name}.yaml').read_text()
+    assert '# kinematics: body   (added with the body-frame kinematics)' in text
+
+
+@pytest.mark.parametrize('name', TRACK_SCENARIOS)
+def test_the_track_scenarios_state_section4s_gains_from_table3(name: str) -> None:
+    """Their gains follow section4.yaml's rules from the masses of Table 3 (k_p = m 1 s^-2,
+    k_d = 2 m 1 s^-1, γ_b = k_p), EL/NL use the plant, Ψ̂(0) = 0, and Γ and ε are section4's
+    (reused, as the files say)."""
+    from rov_control.core.yaml_io import load_yaml_file
+    from rov_sim.params import PARAM_NAMES, TABLE3
+    doc = load_yaml_file(CONFIG / 'scenarios' / f'{name}.yaml')
+    section4 = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
+    assert doc['plant'] == 'jhu_rov.yaml' and doc['dofs'] == list(DOF_NAMES)
+    ctl = doc['controller']
+    mass = list(TABLE3['mass'])
+    assert ctl['model'] == 'plant'
+    assert ctl['kp'] == mass
+    assert ctl['kd'] == [2.0 * m for m in mass]
+    assert ctl['gamma']['buoyancy'] == mass
+    assert ctl['gamma'] == section4['controller']['gamma']
+    assert ctl['epsilon'] == section4['controller']['epsilon'] == [0.5] * 4
+    assert ctl['psi_hat0'] == {p: [0.0] * 4 for p in PARAM_NAMES}
+    assert doc['sweep'] == {'controller.law': ['pd', 'el', 'nl', 'ael', 'anl', 'eanl']}

@@ -1,0 +1,85 @@
+# A diagonal at a fixed heading: surge and sway move together, yaw holds psi = 0.
+#
+#   rov simulate config/scenarios/diagonal.yaml --out OUT     # one bag per law: OUT/pd/ ...
+#
+# A track of issue 12 for the body-frame kinematics: the vehicle keeps heading
+# north while it translates north-east and back, so surge and sway carry equal shares.
+# Like config/scenarios/section4.yaml, each number below is the output of the design rule
+# written next to it; the plant and the gain rules are Section 4's. test/test_config_files.py
+# checks that this file loads, that its reference is continuous and that its gains follow the
+# rules from Table 3.
+#
+# Arrays are per DOF [surge, sway, heave, yaw]; the reference is in the world frame odom_ned
+# (x north, y east, z down, heading psi about z down). SI units (m, rad, s, N, N m).
+# kinematics: body   (added with the body-frame kinematics)
+name: diagonal
+description: >-
+  Rest-to-rest minimum-jerk out to (15, 15) m and back at 2 m depth with the heading held at 0,
+  under the six laws of Section 3; the vehicle starts off the track.
+plant: jhu_rov.yaml            # Table 3, physical form
+dofs: [surge, sway, heave, yaw]
+
+# Reference: timed waypoints joined by rest-to-rest minimum-jerk quintics (the existing
+# waypoints type), per DOF [x, y, z, psi]. One leg covers D = 15 sqrt 2 = 21.2 m in 135 s: the
+# peak speed 1.875 D / 135 s = 0.295 m/s along the diagonal (0.21 m/s in each of x and y) stays
+# below Section 4's peak 0.31 m/s; peak acceleration 5.77 D / (135 s)^2 = 0.0067 m/s^2.
+reference:
+  type: waypoints
+  times: [0.0, 135.0, 145.0, 280.0]    # [s] out, 10 s at rest at the far corner, back
+  positions:
+    - [0.0, 0.0, 2.0, 0.0]             # [m, m, m, rad] start, 2 m deep, heading north
+    - [15.0, 15.0, 2.0, 0.0]           # north-east corner
+    - [15.0, 15.0, 2.0, 0.0]
+    - [0.0, 0.0, 2.0, 0.0]             # back at the start
+
+# The vehicle starts at rest a little off the track start (0, 0, 2, 0): 0.5 m, -0.5 m, 0.2 m,
+# 0.2 rad (11 deg) away, so every law has a transient to remove. (With gamma_b = kp, AEL and
+# ANL then settle at the offset c ~ dx(0) / 2 that section4.yaml derives: ~0.25 m, 0.1 rad.)
+initial_state:
+  position: [0.5, -0.5, 2.2, 0.2]
+  velocity: [0.0, 0.0, 0.0, 0.0]
+
+# The track takes 280 s; 310 s adds 30 s at rest at the end.
+duration: 310.0                # [s]
+
+control_period: 0.01           # [s] T, zero-order hold; Psi^ advances by Euler at T
+plant_substeps: 10             # RK4 steps of T/10 per control period
+
+controller:
+  law: pd                      # replaced by the sweep below
+  # Error feedback: section4.yaml's rule, unchanged: the linear error dynamics
+  # m dx'' + kd dx' + kp dx = 0 of (12) (d_L = 0 in Table 3) get omega_n = 1 rad/s and zeta = 1:
+  # kp = m omega_n^2, kd = 2 zeta omega_n m. omega_n is 20x the frequency
+  # 2 pi / 135 s = 0.047 rad/s of one leg.
+  kp: [266.3, 424.6, 1603.3, 98.04]       # [N/m, N/m, N/m, N m/rad] = m * 1 s^-2
+  kd: [532.6, 849.2, 3206.6, 196.08]      # [N s/m, ..., N m s/rad]   = 2 m * 1 s^-1
+  # Adaptation gains Gamma: section4.yaml's values, reused, not recomputed. Its rule
+  # gamma_i = lambda_i m / rms(X_i)^2 needs rms(X_i) > 0 over the reference, and here heave
+  # holds a constant depth (rms(vd') = rms(v_d) = 0: gamma = infinity) and yaw
+  # holds psi_d = 0.
+  # With these gamma the rates lambda_i = gamma_i rms(X_i)^2 / m [1/s] that this reference
+  # gives (world frame, over the track) are
+  #   lambda_m = 0.001, 0.001, 0, 0; lambda_dQ = 3.0, 3.0, 0, 0;
+  #   lambda_dL = 3.4, 3.4, 0, 0   (surge, sway, heave, yaw)
+  # against lambda_m = 0.5, lambda_dQ = 20, lambda_dL = 10 in Section 4: the adaptive laws learn
+  # more slowly here, the mass most of all (the accelerations are 10-20x smaller). The sum of the
+  # rates times T stays <= 0.3, as there. gamma_b = kp, as in Section 4.
+  gamma:
+    mass: [2.73e+4, 4.36e+4, 6.58e+5, 4.03e+4]
+    quadratic_drag: [1.46e+6, 2.32e+6, 1.40e+8, 8.59e+6]
+    linear_drag: [5.40e+4, 8.60e+4, 1.30e+6, 7.95e+4]
+    buoyancy: [266.3, 424.6, 1603.3, 98.04]                # gamma_b = kp
+  # eANL cross term eps [1/s]: section4.yaml's bounds depend on kp, kd, m only (eps < 1, < 1.5,
+  # < 2); eps = 0.5 keeps a factor 2 on the tightest.
+  epsilon: [0.5, 0.5, 0.5, 0.5]
+  # EL and NL use the true plant parameters (exact model knowledge, as in Section 3.2-3.3).
+  model: plant
+  # Adaptive laws start with no prior knowledge, Psi^(0) = 0, the hardest start.
+  psi_hat0:
+    mass: [0.0, 0.0, 0.0, 0.0]
+    quadratic_drag: [0.0, 0.0, 0.0, 0.0]
+    linear_drag: [0.0, 0.0, 0.0, 0.0]
+    buoyancy: [0.0, 0.0, 0.0, 0.0]
+
+sweep:
+  controller.law: [pd, el, nl, ael, anl, eanl]
