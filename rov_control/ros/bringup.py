@@ -319,9 +319,10 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
     every control sample falls on a knot and the controller gets the sinusoid's exact x_d, v_d
     and vd'; at 0.05 s spacing vd' is off by ~1e-10, i.e. m vd' by ~1e-8 N).
 
-    The reference must be a sinusoid, setpoint or knots (waypoints/csv) of the core; the
-    controller waits for the reference (the lockstep plant waits for the controller), so the
-    trajectory starts at simulated time 0 exactly as in the offline simulator.
+    The reference must be a sinusoid, setpoint, knots (waypoints/csv) or a track (circle,
+    survey: its keys are passed on, and the node builds the same knots); the controller waits
+    for the reference (the lockstep plant waits for the controller), so the trajectory starts
+    at simulated time 0 exactly as in the offline simulator.
     """
     from rov_control.core.reference import Knots, Setpoint, Sinusoid
     from rov_sim.params import PARAM_NAMES
@@ -368,6 +369,8 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
                          knot_spacing=float(knot_spacing or s.control_period))  # type: ignore
     elif isinstance(ref, Setpoint):
         reference.update(type='setpoint', position=[float(v) for v in ref.position])
+    elif isinstance(ref, Knots) and _track_type(s) is not None:
+        reference.update(track_parameters(s.document['reference']))  # type: ignore[attr-defined]
     elif isinstance(ref, Knots):
         if np.any(ref.velocities) or np.any(ref.accelerations):
             raise ValueError('only rest-to-rest knots (waypoints) can be sent as parameters')
@@ -376,3 +379,29 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
     else:
         raise ValueError(f'reference {type(ref).__name__} cannot be sent to the reference node')
     return {'plant': plant_params, 'controller': controller, 'reference': reference}
+
+
+TRACK_TYPES = ('circle', 'survey')
+
+
+def _track_type(scenario: object) -> str | None:
+    mapping = getattr(scenario, 'document', {}).get('reference')
+    kind = mapping.get('type') if isinstance(mapping, dict) else None
+    return kind if kind in TRACK_TYPES else None
+
+
+def track_parameters(mapping: dict[str, object]) -> dict[str, object]:
+    """The reference node parameters of a circle or survey of a scenario: its keys, with the
+    ROS types the node declares (``legs`` an integer, the points lists of floats, the words as
+    they are, every other number a float)."""
+    out: dict[str, object] = {}
+    for key, value in mapping.items():
+        if key in ('type', 'direction', 'first_turn'):
+            out[key] = str(value)
+        elif key == 'legs':
+            out[key] = int(value)  # type: ignore[call-overload]
+        elif key in ('start', 'center'):
+            out[key] = [float(v) for v in value]  # type: ignore[attr-defined]
+        else:
+            out[key] = float(value)  # type: ignore[arg-type]
+    return out

@@ -10,6 +10,8 @@ Field layout (docs/design.md), for the DOFs [surge, sway, heave, yaw] = slots 0.
   (translation, yaw quaternion), ``velocities[0]``, ``accelerations[0]``, ``time_from_start``.
 - ``sensor_msgs/JointState``: name = DOF names, position = dx, velocity = dv, effort = tau.
 - ``std_msgs/Float64MultiArray``: Psi^ (D, 4) row-major, dims ``dof`` and ``param``.
+- ``nav_msgs/Path``: poses sampled from a trajectory's knots, position and yaw quaternion
+  (:func:`path_from_knots`), for display.
 
 A node handles a subset of the DOFs, given as ``slots`` (indices into DOF_NAMES); the other
 fields are left at zero. Trajectories of many points are also converted straight to and from
@@ -27,15 +29,16 @@ import array
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Transform, Twist, WrenchStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import PoseStamped, Transform, Twist, WrenchStamped
+from nav_msgs.msg import Odometry, Path
 import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from rov_control.codec.layout import NS_PER_S, ns_to_seconds, seconds_to_ns
-from rov_control.core.frames import quaternion_to_yaw_scalar, YAW_SLOT, yaw_to_quaternion_scalar
+from rov_control.core.frames import (quaternion_to_yaw_scalar, split_dofs, YAW_SLOT,
+                                     yaw_to_quaternion, yaw_to_quaternion_scalar)
 from rov_control.core.reference import Knots
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
 from rov_sim.validation import ConfigError
@@ -259,3 +262,50 @@ def knots_from_trajectory(msg: MultiDOFJointTrajectory, slots: np.ndarray) -> Kn
         if slot == YAW_SLOT:
             pos[:, j] = np.unwrap(pos[:, j])
     return Knots(times, pos, vel, acc)
+
+
+# --- paths ------------------------------------------------------------------------------------
+
+PATH_MIN_INTERVAL = 0.5
+"""[s] the least time between two poses of a reference Path."""
+PATH_MAX_POSES = 5000
+"""The most poses of a reference Path."""
+
+
+def path_times(knots: Knots, min_interval: float = PATH_MIN_INTERVAL,
+               max_poses: int = PATH_MAX_POSES) -> np.ndarray:
+    """Times [s] of the poses of a Path of ``knots``: from the first knot to the last in equal
+    steps of at least ``min_interval`` [s] (unless the whole trajectory is shorter: then its two
+    ends), at most ``max_poses`` of them."""
+    first, last = float(knots.times[0]), float(knots.times[-1])
+    span = last - first
+    if span <= 0.0:
+        return knots.times[:1].copy()
+    steps = min(max(int(np.floor(span / min_interval + 1e-9)), 1), max_poses - 1)
+    times: np.ndarray = first + span * np.arange(steps + 1) / steps
+    times[-1] = last
+    return times
+
+
+def path_from_knots(knots: Knots, dof_names: Sequence[str], *, start_ns: int = 0,
+                    frame_id: str = '') -> Path:
+    """A nav_msgs/Path of the trajectory: poses at :func:`path_times`, the position of the
+    linear DOFs and the quaternion of yaw (DOFs not in ``dof_names`` stay zero); each pose
+    stamped ``start_ns`` + its time from the start [ns], in ``frame_id``."""
+    times = path_times(knots)
+    linear, yaw = split_dofs(knots.sample(times)[:, :, 0], dof_names)
+    quaternions = yaw_to_quaternion(yaw)
+    msg = Path()
+    msg.header.frame_id = frame_id
+    set_stamp(msg.header.stamp, start_ns)
+    poses = []
+    for t, (x, y, z), (qx, qy, qz, qw) in zip(times, linear.tolist(), quaternions.tolist()):
+        pose = PoseStamped()
+        pose.header.frame_id = frame_id
+        set_stamp(pose.header.stamp, start_ns + seconds_to_ns(float(t)))
+        position, orientation = pose.pose.position, pose.pose.orientation
+        position.x, position.y, position.z = x, y, z
+        orientation.x, orientation.y, orientation.z, orientation.w = qx, qy, qz, qw
+        poses.append(pose)
+    msg.poses = poses
+    return msg
