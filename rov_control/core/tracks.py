@@ -52,6 +52,8 @@ DEFAULT_KNOT_SPACING = 0.1
 """[s] the largest time between knots, unless a track sets its own."""
 MAX_KNOTS = 200_000
 """The most knots a track may have (the reference node's limit for a sampled trajectory)."""
+NS_PER_S = 1e9
+"""Knot times are whole nanoseconds (builtin_interfaces/Duration)."""
 MIN_KNOT_INTERVAL = 1e-6
 """[s] junctions closer than this share one knot."""
 N_DOFS = 4
@@ -154,7 +156,10 @@ class HorizontalTrack:
         return result
 
     def knot_times(self, knot_spacing: float = DEFAULT_KNOT_SPACING) -> FloatArray:
-        """Every breakpoint, and between two of them equal steps of at most ``knot_spacing``."""
+        """Every breakpoint, and between two of them equal steps of at most ``knot_spacing``,
+        each rounded to a whole nanosecond (the last one up, so that it is at rest): a trajectory
+        message carries its times in ns, so the controller of a ROS run gets the same knot times
+        as the offline simulator."""
         edges = np.unique(np.asarray(self.breakpoints, dtype=float))
         # junctions closer than 1 us are one knot: a shorter interval would make the quintic
         # of Knots ill-conditioned (its coefficients divide by h^5)
@@ -165,7 +170,10 @@ class HorizontalTrack:
                               f'{MAX_KNOTS}: use a larger spacing or a shorter track')
         pieces = [np.linspace(a, b, n, endpoint=False) for a, b, n in
                   zip(edges[:-1], edges[1:], steps)]
-        return np.concatenate(pieces + [edges[-1:]])
+        times: FloatArray = np.round(np.concatenate(pieces) * NS_PER_S) / NS_PER_S
+        end = math.ceil(edges[-1] * NS_PER_S)      # the last knot at or after the end: at rest
+        end += 1 if end / NS_PER_S < edges[-1] else 0
+        return np.append(times, end / NS_PER_S)
 
     def knots(self, knot_spacing: float = DEFAULT_KNOT_SPACING) -> Knots:
         """The Knots of the track: the exact x_d, v_d, vd' at every knot (:meth:`knot_times`)."""

@@ -83,8 +83,11 @@ def test_the_exact_track_is_consistent_and_the_knots_hold_it(track) -> None:
     np.testing.assert_array_equal(knots.accelerations, at_knots[:, :, 2])
     dense = np.linspace(-1.0, exact.duration + 1.0, 20_001)
     np.testing.assert_allclose(knots.sample(dense), exact.sample(dense), rtol=0, atol=1e-9)
-    assert np.diff(knots.times).max() <= 0.1 + 1e-12
-    assert set(exact.breakpoints) <= set(knots.times)
+    assert np.diff(knots.times).max() <= 0.1 + 2e-9              # 0.1 s, rounded to ns
+    nearest = np.abs(np.asarray(exact.breakpoints)[:, None] - knots.times[None, :]).min(axis=1)
+    assert nearest.max() <= 1e-9                    # junctions are knots, to the nanosecond
+    # whole nanoseconds, as a trajectory message carries them (and the controller reads them)
+    np.testing.assert_array_equal(np.round(knots.times * 1e9) / 1e9, knots.times)
 
 
 @pytest.mark.parametrize('kind', sorted(REFERENCES))
@@ -190,7 +193,7 @@ def test_the_reference_node_and_the_simulator_get_the_same_knots() -> None:
     for name in ('times', 'positions', 'velocities', 'accelerations'):
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
     coarse = knots_of({**CIRCLE, 'knot_spacing': 0.5})
-    assert np.diff(coarse.times).max() <= 0.5 + 1e-12 and len(coarse.times) < len(first.times)
+    assert np.diff(coarse.times).max() <= 0.5 + 2e-9 and len(coarse.times) < len(first.times)
 
 
 @pytest.mark.parametrize('spec,key,reason', [

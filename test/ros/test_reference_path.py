@@ -132,3 +132,26 @@ def test_a_track_scenario_gives_the_node_the_knots_of_the_simulator(name: str) -
     knots = parse_config(node_values(params), DOF_NAMES).knots
     for field in ('times', 'positions', 'velocities', 'accelerations'):
         np.testing.assert_array_equal(getattr(knots, field), getattr(scenario.reference, field))
+
+
+def test_lockstep_on_the_circle_matches_the_offline_simulator(ros_session, probe):
+    """The first 20 s of config/scenarios/circle.yaml (ramp and turn, eANL) in lockstep over
+    DDS equal the offline run to 1e-9: the controller samples the knots the node built from
+    the track's keys between knots as the simulator does. (Today's decoupled plant.)"""
+    from rov_control.core.yaml_io import load_yaml_file
+    from rov_control.ros.conversions import read_estimates
+    from rov_control.sim.scenario import scenarios_from_document
+    from rov_control.sim.simulator import simulate
+    doc = {**load_yaml_file(SCENARIOS / 'circle.yaml'), 'duration': 20.0}
+    scenario = scenarios_from_document(doc, base_dir=SCENARIOS, laws=['eanl'])[0]
+    offline = simulate(scenario)
+    params = scenario_node_parameters(scenario, mode='lockstep')
+    n = scenario.n_steps
+    errors, estimates = harness.run_lockstep(ros_session, probe, 'lock_circle', params, n, 120.0)
+    assert len(errors) == n and len(estimates) == n
+    for online, offline_values in (([m.position for m in errors], offline.dx),
+                                   ([m.velocity for m in errors], offline.dv),
+                                   ([m.effort for m in errors], offline.tau),
+                                   ([read_estimates(m) for m in estimates], offline.psi_hat)):
+        np.testing.assert_allclose(np.array(online), offline_values[:, 0], rtol=0, atol=1e-9)
+    assert np.abs(offline.reference[-1, 0, 3, 1]) > 0.04      # it was turning
