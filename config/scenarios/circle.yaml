@@ -11,7 +11,9 @@
 #
 # Arrays are per DOF [surge, sway, heave, yaw]; the reference is in the world frame odom_ned
 # (x north, y east, z down, heading psi about z down). SI units (m, rad, s, N, N m).
-# kinematics: body   (added with the body-frame kinematics)
+# The vehicle in the world (rov_sim.kinematics): pose in odom_ned, velocities in base_link_fsd,
+# the errors of every law formed in body coordinates as (7) does.
+kinematics: body
 name: circle
 description: >-
   Two laps of a 5 m circle at 0.25 m/s and 2 m depth, heading tangent, from rest to rest, under
@@ -56,6 +58,10 @@ controller:
   # = 0.05 rad/s and 10x the ramp rate 1 / ramp = 0.1 1/s.
   kp: [266.3, 424.6, 1603.3, 98.04]       # [N/m, N/m, N/m, N m/rad] = m * 1 s^-2
   kd: [532.6, 849.2, 3206.6, 196.08]      # [N s/m, ..., N m s/rad]   = 2 m * 1 s^-1
+  # PID (7): with kp = m, kd = 2 m the error dynamics m s^3 + kd s^2 + kp s + ki = 0 are stable
+  # for ki < kd kp / m = 2 m; ki = 0.15 m puts the roots at -1.34 and -0.33 +- 0.04j [1/s]
+  # (damping 0.99): the integral removes a constant offset in ~1 / 0.33 = 3 s, no overshoot.
+  ki: [39.95, 63.69, 240.5, 14.71]        # [N/(m s), ..., N m/(rad s)] = 0.15 m * 1 s^-2
   # Adaptation gains Gamma: section4.yaml's values, reused, not recomputed. Its rule
   # gamma_i = lambda_i m / rms(X_i)^2 needs rms(X_i) > 0 over the reference, and here heave
   # holds a constant depth (rms(vd') = rms(v_d) = 0: gamma = infinity) and in
@@ -85,4 +91,4 @@ controller:
     buoyancy: [0.0, 0.0, 0.0, 0.0]
 
 sweep:
-  controller.law: [pd, el, nl, ael, anl, eanl]
+  controller.law: [pd, pid, el, nl, ael, anl, eanl]
