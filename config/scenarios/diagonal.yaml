@@ -55,10 +55,9 @@ controller:
   # 2 pi / 135 s = 0.047 rad/s of one leg.
   kp: [266.3, 424.6, 1603.3, 98.04]       # [N/m, N/m, N/m, N m/rad] = m * 1 s^-2
   kd: [532.6, 849.2, 3206.6, 196.08]      # [N s/m, ..., N m s/rad]   = 2 m * 1 s^-1
-  # PID (7): with kp = m, kd = 2 m the error dynamics m s^3 + kd s^2 + kp s + ki = 0 are stable
-  # for ki < kd kp / m = 2 m; ki = 0.15 m puts the roots at -1.34 and -0.33 +- 0.04j [1/s]
-  # (damping 0.99): the integral removes a constant offset in ~1 / 0.33 = 3 s, no overshoot.
-  ki: [39.95, 63.69, 240.5, 14.71]        # [N/(m s), ..., N m/(rad s)] = 0.15 m * 1 s^-2
+  # PID (7): section4.yaml's rule, ki = (4/27) m: the error dynamics at a setpoint,
+  # m s^3 + kd s^2 + kp s + ki = 0, get the roots -1/3, -1/3, -4/3 s^-1 (critically damped).
+  ki: [39.45, 62.90, 237.5, 14.52]        # [N/(m s), ..., N m/(rad s)]  = (4/27) m * 1 s^-3
   # Adaptation gains Gamma: section4.yaml's values, reused, not recomputed. Its rule
   # gamma_i = lambda_i m / rms(X_i)^2 needs rms(X_i) > 0 over the reference, and here heave
   # holds a constant depth (rms(vd') = rms(v_d) = 0: gamma = infinity) and yaw
