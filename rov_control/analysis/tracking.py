@@ -141,7 +141,8 @@ def tracking_section(rows: Sequence[TrackingRow], result: SimulationResult) -> l
              '*Naive*: the same law with world-frame errors fed to the body-frame vehicle '
              '(`controller.kinematics: decoupled`).', '',
              '| Law | Δx → 0 | Δv → 0 | RMS Δx [m, m, rad] | RMS Δv [m/s, m/s, rad/s] | '
-             'naive RMS Δx | naive RMS Δv | naive / (7), Δx |', '|---|---|---|---|---|---|---|---|']
+             'naive RMS Δx | naive RMS Δv | naive / (7), Δx |',
+             '|---|---|---|---|---|---|---|---|']
     for row in rows:
         ratio = row.naive_dx['horizontal'] / max(row.moving_dx['horizontal'], 1e-12)
         cells = [LAW_NAMES.get(row.law, row.law),

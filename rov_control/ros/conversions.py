@@ -11,7 +11,7 @@ Field layout (docs/design.md), for the DOFs [surge, sway, heave, yaw] = slots 0.
 - ``sensor_msgs/JointState``: name = DOF names, position = dx, velocity = dv, effort = tau.
 - ``std_msgs/Float64MultiArray``: Psi^ (D, 4) row-major, dims ``dof`` and ``param``.
 - ``nav_msgs/Path``: poses sampled from a trajectory's knots, position and yaw quaternion
-  (:func:`path_from_knots`), for display.
+  (:func:`path_from_knots`, as CDR), for display.
 
 A node handles a subset of the DOFs, given as ``slots`` (indices into DOF_NAMES); the other
 fields are left at zero. Trajectories of many points are also converted straight to and from
@@ -29,14 +29,15 @@ import array
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, Transform, Twist, WrenchStamped
-from nav_msgs.msg import Odometry, Path
+from geometry_msgs.msg import Transform, Twist, WrenchStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from rov_control.codec.layout import NS_PER_S, ns_to_seconds, seconds_to_ns
+from rov_control.codec.path import encode_path
 from rov_control.core.frames import (quaternion_to_yaw_scalar, split_dofs, YAW_SLOT,
                                      yaw_to_quaternion, yaw_to_quaternion_scalar)
 from rov_control.core.reference import Knots
@@ -288,24 +289,12 @@ def path_times(knots: Knots, min_interval: float = PATH_MIN_INTERVAL,
 
 
 def path_from_knots(knots: Knots, dof_names: Sequence[str], *, start_ns: int = 0,
-                    frame_id: str = '') -> Path:
-    """A nav_msgs/Path of the trajectory: poses at :func:`path_times`, the position of the
-    linear DOFs and the quaternion of yaw (DOFs not in ``dof_names`` stay zero); each pose
-    stamped ``start_ns`` + its time from the start [ns], in ``frame_id``."""
+                    frame_id: str = '') -> bytes:
+    """A nav_msgs/Path of the trajectory, as CDR (:func:`rov_control.codec.path.encode_path`):
+    poses at :func:`path_times`, the position of the linear DOFs and the quaternion of yaw
+    (DOFs not in ``dof_names`` stay zero); each pose stamped ``start_ns`` + its time from the
+    start [ns], in ``frame_id``."""
     times = path_times(knots)
     linear, yaw = split_dofs(knots.sample(times)[:, :, 0], dof_names)
-    quaternions = yaw_to_quaternion(yaw)
-    msg = Path()
-    msg.header.frame_id = frame_id
-    set_stamp(msg.header.stamp, start_ns)
-    poses = []
-    for t, (x, y, z), (qx, qy, qz, qw) in zip(times, linear.tolist(), quaternions.tolist()):
-        pose = PoseStamped()
-        pose.header.frame_id = frame_id
-        set_stamp(pose.header.stamp, start_ns + seconds_to_ns(float(t)))
-        position, orientation = pose.pose.position, pose.pose.orientation
-        position.x, position.y, position.z = x, y, z
-        orientation.x, orientation.y, orientation.z, orientation.w = qx, qy, qz, qw
-        poses.append(pose)
-    msg.poses = poses
-    return msg
+    stamps = start_ns + np.round(times * NS_PER_S).astype(np.int64)
+    return encode_path(frame_id, start_ns, stamps, linear, yaw_to_quaternion(yaw))
