@@ -1,16 +1,16 @@
 # Monte Carlo robustness study (rov robustness): what the paper's conclusion says its
 # simulations do not show -- sensor noise, thruster saturation, model error -- measured for the
-# six laws on the four DOFs of Table 3.
+# six laws of Section 3 and the PID baseline (7) on the four DOFs of Table 3.
 #
 #   rov robustness [--runs N] [--levels noise saturation model_error] [--out DIR] [--quick]
 #
-# Every run is section4.yaml (same reference, gains, Gamma, eps) for `duration` seconds with one
-# disturbance family moved off nominal at a time (one factor at a time), run once with the
+# Every run is section4.yaml (same reference, gains, ki, Gamma, eps) for `duration` seconds with
+# one disturbance family moved off nominal at a time (one factor at a time), run once with the
 # safeguards off (the paper's laws) and once with the `safeguards` below. Each of the `runs`
 # Monte Carlo samples draws, from `seed`, the random background every level shares: a
 # Gauss-Markov current of standard deviation `current_sigma` x the peak feed-forward thrust
 # (correlation time `current_time_constant`), a random initial position error of standard
-# deviation `initial_error` x the amplitude, and the sensor noise streams. The six laws of one
+# deviation `initial_error` x the amplitude, and the sensor noise streams. The seven laws of one
 # sample see the same background (common random numbers: law differences are not sampling noise).
 #
 # Levels are dimensionless, per DOF i (A_i amplitude, w = 2 pi / period of the reference):
@@ -21,7 +21,7 @@
 base: section4.yaml
 duration: 300.0                # [s]
 plant_substeps: 1              # RK4 steps per 10 ms period (accuracy vs 10: see summary.md)
-runs: 52                       # Monte Carlo samples; x 6 laws x 16 levels x 2 = 9984 runs
+runs: 52                       # Monte Carlo samples; x 7 laws x 16 levels x 2 = 11648 runs
 seed: 0
 divergence_factor: 10.0        # a run whose true |x_d - x| exceeds this x A_i has diverged
 current_sigma: 0.02            # background current, x peak feed-forward thrust

@@ -50,6 +50,14 @@ controller:
   # reference frequency 2 pi / 20 s = 0.314 rad/s.
   kp: [266.3, 424.6, 1603.3, 98.04]       # [N/m, N/m, N/m, N m/rad] = m * 1 s^-2
   kd: [532.6, 849.2, 3206.6, 196.08]      # [N s/m, ..., N m s/rad]   = 2 m * 1 s^-1
+  # PID (7) only (the other laws do not read it): with the integral I = int dx dt the error
+  # dynamics at a setpoint (linearised, d_L = 0) are m s^3 + kd s^2 + kp s + ki = 0, i.e.
+  # s^3 + 2 s^2 + s + c = 0 with ki = c m. Routh: stable for c < kd kp / m^2 = 2. Every c
+  # < 4/27 leaves a real root slower than 1/3 s^-1; every c > 4/27 a complex pair with Re > -1/3
+  # (c = 0.3: zeta 0.60, Re -0.27; c = 1: zeta 0.16). c = 4/27 = 0.148 gives the roots
+  # -1/3, -1/3, -4/3 s^-1 exactly, (s + 1/3)^2 (s + 4/3): critically damped, the fastest decay
+  # of the slowest mode (time constant 3 s) these kp, kd allow, 13.5x below the Routh limit.
+  ki: [39.45, 62.90, 237.5, 14.52]        # [N/(m s), ..., N m/(rad s)]  = (4/27) m * 1 s^-3
   # Adaptation gains Gamma = diag(gamma) of (25), (31), (34). Psi^_i enters dv' through
   # X_i / m, and Psi^_i' = gamma_i X_i dv, so lambda_i = gamma_i rms(X_i)^2 / m [1/s] is the
   # rate at which Psi^_i is corrected; gamma_i = lambda_i m / rms(X_i)^2 with rms over the
@@ -85,4 +93,4 @@ controller:
     buoyancy: [0.0, 0.0, 0.0, 0.0]
 
 sweep:
-  controller.law: [pd, el, nl, ael, anl, eanl]
+  controller.law: [pd, pid, el, nl, ael, anl, eanl]
