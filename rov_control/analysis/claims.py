@@ -13,8 +13,13 @@ here so that the report and the tests judge the same way:
 - Errors are judged per analysis window of ``window`` seconds (60 s = three reference periods
   of section4.yaml, so periodic parts average out); "final" is the last window.
 - "Bounded" in a finite run: the Lyapunov function of the law never exceeds its initial value
-  (the paper's own argument), or, for PD (no Lyapunov function for tracking), the peak error of
-  the last two windows agrees to 1% (a settled periodic error, neither growing nor decaying).
+  (the paper's own argument), or, for PD and PID (no Lyapunov function for tracking), the peak
+  error of the last two windows agrees to 1% (a settled periodic error, neither growing nor
+  decaying).
+- PID (7) is not one of Section 4's laws: the paper names it (Sec. 1.2) as the industry
+  baseline. Its claims are the PD claims (bounded, a lasting tracking error), what its integral
+  adds (the constant offset b / k_p of PD removed) and the conclusion's comparison with the
+  model-based laws, made against PID as well as PD.
 
 Units: dx [m | rad], dv [m/s | rad/s], tau [N | N m], Psi^ = [m, d_Q, d_L, b].
 """
@@ -29,6 +34,7 @@ import numpy as np
 from rov_control.core.laws import LAW_NAMES, lyapunov_adaptive
 
 PASS, FAIL, NA = 'PASS', 'FAIL', 'N/A'
+BASELINES = ('pd', 'pid')
 ADAPTIVE = ('ael', 'anl', 'eanl')
 MODEL_BASED = ('el', 'nl', 'ael', 'anl', 'eanl')
 MIN_WINDOWS = 3
@@ -39,7 +45,7 @@ class LawRun:
     """One law's run on D DOFs, sampled at t_k = k T, with the gains that produced it.
 
     Attributes:
-        law: law key (``pd`` ... ``eanl``).
+        law: law key (``pd``, ``pid`` ... ``eanl``).
         dof_names: DOF names, the column order.
         period: control period T [s].
         dx, dv, tau: (N, D) errors and thrust.
@@ -179,18 +185,20 @@ def _g(x: float) -> str:
 
 # --- the claims ----------------------------------------------------------------------------
 
-def pd_bounded(ev: Evidence) -> Claim:
-    key = 'pd_bounded'
-    claim = Claim(key, 'PD: Δx and Δv remain bounded', 'Sec. 4, Fig. 1',
-                  'No Lyapunov function covers PD tracking; a finite run shows boundedness as '
-                  'a settled error: the peak |Δx| and |Δv| of the last two 60 s windows (whole '
-                  'reference periods) agree to 1%, neither growing nor decaying.')
-    reason = _missing(ev, ['pd'])
+def pd_bounded(ev: Evidence, law: str = 'pd') -> Claim:
+    """PD (8), Fig. 1 (or, with ``law='pid'``, the baseline (7)): bounded errors."""
+    key = f'{law}_bounded'
+    name = LAW_NAMES[law]
+    claim = Claim(key, f'{name}: Δx and Δv remain bounded', _BASELINE_SOURCE[law],
+                  f'No Lyapunov function covers {name} tracking; a finite run shows boundedness '
+                  'as a settled error: the peak |Δx| and |Δv| of the last two 60 s windows '
+                  '(whole reference periods) agree to 1%, neither growing nor decaying.')
+    reason = _missing(ev, [law])
     if reason:
         return _with(claim, _na(key, ev.dof_names, reason))
-    run = ev.runs['pd']
+    run = ev.runs[law]
     checks = []
-    for d, name in enumerate(run.dof_names):
+    for d, dof in enumerate(run.dof_names):
         values: dict[str, float] = {}
         ok = True
         for sig in ('dx', 'dv'):
@@ -199,7 +207,7 @@ def pd_bounded(ev: Evidence) -> Claim:
             values[f'final_max_{sig}'] = float(peaks[-1])
             values[f'{sig}_change'] = float(change)
             ok &= bool(change <= 0.01)
-        checks.append(Check(key, name, values,
+        checks.append(Check(key, dof, values,
                             f'max|Δx| {_g(values["final_max_dx"])}, max|Δv| '
                             f'{_g(values["final_max_dv"])}; last-window change '
                             f'{values["dx_change"]:.1e}, {values["dv_change"]:.1e}',
@@ -207,17 +215,27 @@ def pd_bounded(ev: Evidence) -> Claim:
     return _with(claim, checks)
 
 
-def pd_lasting_error(ev: Evidence) -> Claim:
-    key = 'pd_lasting'
-    claim = Claim(key, 'PD: tracks with a lasting error (no trajectory tracking)',
-                  'Sec. 3.1, Fig. 1',
+_BASELINE_SOURCE = {'pd': 'Sec. 4, Fig. 1', 'pid': 'Sec. 1.2 (7); beyond Sec. 4'}
+
+
+def pd_lasting_error(ev: Evidence, law: str = 'pd') -> Claim:
+    """PD (8), Sec. 3.1: a lasting tracking error (``law='pid'``: the same for (7))."""
+    key = f'{law}_lasting'
+    if law == 'pd':
+        statement, source = ('PD: tracks with a lasting error (no trajectory tracking)',
+                             'Sec. 3.1, Fig. 1')
+    else:
+        statement, source = (f'{LAW_NAMES[law]}: tracks with a lasting error too (the '
+                             'integral removes only the constant part)',
+                             'Sec. 1.2 (7); beyond Sec. 4')
+    claim = Claim(key, statement, source,
                   'A property of the continuous loop, not of T: halving T leaves the final peak '
                   'error unchanged (to 1%), and it is ≥ 100× the final error of NL at the same T '
                   '(NL\'s residual is the discretisation floor, first order in T).')
-    reason = _missing(ev, ['pd', 'nl'], half=True)
+    reason = _missing(ev, [law, 'nl'], half=True)
     if reason:
         return _with(claim, _na(key, ev.dof_names, reason))
-    run, half, nl = ev.runs['pd'], ev.half['pd'], ev.runs['nl']
+    run, half, nl = ev.runs[law], ev.half[law], ev.runs['nl']
     checks = []
     for d, name in enumerate(run.dof_names):
         values: dict[str, float] = {}
@@ -234,6 +252,48 @@ def pd_lasting_error(ev: Evidence) -> Claim:
                             f'{values["dv_half_ratio"]:.4f}; ×NL {_g(values["dx_over_nl"])}, '
                             f'{_g(values["dv_over_nl"])}',
                             'ratio 1 ± 0.01 and ≥ 100× NL', _verdict(ok)))
+    return _with(claim, checks)
+
+
+def pid_offset(ev: Evidence) -> Claim:
+    """PID (7) removes the constant offset b / k_p at which PD's error settles (10)."""
+    key = 'pid_offset'
+    claim = Claim(key, 'PID: the integral removes the constant offset b/k_p that PD keeps',
+                  'Sec. 1.2 (7), Sec. 3.1 (10); beyond Sec. 4',
+                  'Averaging the closed loop (10) over whole reference periods of the periodic '
+                  'steady state: m v\' averages to zero, and so does the drag term (the loop '
+                  'with buoyancy b is the loop without it shifted by Δx = b/k_p, and that one is '
+                  'half-wave symmetric), so PD\'s mean Δx over the final window is b/k_p: '
+                  'within 2% of it (and b ≠ 0 in the DOF, else N/A). PID\'s integral I is '
+                  'periodic there, and its change over whole periods is T Σ Δx_k, so its mean '
+                  'Δx is zero: below 1% of |b/k_p|. The RMS Δx of PID over the whole run '
+                  'relative to PD\'s is reported, not judged.')
+    reason = _missing(ev, BASELINES)
+    if reason:
+        return _with(claim, _na(key, ev.dof_names, reason))
+    pd, pid = ev.runs['pd'], ev.runs['pid']
+    checks = []
+    for d, name in enumerate(pd.dof_names):
+        b = float(pd.plant_psi[d, 3])
+        offset = b / float(pd.kp[d])
+        if b == 0.0:
+            checks.append(Check(key, name, {'offset': 0.0}, 'b = 0: no offset to remove', '',
+                                NA))
+            continue
+        pd_mean = float(pd.final(pd.dx, ev.window)[:, d].mean())
+        pid_mean = float(pid.final(pid.dx, ev.window)[:, d].mean())
+        rms_ratio = _rms(pid.dx[:, d]) / _rms(pd.dx[:, d])
+        values = {'offset': offset, 'pd_mean_dx': pd_mean, 'pid_mean_dx': pid_mean,
+                  'pd_mean_over_offset': pd_mean / offset,
+                  'pid_mean_over_offset': abs(pid_mean) / abs(offset),
+                  'pid_rms_dx_over_pd': rms_ratio}
+        ok = abs(pd_mean / offset - 1.0) <= 0.02 and abs(pid_mean) < 0.01 * abs(offset)
+        checks.append(Check(key, name, values,
+                            f'b/k_p {_g(offset)}; mean Δx PD {_g(pd_mean)} '
+                            f'(×{pd_mean / offset:.4f}), PID {pid_mean:.1e} '
+                            f'({abs(pid_mean) / abs(offset):.1e} |b/k_p|); RMS Δx PID/PD '
+                            f'{rms_ratio:.3f}',
+                            'PD 1 ± 0.02 × b/k_p; PID < 1% |b/k_p|', _verdict(ok)))
     return _with(claim, checks)
 
 
@@ -432,30 +492,31 @@ def eanl_position(ev: Evidence) -> Claim:
 
 
 def outperform_pd(ev: Evidence, laws: Sequence[str], key: str, statement: str,
-                  source: str) -> Claim:
+                  source: str, baseline: str = 'pd') -> Claim:
+    name = LAW_NAMES[baseline]
     claim = Claim(key, statement, source,
                   'Tracking performance = RMS of Δx and of Δv over the whole run (the transient '
                   'from rest included, the harder comparison): every listed law\'s must be below '
-                  'PD\'s. Setpoint regulation (the paper\'s exception) is not part of this '
+                  f'{name}\'s. Setpoint regulation (the paper\'s exception) is not part of this '
                   'scenario.')
-    reason = _missing(ev, ['pd', *laws])
+    reason = _missing(ev, [baseline, *laws])
     if reason:
         return _with(claim, _na(key, ev.dof_names, reason))
-    pd = ev.runs['pd']
+    base = ev.runs[baseline]
     checks = []
-    for d, name in enumerate(pd.dof_names):
+    for d, dof in enumerate(base.dof_names):
         values: dict[str, float] = {}
         worst = {'dx': 0.0, 'dv': 0.0}
         for law in laws:
             run = ev.runs[law]
             for sig in ('dx', 'dv'):
-                ratio = _rms(getattr(run, sig)[:, d]) / _rms(getattr(pd, sig)[:, d])
-                values[f'{law}_{sig}_over_pd'] = float(ratio)
+                ratio = _rms(getattr(run, sig)[:, d]) / _rms(getattr(base, sig)[:, d])
+                values[f'{law}_{sig}_over_{baseline}'] = float(ratio)
                 worst[sig] = max(worst[sig], ratio)
         ok = worst['dx'] < 1.0 and worst['dv'] < 1.0
-        checks.append(Check(key, name, values,
-                            f'worst RMS ratio to PD: Δx {worst["dx"]:.3f}, Δv {worst["dv"]:.3f}',
-                            'ratio < 1', _verdict(ok)))
+        checks.append(Check(key, dof, values,
+                            f'worst RMS ratio to {name}: Δx {worst["dx"]:.3f}, '
+                            f'Δv {worst["dv"]:.3f}', 'ratio < 1', _verdict(ok)))
     return _with(claim, checks)
 
 
@@ -481,9 +542,11 @@ def _with(claim: Claim, checks: Sequence[Check]) -> Claim:
 
 
 def evaluate_claims(ev: Evidence) -> list[Claim]:
-    """Every claim of Section 4 and of the conclusion, in the paper's order."""
+    """Every claim of Section 4 and of the conclusion, in the paper's order; the claims of
+    the PID baseline (7) follow PD's, and its comparison the conclusion's with PD."""
     dofs = ev.dof_names
-    section4 = [pd_bounded(ev), pd_lasting_error(ev), el_tracks(ev), nl_velocity(ev),
+    section4 = [pd_bounded(ev), pd_lasting_error(ev), pd_bounded(ev, 'pid'),
+                pd_lasting_error(ev, 'pid'), pid_offset(ev), el_tracks(ev), nl_velocity(ev),
                 nl_position(ev)]
     per_law: dict[str, list[Claim]] = {}
     for law in ADAPTIVE:
@@ -508,9 +571,12 @@ def evaluate_claims(ev: Evidence) -> list[Claim]:
                  [per_law['anl'][2], per_law['eanl'][2]], dofs),
         outperform_pd(ev, MODEL_BASED, 'model_based_vs_pd',
                       'Model-based laws give superior tracking to PD', 'Abstract, Sec. 5'),
+        outperform_pd(ev, MODEL_BASED, 'model_based_vs_pid',
+                      'Model-based laws give superior tracking to the PID baseline (7) as well',
+                      'Sec. 1.2 (7), Sec. 5; beyond the paper', baseline='pid'),
     ]
     return section4 + conclusion
 
 
-__all__ = ['ADAPTIVE', 'Check', 'Claim', 'Evidence', 'FAIL', 'LawRun',
+__all__ = ['ADAPTIVE', 'BASELINES', 'Check', 'Claim', 'Evidence', 'FAIL', 'LawRun',
            'MODEL_BASED', 'NA', 'PASS', 'evaluate_claims']

@@ -4,7 +4,8 @@
 per claim and DOF: measured numbers, threshold, PASS/FAIL/N/A, with each claim's justification
 below it), the ranking of the laws per DOF by RMS tracking error and by control effort, the
 largest ROS-vs-offline difference, and the figures inline (the paper's Figures 1-6 for every
-DOF: errors for PD/EL/NL, estimates and errors for AEL/ANL/εANL; and a comparison figure).
+DOF: errors for PD/EL/NL and for the PID baseline (7), which the paper does not plot, estimates
+and errors for AEL/ANL/εANL; and a comparison figure).
 """
 
 from __future__ import annotations
@@ -184,16 +185,18 @@ def _scenario_section(result: StudyResult) -> list[str]:
              f'- initial position {_floats(first.initial_position)}, velocity '
              f'{_floats(first.initial_velocity)}',
              f'- reference: {_reference_text(first)}', '',
-             '| DOF | m | d_Q | d_L | b | k_p | k_d | γ_m | γ_dQ | γ_dL | γ_b | ε | Ψ̂(0) |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '| DOF | m | d_Q | d_L | b | k_p | k_d | k_i | γ_m | γ_dQ | γ_dL | γ_b | ε | Ψ̂(0) |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     c = first.controller
     for j, dof in enumerate(names):
         plant = [_num(v) for v in first.plant.psi[j]]
         gamma = [_num(v) for v in c.gamma[j]]
         lines.append(f'| {dof} | ' + ' | '.join(plant) + f' | {_num(c.kp[j])} | '
-                     f'{_num(c.kd[j])} | ' + ' | '.join(gamma) + f' | {_num(c.epsilon[j])} | '
+                     f'{_num(c.kd[j])} | {_num(c.ki[j])} | ' + ' | '.join(gamma)
+                     + f' | {_num(c.epsilon[j])} | '
                      + ', '.join(_num(v) for v in c.psi_hat0[j]) + ' |')
-    lines += ['', 'Units: SI (m, rad, s, N, N m); plant Ψ = [m, d_Q, d_L, b] of Table 3. EL and '
+    lines += ['', 'Units: SI (m, rad, s, N, N m); plant Ψ = [m, d_Q, d_L, b] of Table 3; k_i '
+              'is read by PID (7) only. EL and '
               'NL use the true plant parameters; the adaptive laws start from Ψ̂(0). The '
               'design rule of every gain is documented in the scenario file:', '',
               '<details><summary>scenario file</summary>', '', '```yaml',
@@ -307,7 +310,8 @@ def write_report(result: StudyResult, path: Path) -> Path:
                          f'{row["steps_per_s"]:.0f} |')
     lines += ['', '## Figures', '',
               'The paper\'s Figures 1-6 for every DOF (PD, EL, NL: Δv and Δx; AEL, ANL, εANL: '
-              'the estimates m̂, d̂_Q, d̂_L, b̂ with the plant value dashed, Δv and Δx).', '']
+              'the estimates m̂, d̂_Q, d̂_L, b̂ with the plant value dashed, Δv and Δx), and the '
+              'same Δv and Δx for the PID baseline (7), which the paper does not plot.', '']
     lines += _figures_section(result, out)
     bags = ', '.join(f'`{os.path.relpath(p, out)}`' for p in result.bags.values())
     lines += ['## Files', '', f'- bags: {bags}', '- `results.json`: every number of this report',

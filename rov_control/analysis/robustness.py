@@ -1,4 +1,5 @@
-"""The Monte Carlo robustness study of the six laws (``rov robustness``).
+"""The Monte Carlo robustness study of the laws (``rov robustness``): the six of Section 3
+and the PID baseline (7), :data:`rov_control.core.laws.LAW_KEYS`.
 
 The paper's conclusion: "The simulations do not reveal the robustness of the proposed control
 algorithms with respect to (a) sensor noise and inaccuracy; (b) thruster accuracy, dynamic
@@ -7,7 +8,7 @@ response and saturation; or (c) unmodeled plant dynamics." This module measures 
 A study file (config/scenarios/robustness.yaml) names a base scenario (section4.yaml), grids
 of disturbance levels per family (noise, saturation, model_error; one family off nominal at a
 time), the number of Monte Carlo samples and the safeguarded configuration. For every family,
-level and safeguard setting the N samples x 6 laws x 4 DOFs run as one vectorised batch of the
+level and safeguard setting the N samples x the laws x 4 DOFs run as one vectorised batch of the
 compiled kernel (metrics only). Sample r of every batch shares its random background (current,
 initial error, noise streams: stream index r), so the laws are compared on common random
 numbers. Loops that diverge (true |x_d - x| above ``divergence_factor`` x the amplitude, or
@@ -140,7 +141,7 @@ def scales_of(scenario: Scenario) -> Scales:
 
 def level_document(cfg: RobustnessConfig, scales: Scales, family: str, level: float,
                    guarded: bool) -> dict[str, Any]:
-    """The scenario document of one (family, level, safeguards) batch, the six laws swept."""
+    """The scenario document of one (family, level, safeguards) batch, every law swept."""
     doc = copy.deepcopy(dict(cfg.base))
     doc.update(duration=cfg.duration, plant_substeps=cfg.plant_substeps, seed=cfg.seed)
     n = len(scales.amplitude)
@@ -195,7 +196,7 @@ def guard_section(guards: Mapping[str, Any], scales: Scales, *,
 
 def batch(cfg: RobustnessConfig, scenarios: Sequence[Scenario], scales: Scales
           ) -> dict[str, np.ndarray]:
-    """Kernel arrays of the six laws x ``cfg.runs`` samples (index law * runs + sample)."""
+    """Kernel arrays of the laws x ``cfg.runs`` samples (index law * runs + sample)."""
     arrays = scenario_arrays(scenarios)
     runs = cfg.runs
     out = {k: np.repeat(v, runs, axis=0) for k, v in arrays.items()}

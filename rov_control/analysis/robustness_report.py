@@ -16,9 +16,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from rov_control.core.laws import LAW_KEYS, LAW_TITLES
+from rov_control.core.laws import Law, LAW_KEYS, LAW_TITLES
 from rov_control.analysis.robustness import FAMILIES, severity, RobustnessResult, TABLE_COLUMNS
 
+ADAPTIVE_LAWS = frozenset(law.key for law in Law if law.is_adaptive)
 BROKEN_SHARE = 0.05     # a law "breaks" at a level where more than 5% of its loops diverge
 
 
@@ -93,7 +94,8 @@ def plot(result: RobustnessResult, out: Path) -> list[Path]:
                 if row_index == 1:
                     ax.set_xlabel(f'{family} level')
         axes[0, 0].legend(fontsize=6, loc='upper left')
-        fig.suptitle(f'{family}: error against level ({result.config.runs} samples x 4 DOFs, '
+        fig.suptitle(f'{family}: error against level ({result.config.runs} samples x '
+                     f'{len(result.dof_names)} DOFs, '
                      f'{result.config.duration:g} s; diverged loops excluded)', fontsize=10)
         path = out / f'{family}.png'
         fig.savefig(path, dpi=110)
@@ -133,7 +135,7 @@ def findings(result: RobustnessResult) -> list[str]:
                          '; ')
             text += (f'median RMS dx/A {worst["median_rms_dx"]:.3g} at {worst["level"]:g} '
                      f'({growth:.3g}x nominal)')
-            if law in ('ael', 'anl', 'eanl'):
+            if law in ADAPTIVE_LAWS:
                 pairs = [(a, b) for a, b in zip(off, on)]
                 helped = [(a, b) for a, b in pairs if b['diverged_share'] < a['diverged_share']
                           - 0.01 or (b['median_rms_dx'] < 0.8 * a['median_rms_dx'])]
@@ -174,8 +176,9 @@ def write_outputs(result: RobustnessResult, out: Path, *, notes: str = '') -> di
                   indent=1, default=float)
     for path in plot(result, out):
         paths[path.stem] = path
-    text = [f'# Robustness of the six laws: {result.total_runs} runs\n',
-            f'{cfg.runs} Monte Carlo samples x 6 laws x 4 DOFs x '
+    text = [f'# Robustness of the {len(LAW_KEYS)} laws: {result.total_runs} runs\n',
+            f'{cfg.runs} Monte Carlo samples x {len(LAW_KEYS)} laws '
+            f'({", ".join(LAW_KEYS)}) x {len(result.dof_names)} DOFs x '
             f'{sum(len(v) for v in cfg.levels.values())} levels x safeguards off/on; '
             f'{cfg.duration:g} s at {1 / 0.01:g} Hz, {cfg.plant_substeps} RK4 sub-step(s) per '
             f'period, seed {cfg.seed}. Errors are true errors (x_d - x, v_d - v), RMS over the '

@@ -1,6 +1,7 @@
 """``rov study``: Section 4 of the paper, reproduced end to end, with a report.
 
-For each law of the scenario's sweep (section4.yaml: the six laws on the four DOFs of Table 3):
+For each law of the scenario's sweep (section4.yaml: the six laws of Section 3 and the PID
+baseline (7) on the four DOFs of Table 3):
 
 - ROS path (default): plant, controller, reference and recorder run as four separate ROS
   processes in lockstep (:mod:`rov_control.analysis.study_ros`), one graph per law, in its own

@@ -37,6 +37,7 @@ from rov_control.bag import (BagError, BagFormatError, BagReader, BagTopicError,
 from rov_control.codec.columns import (JointStateArrays, MultiArrayArrays, OdometryArrays,
                                        WrenchArrays)
 from rov_control.core.frames import join_dofs, quaternion_to_yaw, YAW
+from rov_control.core.laws import Law, LAW_KEYS
 from rov_control.core.reference import Knots
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
 
@@ -46,8 +47,7 @@ WRENCH = 'geometry_msgs/msg/WrenchStamped'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 MULTIARRAY = 'std_msgs/msg/Float64MultiArray'
 TRAJECTORY = 'trajectory_msgs/msg/MultiDOFJointTrajectory'
-LAW_KEYS = ('pd', 'el', 'nl', 'ael', 'anl', 'eanl')
-ADAPTIVE_LAWS = frozenset({'ael', 'anl', 'eanl'})
+ADAPTIVE_LAWS = frozenset(law.key for law in Law if law.is_adaptive)
 
 
 class EvaluationError(ValueError):

@@ -1,6 +1,7 @@
 """The paper's figures from loaded runs, as PNG (matplotlib, Agg backend, no display needed).
 
-- :func:`plot_errors`: Figures 1-3, velocity error dv(t) and position error dx(t) of one DOF.
+- :func:`plot_errors`: Figures 1-3, velocity error dv(t) and position error dx(t) of one DOF
+  (PD, EL, NL, and the PID baseline (7), which the paper does not plot).
 - :func:`plot_estimates`: Figures 4-6, the adaptive estimates m^, d^_Q, d^_L, b^ (with the true
   plant value dashed when the bag stores its scenario), dv(t) and dx(t) of one DOF.
 - :func:`plot_comparison`: every run given, per DOF: dx(t), dv(t) overlaid, and the RMS of
@@ -23,7 +24,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rov_control.analysis.evaluation.loading import EvaluationError  # noqa: E402
+from rov_control.analysis.evaluation.loading import ADAPTIVE_LAWS, EvaluationError  # noqa: E402
 from rov_control.analysis.evaluation.metrics import sample_weights, weighted_rms  # noqa: E402
 from rov_control.core.laws import LAW_TITLES  # noqa: E402
 
@@ -33,6 +34,7 @@ if TYPE_CHECKING:
     from rov_control.analysis.evaluation.loading import RunData
 
 PAPER_FIGURE = {'pd': 1, 'el': 2, 'nl': 3, 'ael': 4, 'anl': 5, 'eanl': 6}
+"""The paper's figure of each law (PID (7) has none: its figures are drawn like Figs. 1-3)."""
 DOF_TITLES = {'surge': 'surge x₁', 'sway': 'sway x₂', 'heave': 'heave x₃', 'yaw': 'yaw x₄'}
 ESTIMATE_LABELS = (('m̂', 'mass'), ('d̂_Q', 'quadratic drag'), ('d̂_L', 'linear drag'),
                    ('b̂', 'buoyancy'))
@@ -215,7 +217,7 @@ def write_figures(runs: Sequence[RunData], out_dir: str | os.PathLike[str], *,
     for run in runs:
         for j in range(len(run.dof_names)):
             paths.append(plot_errors(run, j, out / figure_name(run, j, 'errors')))
-            adaptive = run.laws[j] in ('ael', 'anl', 'eanl') or (
+            adaptive = run.laws[j] in ADAPTIVE_LAWS or (
                 run.laws[j] == '' and run.psi_hat is not None
                 and np.ptp(run.psi_hat[:, j], axis=0).max() > 0)
             if adaptive and run.psi_hat is not None:
