@@ -1,16 +1,22 @@
 # Controller node parameters (rov_control.ros.controller_node). Arrays are per DOF in the order
-# of dof_names. Units: kp [N/m | N m/rad], kd [N s/m | N m s/rad], epsilon [1/s], model/psi_hat0
+# of dof_names. Units: kp [N/m | N m/rad], kd [N s/m | N m s/rad], ki [N/(m s) | N m/(rad s)],
+# epsilon [1/s], model/psi_hat0
 # as in config/jhu_rov.yaml (Table 3), gamma in (parameter unit)^2 per (N m/s) consistent units.
 # Write floats as floats (300.0, not 300): the parameters are typed.
 /**/controller:
   ros__parameters:
     dof_names: [surge, sway, heave, yaw]
-    law: el                      # pd | el | nl | ael | anl | eanl (switchable live)
+    law: el                      # pd | pid | el | nl | ael | anl | eanl (switchable live)
     law_per_dof: ['', '', '', '']   # optional per-DOF override; '' keeps law
     # Gains: k_p = m, k_d = 2 m (approximately), i.e. error dynamics (12) with natural frequency
     # about 1 rad/s and damping about 1 for EL.
     kp: [300.0, 400.0, 1600.0, 100.0]
     kd: [600.0, 800.0, 3200.0, 200.0]
+    # PID (7) only: k_i = (4/27) k_p [N/(m s) | N m/(rad s)], >= 0; the setpoint error dynamics
+    # m s^3 + k_d s^2 + k_p s + k_i then have roots near -1/3, -1/3, -4/3 s^-1 (critically
+    # damped, the integral's time constant about 3 s; stable for k_i < k_d k_p / m). The
+    # integral is held while the thrust saturates (anti-windup) and reset on a law change.
+    ki: [44.4, 59.3, 237.0, 14.8]
     epsilon: [0.1, 0.1, 0.1, 0.1]
     control_period: 0.01         # [s], equal to the plant step (1 / plant rate)
     wait_for_reference: false    # true in lockstep (rov run sets it)

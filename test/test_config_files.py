@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rov_control.ros.param_files import _node_parts, check_parameter_file, read_parameter_file
@@ -122,14 +123,14 @@ def test_the_plant_file_states_table3() -> None:
 
 
 def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> None:
-    """config/controller.yaml and the node's declared defaults: k_p, k_d and max_thrust of
+    """config/controller.yaml and the node's declared defaults: k_p, k_d, k_i and max_thrust of
     rov_control.core.defaults, the model of EL/NL Table 3, Ψ̂(0) = 0, per DOF of dof_names.
     (ε and Γ default to 0 in the node; the file sets example values of its own.)"""
     from rov_control.core import defaults
     from rov_sim.params import PARAM_NAMES, TABLE3
     values = read_parameter_file(CONFIG / 'controller.yaml', 'controller')
     specs = declared('controller')
-    expected = {'kp': list(defaults.KP), 'kd': list(defaults.KD),
+    expected = {'kp': list(defaults.KP), 'kd': list(defaults.KD), 'ki': list(defaults.KI),
                 'max_thrust': [defaults.MAX_THRUST] * len(DOF_NAMES)}
     for name in PARAM_NAMES:
         expected[f'model.{name}'] = list(TABLE3[name])
@@ -143,13 +144,18 @@ def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> No
     from rov_control.ros.controller_node import parameter_specs
     yaw = {spec.name: spec.default for spec in parameter_specs(['yaw', 'surge'])}
     assert yaw['kp'] == [defaults.KP[3], defaults.KP[0]]
+    assert yaw['ki'] == [defaults.KI[3], defaults.KI[0]]
+    # the rule of the defaults: k_d = 2 k_p, k_i = (4/27) k_p (rounded to 3 digits)
+    np.testing.assert_allclose(defaults.KD, 2.0 * np.array(defaults.KP))
+    np.testing.assert_allclose(defaults.KI, 4.0 / 27.0 * np.array(defaults.KP), rtol=2e-3)
     assert yaw['model.mass'] == [TABLE3['mass'][3], TABLE3['mass'][0]]
 
 
 def test_the_section4_scenario_states_its_gains_from_table3() -> None:
     """config/scenarios/section4.yaml: the plant is config/jhu_rov.yaml (Table 3), EL/NL use
     it (``model: plant``), and its gains follow the rules written next to them from the masses
-    of Table 3: k_p = m (1 s^-2), k_d = 2 m (1 s^-1), γ_b = k_p."""
+    of Table 3: k_p = m (1 s^-2), k_d = 2 m (1 s^-1), k_i = (4/27) m (1 s^-3, to the 4
+    digits written), γ_b = k_p; the sweep runs the six laws and the PID baseline (7)."""
     from rov_control.core.yaml_io import load_yaml_file
     from rov_sim.params import TABLE3
     doc = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
@@ -159,4 +165,11 @@ def test_the_section4_scenario_states_its_gains_from_table3() -> None:
     assert ctl['model'] == 'plant'
     assert ctl['kp'] == mass
     assert ctl['kd'] == [2.0 * m for m in mass]
+    np.testing.assert_allclose(ctl['ki'], [4.0 / 27.0 * m for m in mass], rtol=5e-4)
+    # the roots the comment states: -1/3, -1/3, -4/3 s^-1 (to the rounding of k_i)
+    for m, ki in zip(mass, ctl['ki']):
+        roots = np.sort(np.roots([m, 2.0 * m, m, ki]).real)
+        np.testing.assert_allclose(roots, [-4.0 / 3.0, -1.0 / 3.0, -1.0 / 3.0], atol=0.01)
+    from rov_control.core.laws import LAW_KEYS
+    assert doc['sweep'] == {'controller.law': list(LAW_KEYS)}
     assert ctl['gamma']['buoyancy'] == mass

@@ -3,6 +3,8 @@
 Section 4 reports: PD's errors stay bounded (and, Sec. 3.1, do not vanish: it tracks with a
 lasting error); EL and NL drive dx and dv to zero; AEL and ANL drive dv to zero with bounded
 estimates that converge to constants, while dx does not vanish; eANL drives both to zero.
+The PID baseline (7) of Sec. 1.2, run beside PD: bounded with a lasting tracking error as well,
+but without PD's constant offset b / k_p; and the model-based laws outperform it too.
 
 The paper's simulations are continuous in time; ours are sampled data (T = 10 ms, zero-order
 hold, docs/design.md), so "zero" can only mean "zero up to an error that vanishes with T". Every
@@ -51,8 +53,10 @@ def residual_position_error(study, law: str) -> np.ndarray:
 
 
 def test_section4_covers_every_law_and_dof(section4):
-    """The documented study is the paper's: six laws, the four DOFs of Table 3, 600 s."""
-    assert [s.label for s in section4.scenarios] == ['pd', 'el', 'nl', 'ael', 'anl', 'eanl']
+    """The documented study is the paper's: its six laws and the PID baseline (7), the four DOFs
+    of Table 3, 600 s."""
+    assert [s.label for s in section4.scenarios] == ['pd', 'pid', 'el', 'nl', 'ael', 'anl',
+                                                     'eanl']
     for scenario in section4.scenarios:
         assert scenario.dof_names == DOF_NAMES
         assert scenario.duration == 600.0
@@ -65,20 +69,56 @@ def test_section4_covers_every_law_and_dof(section4):
 
 
 @pytest.mark.parametrize('dof', DOFS, ids=DOF_IDS)
-def test_pd_errors_stay_bounded_and_do_not_vanish(section4, section4_half, dof):
-    """PD (8), Fig. 1: bounded errors that settle to a lasting periodic error, not to zero."""
+@pytest.mark.parametrize('law', ['pd', 'pid'])
+def test_pd_errors_stay_bounded_and_do_not_vanish(section4, section4_half, law, dof):
+    """PD (8), Fig. 1: bounded errors that settle to a lasting periodic error, not to zero;
+    and so do PID's (7): its integral acts on the mean error only."""
     for name in ('dx', 'dv'):
-        peaks = section4.window_max(name, 'pd')[:, dof]
+        peaks = section4.window_max(name, law)[:, dof]
         # Bounded and settled: a periodic steady state, the last two windows (whole periods)
         # have the same peak error to 1% -- neither growing nor decaying.
         np.testing.assert_allclose(peaks[-1], peaks[-2], rtol=0.01)
         # Not a discretisation effect: halving T leaves the final error unchanged (to 1%),
         # so it survives in the continuous-time limit, whereas EL/NL's halves (next test).
-        half = section4_half.window_max(name, 'pd')[-1, dof]
+        half = section4_half.window_max(name, law)[-1, dof]
         np.testing.assert_allclose(half, peaks[-1], rtol=0.01)
         # And it is far from the discretisation floor: >= 100x the final error of NL at the
         # same T (NL's final error is that floor, shown first order in T below).
         assert peaks[-1] >= 100.0 * section4.window_max(name, 'nl')[-1, dof]
+
+
+@pytest.mark.parametrize('dof', DOFS, ids=DOF_IDS)
+def test_pid_removes_the_constant_offset_pd_keeps(section4, dof):
+    """PD's mean error over whole periods is b / k_p; PID's is zero.
+
+    At the periodic steady state, averaging (10) over whole reference periods: m v' averages to
+    zero and so does the drag (the loop with b is the loop without b, which is half-wave
+    symmetric, shifted by dx = b / k_p), so k_p mean(dx) = b for PD. PID's integral is periodic
+    there and changes by T sum(dx_k) over a window of whole periods: mean(dx) = 0.
+    """
+    scenario = section4.scenario('pd')
+    offset = scenario.plant.buoyancy[dof] / scenario.controller.kp[dof]
+    assert abs(offset) > 0                     # b != 0 in every DOF of Table 3
+    np.testing.assert_allclose(section4.final('dx', 'pd')[:, dof].mean(), offset, rtol=0.02)
+    assert abs(section4.final('dx', 'pid')[:, dof].mean()) < 0.01 * abs(offset)
+    # The same gains kp, kd: the integral is the only difference.
+    pid = section4.scenario('pid').controller
+    np.testing.assert_array_equal(pid.kp, scenario.controller.kp)
+    np.testing.assert_array_equal(pid.kd, scenario.controller.kd)
+    assert pid.ki[dof] > 0
+
+
+@pytest.mark.parametrize('dof', DOFS, ids=DOF_IDS)
+@pytest.mark.parametrize('baseline', ['pd', 'pid'])
+def test_model_based_laws_outperform_the_baselines(section4, baseline, dof):
+    """Conclusion: the model-based laws track better than PD, and (beyond the paper) better
+    than the PID baseline (7): RMS dx and dv over the whole run, transient included."""
+    def rms(name: str, law: str) -> float:
+        return float(np.sqrt(np.mean(section4.series(name, law)[:, dof] ** 2)))
+
+    for law in ('el', 'nl', *ADAPTIVE):
+        for name in ('dx', 'dv'):
+            assert rms(name, law) < rms(name, baseline), (law, name)
 
 
 @pytest.mark.parametrize('dof', DOFS, ids=DOF_IDS)
