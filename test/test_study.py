@@ -27,9 +27,10 @@ from rov_control.ros import bringup
 from rov_control.analysis.claims import PASS
 
 REPO = Path(__file__).resolve().parents[1]
-CLAIM_KEYS = ['pd_bounded', 'pd_lasting', 'el_zero', 'nl_dv', 'nl_dx', 'ael_dv', 'ael_psi',
-              'ael_dx', 'anl_dv', 'anl_psi', 'anl_dx', 'eanl_dv', 'eanl_psi', 'eanl_dx',
-              'fixed_vs_pd', 'adaptive_conclusion', 'eanl_conclusion', 'model_based_vs_pd']
+CLAIM_KEYS = ['pd_bounded', 'pd_lasting', 'pid_bounded', 'pid_lasting', 'pid_offset',
+              'el_zero', 'nl_dv', 'nl_dx', 'ael_dv', 'ael_psi', 'ael_dx', 'anl_dv', 'anl_psi',
+              'anl_dx', 'eanl_dv', 'eanl_psi', 'eanl_dx', 'fixed_vs_pd', 'adaptive_conclusion',
+              'eanl_conclusion', 'model_based_vs_pd', 'model_based_vs_pid']
 MIN_FIGURE_BYTES = 20_000
 
 
@@ -81,8 +82,8 @@ def test_offline_study_reproduces_every_claim(tmp_path: Path) -> None:
     check_figures(out, results['laws'], ['surge'])
     for law in results['laws']:
         assert (out / 'offline' / law / 'metadata.yaml').is_file()
-    # The ranking puts PD last in tracking, as the paper's claims imply.
-    assert results['ranking']['surge']['tracking'][-1]['law'] == 'pd'
+    # The ranking puts the baselines PD and PID last in tracking, as the claims imply.
+    assert {row['law'] for row in results['ranking']['surge']['tracking'][-2:]} == {'pd', 'pid'}
     # An existing study is not overwritten without --overwrite.
     again = study('--offline', '--out', str(out), '--dofs', 'surge', '--duration', '1')
     assert again.returncode == 2 and '--overwrite' in again.stderr
@@ -127,7 +128,7 @@ def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> N
 
 
 def test_the_main_job_bring_up_at_60_s(tmp_path: Path) -> None:
-    """``make demo``'s own process graph (six laws, four DOFs, the default number of concurrent
+    """``make demo``'s own process graph (seven laws, four DOFs, the default number of concurrent
     graphs) at 60 s instead of 600 s: the class of failure where a graph that is still running
     loses its transport when another finishes shows here, not only in ``make demo``."""
     out = tmp_path / 'study'

@@ -27,6 +27,7 @@ import yaml
 
 from rov_sim.disturbance import gauss_markov_step
 from rov_sim.kinematics import NO_AXES
+from rov_control.core.laws import LAW_KEYS
 from rov_control.analysis.robustness import load_robustness, run_robustness, summarise, Scales
 from rov_control.sim.scenario import scenarios_from_document
 from rov_sim.sensing import normals
@@ -52,7 +53,7 @@ def node_path(scenarios: list, n_steps: int) -> dict[str, np.ndarray]:
     """The paper's sampled-data loop as the ROS nodes run it: the controller's control_batch,
     then the plant's advance_batch (tau held, RK4), one control period at a time."""
     from rov_control.core.config import stack_controllers
-    from rov_control.core.sampled_data import control_batch
+    from rov_control.core.sampled_data import control_batch, integral_batch
     from rov_sim.dynamics import advance_batch
 
     c = stack_controllers([s.controller for s in scenarios])
@@ -61,7 +62,8 @@ def node_path(scenarios: list, n_steps: int) -> dict[str, np.ndarray]:
     x = np.stack([s.initial_position for s in scenarios])
     v = np.stack([s.initial_velocity for s in scenarios])
     psi = c['psi_hat0'].copy()
-    zeros = np.zeros(x.shape)
+    integral = np.zeros(x.shape)                 # PID's I (7), advanced as the ControlLoop does
+    unsaturated = np.zeros(x.shape, dtype=np.bool_)
     assert all(s.kinematics == 'decoupled' for s in scenarios)
     first = scenarios[0]
     t = np.arange(n_steps) * first.control_period
@@ -70,12 +72,14 @@ def node_path(scenarios: list, n_steps: int) -> dict[str, np.ndarray]:
     for k in range(n_steps):
         xd, vd, ad = (np.broadcast_to(ref[k, :, i], x.shape).copy() for i in range(3))
         tau, dx, dv, psi_next = control_batch(c['law'], x, v, xd, vd, ad, first.is_angle,
-                                              NO_AXES, c['kp'], c['kd'], c['ki'], zeros,
+                                              NO_AXES, c['kp'], c['kd'], c['ki'], integral,
                                               c['epsilon'], c['gamma'], c['model'], psi,
                                               first.control_period)
         for name, value in zip(RECORDS, (x, v, tau, dx, dv, psi)):
             out[name].append(value)
         psi = psi_next
+        integral = integral_batch(c['law'], integral, dx, tau, unsaturated,
+                                  first.control_period)
         x, v = advance_batch(x, v, tau, m, d_q, d_l, b, first.control_period,
                              first.plant_substeps)
     return {name: np.array(values) for name, values in out.items()}
@@ -248,7 +252,10 @@ def test_the_study_is_reproducible_from_its_seed(tiny_study) -> None:
     first = run_robustness(tiny_study, accuracy_check=False)
     again = run_robustness(tiny_study, accuracy_check=False)
     other = run_robustness(tiny_study.with_(seed=1), accuracy_check=False)
-    assert len(first.rows) == 4 * 2 * 6 and first.total_runs == 4 * 2 * 6 * 2
+    n_laws = len(LAW_KEYS)                       # the six laws and the PID baseline (7)
+    assert n_laws == 7
+    assert [r['law'] for r in first.rows[:n_laws]] == list(LAW_KEYS)
+    assert len(first.rows) == 4 * 2 * n_laws and first.total_runs == 4 * 2 * n_laws * 2
     assert json.dumps(first.rows) == json.dumps(again.rows)
     assert json.dumps(first.rows) != json.dumps(other.rows)
     noisy = [r for r in first.rows if r['family'] == 'noise' and r['level'] == 0.01]
@@ -270,7 +277,14 @@ def test_the_cli_writes_tables_plots_and_summary(tmp_path, tiny_study, monkeypat
     data = json.loads((tmp_path / 'results.json').read_text())
     assert {r['family'] for r in data['table']} == {'noise', 'saturation'}
     assert sorted({r['level'] for r in data['table'] if r['family'] == 'noise'}) == [0.0, 0.05]
-    assert 'Findings' in (tmp_path / 'summary.md').read_text()
+    summary = (tmp_path / 'summary.md').read_text()
+    assert 'Findings' in summary
+    assert summary.startswith(f'# Robustness of the {len(LAW_KEYS)} laws')
+    for family in ('noise', 'saturation'):          # one finding per law, PID (7) included
+        part = summary.split(f'### {family}', 1)[1].split('###', 1)[0]
+        assert [line.split('**')[1] for line in part.splitlines()
+                if line.startswith('- **')] == list(LAW_KEYS)
+    assert {r['law'] for r in data['table']} == set(LAW_KEYS)
 
 
 def test_the_ros_bring_up_maps_the_options_onto_node_parameters() -> None:

@@ -193,8 +193,8 @@ def write(tmp_path: Path, doc: Any) -> Path:
 
 
 def test_section4_itself_loads():
-    """The starting point is valid: six runs."""
-    assert len(load_scenarios(SECTION4)) == 6
+    """The starting point is valid: seven runs (the six laws and the PID baseline)."""
+    assert len(load_scenarios(SECTION4)) == 7
 
 
 @pytest.mark.parametrize('change, key', [case[1:] for case in CASES],
