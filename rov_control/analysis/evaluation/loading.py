@@ -9,7 +9,9 @@ Source of the tracking errors, in order of preference:
    ``trajectory_msgs/msg/MultiDOFJointTrajectory`` (quintic
    :class:`~rov_control.core.reference.Knots`) at the odometry stamps; tau from ``cmd_wrench``
    held (zero-order hold) until the next command. The yaw error is wrapped to (-pi, pi] as
-   the controller does.
+   the controller does, and with body kinematics (:func:`kinematics_from_metadata`) the
+   horizontal errors are in body coordinates as the controller forms them: the world-frame
+   error and desired velocity rotated by the measured heading, v the body twist (REP-105).
 
 Topic names are resolved by :func:`rov_control.bag.names.resolve_topics`: relative names (the
 defaults of :class:`TopicNames`) against ``namespace``, or the only namespace of the bag that
@@ -39,6 +41,7 @@ from rov_control.codec.columns import (JointStateArrays, MultiArrayArrays, Odome
 from rov_control.core.frames import join_dofs, quaternion_to_yaw, YAW
 from rov_control.core.laws import Law, LAW_KEYS
 from rov_control.core.reference import Knots
+from rov_sim.kinematics import BODY, body_axes, KINEMATICS, NO_AXES
 from rov_sim.params import DOF_NAMES, PARAM_NAMES
 
 NS_PER_S = 1_000_000_000
@@ -215,11 +218,30 @@ def knots_from_points(points: Any, dof_names: Sequence[str]) -> Knots:
     return Knots(times, pos, np.nan_to_num(vel), np.nan_to_num(acc))
 
 
+def kinematics_from_metadata(metadata: Mapping[str, Mapping[str, str]]) -> str:
+    """The frame the controller formed its errors in (:data:`rov_sim.kinematics.KINEMATICS`):
+    the stored scenario's ``controller.kinematics``, else its ``kinematics``, else
+    ``rov_control.kinematics``; body (the default of scenarios and nodes) when none is stored."""
+    scenario = _scenario_document(metadata)
+    if isinstance(scenario, Mapping):
+        controller = scenario.get('controller')
+        chosen = controller.get('kinematics') if isinstance(controller, Mapping) else None
+        kinematics = chosen or scenario.get('kinematics', BODY)
+    else:
+        kinematics = (metadata.get('rov_control') or {}).get('kinematics', BODY)
+    return str(kinematics) if kinematics in KINEMATICS else BODY
+
+
 def reference_errors(odom_stamp_ns: np.ndarray, odom_log_ns: np.ndarray, x: np.ndarray,
                      v: np.ndarray, is_angle: np.ndarray,
-                     trajectories: Sequence[tuple[int, int, Knots]]
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     trajectories: Sequence[tuple[int, int, Knots]],
+                     axes: tuple[int, int, int] = NO_AXES) -> tuple[np.ndarray, np.ndarray]:
     """dx = x_d - x, dv = v_d - v of (9) at the odometry samples (NaN before any reference).
+
+    With ``axes`` = (surge, sway, yaw) columns (:func:`rov_sim.kinematics.body_axes`), in body
+    coordinates as the controller forms them (:mod:`rov_control.core.tracking_errors`): the
+    horizontal position error and desired velocity rotated by R(psi)^T, psi the measured
+    heading, and v the body velocity of the odometry twist.
 
     Args:
         odom_stamp_ns: (N,) odometry header stamps [ns].
@@ -246,6 +268,16 @@ def reference_errors(odom_stamp_ns: np.ndarray, odom_log_ns: np.ndarray, x: np.n
         ref = knots.sample(t)
         dx[begin:end] = ref[:, :, 0] - x[begin:end]
         dv[begin:end] = ref[:, :, 1] - v[begin:end]
+        iu, iv, ir = axes
+        if iu >= 0:
+            psi = x[begin:end, ir]
+            c, s = np.cos(psi), np.sin(psi)
+            e_x, e_y = ref[:, iu, 0] - x[begin:end, iu], ref[:, iv, 0] - x[begin:end, iv]
+            dx[begin:end, iu] = c * e_x + s * e_y
+            dx[begin:end, iv] = -s * e_x + c * e_y
+            u_d, w_d = ref[:, iu, 1], ref[:, iv, 1]
+            dv[begin:end, iu] = c * u_d + s * w_d - v[begin:end, iu]
+            dv[begin:end, iv] = -s * u_d + c * w_d - v[begin:end, iv]
     dx[:, is_angle] = wrap_angle(dx[:, is_angle])
     return dx, dv
 
@@ -358,22 +390,31 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             assert isinstance(odom, OdometryArrays)
             stamp = _stamps(odom, log)
             yaw = quaternion_to_yaw(odom.orientation_xyzw)
-            x = join_dofs(odom.position, yaw, names)
-            v = join_dofs(odom.linear, odom.angular[:, 2], names)
+            # the errors in the controller's frame need the heading: formed on every DOF the
+            # bag has (the rotation mixes surge and sway by yaw), then the DOFs asked for
+            every_dof = tuple(dict.fromkeys((*bag_names, *names)))
+            try:
+                axes = body_axes(kinematics_from_metadata(metadata), every_dof)
+            except ValueError:
+                axes = NO_AXES
+            x = join_dofs(odom.position, yaw, every_dof)
+            v = join_dofs(odom.linear, odom.angular[:, 2], every_dof)
             trajectories = []
             for _, ref_log, cdr in reader.messages([topics.reference]):
                 points = decode_multidof_trajectory(cdr)
                 if points.time_from_start_ns.size == 0:
                     continue
                 try:
-                    knots = knots_from_points(points, names)
+                    knots = knots_from_points(points, every_dof)
                 except ValueError as exc:
                     raise EvaluationError(f'{path}: {topics.reference}: {exc}') from None
                 trajectories.append((ref_log, int(points.stamp_ns), knots))
             if not trajectories:
                 raise EvaluationError(f'{path}: {topics.reference} holds no trajectory points')
-            is_angle = np.array([n == YAW for n in names])
-            dx, dv = reference_errors(stamp, log, x, v, is_angle, trajectories)
+            is_angle = np.array([n == YAW for n in every_dof])
+            dx, dv = reference_errors(stamp, log, x, v, is_angle, trajectories, axes)
+            keep_dofs = [every_dof.index(n) for n in names]
+            dx, dv = dx[:, keep_dofs], dv[:, keep_dofs]
             if has(topics.cmd_wrench, WRENCH):
                 wlog, wrench = decoded[topics.cmd_wrench]
                 assert isinstance(wrench, WrenchArrays)
@@ -444,5 +485,6 @@ def load_runs(paths: Sequence[str | os.PathLike[str]], *, topics: TopicNames = T
 
 
 __all__ = ['ADAPTIVE_LAWS', 'BagError', 'BagFormatError', 'EvaluationError', 'RunData',
-           'TopicNames', 'held_values', 'knots_from_points', 'load_run', 'load_runs',
+           'TopicNames', 'held_values', 'kinematics_from_metadata', 'knots_from_points',
+           'load_run', 'load_runs',
            'reference_errors', 'resolve_run_topics', 'wrap_angle']
