@@ -105,3 +105,20 @@ def test_one_pass_read_equals_per_topic_reads(law_bags: Path) -> None:
             np.testing.assert_array_equal(together[topic].log_time_ns, alone.log_time_ns)
             for a, b in zip(together[topic].data, alone.data):
                 np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_the_error_frame_of_a_bag() -> None:
+    """The fallback forms the errors in the frame the controller used: the stored scenario's
+    controller.kinematics, else its kinematics, else the nodes' default (body)."""
+    from rov_control.analysis.evaluation.loading import kinematics_from_metadata
+
+    def stored(text: str) -> dict[str, dict[str, str]]:
+        return {'scenario': {'yaml': text}}
+
+    assert kinematics_from_metadata({}) == 'body'
+    assert kinematics_from_metadata({'rov_control': {'kinematics': 'decoupled'}}) == 'decoupled'
+    assert kinematics_from_metadata(stored('name: a\n')) == 'body'
+    assert kinematics_from_metadata(stored('kinematics: decoupled\n')) == 'decoupled'
+    assert kinematics_from_metadata(stored(
+        'kinematics: body\ncontroller: {kinematics: decoupled}\n')) == 'decoupled'
+    assert kinematics_from_metadata(stored('kinematics: sideways\n')) == 'body'
