@@ -57,6 +57,8 @@ controller:
   # (c = 0.3: zeta 0.60, Re -0.27; c = 1: zeta 0.16). c = 4/27 = 0.148 gives the roots
   # -1/3, -1/3, -4/3 s^-1 exactly, (s + 1/3)^2 (s + 4/3): critically damped, the fastest decay
   # of the slowest mode (time constant 3 s) these kp, kd allow, 13.5x below the Routh limit.
+  # The price on the sinusoid: the error of the linear loop to a force at w = 2 pi / 20 s is
+  # |jw P(jw)| / |jw P(jw) + c| = 1.20x PD's (P = s^2 + 2 s + 1), the integral's phase lag.
   ki: [39.45, 62.90, 237.5, 14.52]        # [N/(m s), ..., N m/(rad s)]  = (4/27) m * 1 s^-3
   # Adaptation gains Gamma = diag(gamma) of (25), (31), (34). Psi^_i enters dv' through
   # X_i / m, and Psi^_i' = gamma_i X_i dv, so lambda_i = gamma_i rms(X_i)^2 / m [1/s] is the
