@@ -12,14 +12,17 @@
     # about 1 rad/s and damping about 1 for EL.
     kp: [300.0, 400.0, 1600.0, 100.0]
     kd: [600.0, 800.0, 3200.0, 200.0]
-    # PID (7) only: k_i = (4/27) k_p [N/(m s) | N m/(rad s)], >= 0; the setpoint error dynamics
-    # m s^3 + k_d s^2 + k_p s + k_i then have roots near -1/3, -1/3, -4/3 s^-1 (critically
-    # damped, the integral's time constant about 3 s; stable for k_i < k_d k_p / m). The
-    # integral is held while the thrust saturates (anti-windup) and reset on a law change.
+    # PID (7) only: k_i = (4/27) k_p [N/(m s) | N m/(rad s)], >= 0 (the node's default is 0:
+    # PID = PD); the setpoint error dynamics m s^3 + k_d s^2 + k_p s + k_i then have roots near
+    # -1/3, -1/3, -4/3 s^-1 (critically damped, the integral's time constant about 3 s; stable
+    # for k_i < k_d k_p / m). The integral is held while the thrust saturates (anti-windup) and
+    # reset on a law change.
     ki: [44.4, 59.3, 237.0, 14.8]
     epsilon: [0.1, 0.1, 0.1, 0.1]
     control_period: 0.01         # [s], equal to the plant step (1 / plant rate)
     wait_for_reference: false    # true in lockstep (rov run sets it)
+    kinematics: body             # body: odom twist in the body frame, errors rotated by the
+                                 # heading (REP-105); decoupled: per DOF (read-only)
     body_frame: base_link_fsd
     world_frame: odom_ned        # expected frame_id of odom and reference
     # Input checks and watchdogs (nodes.validation): odometry or a reference beyond these is
@@ -29,6 +32,10 @@
     max_position: 10000.0        # [m]
     max_velocity: 50.0           # [m/s | rad/s]
     max_clock_skew: 0.0          # [s] odom stamps this far from the node clock; 0: off
+    # The vehicle path (nav_msgs/Path on `path`, 1 Hz when it grew; read-only): one odometry
+    # pose per path_spacing [s] of stamp time (0: off), the newest path_length poses.
+    path_spacing: 0.5
+    path_length: 2000
     # What the paper leaves open (nodes.controller_options), all off here.
     velocity_from_position_cutoff_hz: 0.0   # > 0: v from filtered position differences [Hz]
     safeguards:

@@ -123,14 +123,15 @@ def test_the_plant_file_states_table3() -> None:
 
 
 def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> None:
-    """config/controller.yaml and the node's declared defaults: k_p, k_d, k_i and max_thrust of
+    """config/controller.yaml and the node's declared defaults: k_p, k_d and max_thrust of
     rov_control.core.defaults, the model of EL/NL Table 3, Ψ̂(0) = 0, per DOF of dof_names.
-    (ε and Γ default to 0 in the node; the file sets example values of its own.)"""
+    (ε, Γ and PID's k_i default to 0 in the node; the file sets example values of its own,
+    k_i by the rule written next to it: (4/27) k_p.)"""
     from rov_control.core import defaults
     from rov_sim.params import PARAM_NAMES, TABLE3
     values = read_parameter_file(CONFIG / 'controller.yaml', 'controller')
     specs = declared('controller')
-    expected = {'kp': list(defaults.KP), 'kd': list(defaults.KD), 'ki': list(defaults.KI),
+    expected = {'kp': list(defaults.KP), 'kd': list(defaults.KD),
                 'max_thrust': [defaults.MAX_THRUST] * len(DOF_NAMES)}
     for name in PARAM_NAMES:
         expected[f'model.{name}'] = list(TABLE3[name])
@@ -141,13 +142,12 @@ def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> No
     for name in PARAM_NAMES:
         assert specs[f'gamma.{name}'].default == [0.0] * len(DOF_NAMES)
     assert specs['epsilon'].default == [0.0] * len(DOF_NAMES)
+    assert specs['ki'].default == [0.0] * len(DOF_NAMES)
+    # the file's k_i: (4/27) k_p (k_p ~ m: roots near -1/3, -1/3, -4/3 s^-1), 3 digits
+    np.testing.assert_allclose(values['ki'], 4.0 / 27.0 * np.array(defaults.KP), rtol=2e-3)
     from rov_control.ros.controller_node import parameter_specs
     yaw = {spec.name: spec.default for spec in parameter_specs(['yaw', 'surge'])}
     assert yaw['kp'] == [defaults.KP[3], defaults.KP[0]]
-    assert yaw['ki'] == [defaults.KI[3], defaults.KI[0]]
-    # the rule of the defaults: k_d = 2 k_p, k_i = (4/27) k_p (rounded to 3 digits)
-    np.testing.assert_allclose(defaults.KD, 2.0 * np.array(defaults.KP))
-    np.testing.assert_allclose(defaults.KI, 4.0 / 27.0 * np.array(defaults.KP), rtol=2e-3)
     assert yaw['model.mass'] == [TABLE3['mass'][3], TABLE3['mass'][0]]
 
 

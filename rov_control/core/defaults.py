@@ -7,11 +7,6 @@ about 1 for EL. The default model of EL (11) and NL (15) is Table 3 itself,
 :data:`rov_sim.params.TABLE3`. ``config/controller.yaml`` states the same numbers for
 ``--params-file`` users (test/test_config_files.py checks that they agree).
 
-PID's integral gain is k_i = (4/27) k_p (k_p ≈ m): the error dynamics at a setpoint,
-m s^3 + k_d s^2 + k_p s + k_i = 0, then have the roots -1/3, -1/3, -4/3 s^-1 per unit k_p / m
-(config/scenarios/section4.yaml derives the rule), all between -0.30 and -1.62 s^-1 with these
-rounded gains on Table 3.
-
 The node's other gains default to zero: ε = 0 (no eANL cross term; eANL refuses it), Γ = 0
 (adaptive laws hold Ψ̂) and Ψ̂(0) = 0. ``config/controller.yaml`` sets ε and Γ to non-zero
 example values of its own.
@@ -27,8 +22,6 @@ KP: tuple[float, ...] = (300.0, 400.0, 1600.0, 100.0)
 """k_p per DOF [N/m, N/m, N/m, N m/rad]."""
 KD: tuple[float, ...] = (600.0, 800.0, 3200.0, 200.0)
 """k_d per DOF [N s/m, N s/m, N s/m, N m s/rad]."""
-KI: tuple[float, ...] = (44.4, 59.3, 237.0, 14.8)
-"""k_i per DOF [N/(m s), N/(m s), N/(m s), N m/(rad s)] of PID (7): (4/27) k_p, rounded."""
 MAX_THRUST: float = 1.0e5
 """|τ| limit per DOF [N | N m] the node clips to (``max_thrust``)."""
 
