@@ -127,7 +127,8 @@ def test_the_plant_file_states_table3() -> None:
 def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> None:
     """config/controller.yaml and the node's declared defaults: k_p, k_d and max_thrust of
     rov_control.core.defaults, the model of EL/NL Table 3, Ψ̂(0) = 0, per DOF of dof_names.
-    (ε and Γ default to 0 in the node; the file sets example values of its own.)"""
+    (ε, Γ and PID's k_i default to 0 in the node; the file sets example values of its own,
+    k_i by the rule written next to it: (4/27) k_p.)"""
     from rov_control.core import defaults
     from rov_sim.params import PARAM_NAMES, TABLE3
     values = read_parameter_file(CONFIG / 'controller.yaml', 'controller')
@@ -143,6 +144,9 @@ def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> No
     for name in PARAM_NAMES:
         assert specs[f'gamma.{name}'].default == [0.0] * len(DOF_NAMES)
     assert specs['epsilon'].default == [0.0] * len(DOF_NAMES)
+    assert specs['ki'].default == [0.0] * len(DOF_NAMES)
+    # the file's k_i: (4/27) k_p (k_p ~ m: roots near -1/3, -1/3, -4/3 s^-1), 3 digits
+    np.testing.assert_allclose(values['ki'], 4.0 / 27.0 * np.array(defaults.KP), rtol=2e-3)
     from rov_control.ros.controller_node import parameter_specs
     yaw = {spec.name: spec.default for spec in parameter_specs(['yaw', 'surge'])}
     assert yaw['kp'] == [defaults.KP[3], defaults.KP[0]]
@@ -152,7 +156,8 @@ def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> No
 def test_the_section4_scenario_states_its_gains_from_table3() -> None:
     """config/scenarios/section4.yaml: the plant is config/jhu_rov.yaml (Table 3), EL/NL use
     it (``model: plant``), and its gains follow the rules written next to them from the masses
-    of Table 3: k_p = m (1 s^-2), k_d = 2 m (1 s^-1), γ_b = k_p."""
+    of Table 3: k_p = m (1 s^-2), k_d = 2 m (1 s^-1), k_i = (4/27) m (1 s^-3, to the 4
+    digits written), γ_b = k_p; the sweep runs the six laws and the PID baseline (7)."""
     from rov_control.core.yaml_io import load_yaml_file
     from rov_sim.params import TABLE3
     doc = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
@@ -162,6 +167,13 @@ def test_the_section4_scenario_states_its_gains_from_table3() -> None:
     assert ctl['model'] == 'plant'
     assert ctl['kp'] == mass
     assert ctl['kd'] == [2.0 * m for m in mass]
+    np.testing.assert_allclose(ctl['ki'], [4.0 / 27.0 * m for m in mass], rtol=5e-4)
+    # the roots the comment states: -1/3, -1/3, -4/3 s^-1 (to the rounding of k_i)
+    for m, ki in zip(mass, ctl['ki']):
+        roots = np.sort(np.roots([m, 2.0 * m, m, ki]).real)
+        np.testing.assert_allclose(roots, [-4.0 / 3.0, -1.0 / 3.0, -1.0 / 3.0], atol=0.01)
+    from rov_control.core.laws import LAW_KEYS
+    assert doc['sweep'] == {'controller.law': list(LAW_KEYS)}
     assert ctl['gamma']['buoyancy'] == mass
 
 
