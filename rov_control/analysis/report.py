@@ -22,6 +22,7 @@ import numpy as np
 
 from rov_control.analysis.claims import ADAPTIVE, Claim, FAIL, NA, PASS
 from rov_control.core.laws import LAW_NAMES
+from rov_control.core.reference import Knots
 from rov_sim.params import PARAM_NAMES
 
 if TYPE_CHECKING:
@@ -206,6 +207,13 @@ def _scenario_section(result: StudyResult) -> list[str]:
 
 def _reference_text(scenario: Any) -> str:
     ref = scenario.reference
+    document = scenario.document.get('reference') if hasattr(scenario, 'document') else None
+    if isinstance(ref, Knots):
+        kind = document.get('type', 'knots') if isinstance(document, dict) else 'knots'
+        keys = ', '.join(f'{k} {v}' for k, v in document.items() if k != 'type') if isinstance(
+            document, dict) else ''
+        return (f'{kind} ({keys}): {len(ref.times)} knots over {ref.times[-1] - ref.times[0]:g} '
+                's, quintic Hermite between them')
     fields = getattr(ref, '__dataclass_fields__', {})
     parts = [f'{k} {_floats(getattr(ref, k))}' for k in fields
              if np.ndim(getattr(ref, k)) <= 1]
@@ -275,9 +283,16 @@ def write_report(result: StudyResult, path: Path) -> Path:
               'lockstep, one graph per law' if result.source == 'ros'
               else 'the offline sampled-data simulator (`rov study --offline`)')
     t = result.timing
-    lines = ['# Section 4 reproduced: model-based trajectory tracking of the JHU ROV', '',
-             f'Runs from {source}. Claims: {counts[PASS]} PASS, {counts[FAIL]} FAIL, '
-             f'{counts[NA]} N/A of {len(claims)}. Wall time {t.get("total_s", 0):.1f} s'
+    name = next(iter(result.scenarios.values())).name if result.scenarios else 'section4'
+    title = ('# Section 4 reproduced: model-based trajectory tracking of the JHU ROV'
+             if name == 'section4' else f'# Study `{name}`: model-based trajectory tracking of '
+             'the JHU ROV, the laws of Section 3 and PID (7)')
+    verdicts = (f'Claims: {counts[PASS]} PASS, {counts[FAIL]} FAIL, {counts[NA]} N/A of '
+                f'{len(claims)}' if claims else
+                f'Δx → 0 in body coordinates holds for '
+                f'{sum(r.dx_to_zero for r in result.tracking)} of {len(result.tracking)} laws')
+    lines = [title, '',
+             f'Runs from {source}. {verdicts}. Wall time {t.get("total_s", 0):.1f} s'
              + (f' (ROS graphs {t["ros_s"]:.1f} s)' if 'ros_s' in t else '') + '.', '',
              '## Scenario and gains', '']
     lines += _scenario_section(result)
@@ -286,6 +301,8 @@ def write_report(result: StudyResult, path: Path) -> Path:
               '(`rov_control/analysis/claims.py`). The claims about the continuous-time loop '
               'compare the run at T with an offline companion run at T/2. Analysis window: '
               f'{result.options.window:g} s; "final" = the last window.', '']
+    if not claims:
+        lines += [f'Not judged here: {result.claims_note}', '']
     lines += _claims_table(claims)
     lines += ['', '**Justifications of the thresholds**', '']
     for i, claim in enumerate(claims, 1):
@@ -297,6 +314,15 @@ def write_report(result: StudyResult, path: Path) -> Path:
               'Tracking: RMS of Δx over the whole run (transient included). Effort: RMS of the '
               'held thrust τ, √(∫τ² dt / duration).', '']
     lines += _ranking_section(result)
+    if result.tracking_text:
+        lines += ['## The vehicle in the world: Δx, Δv → 0 in body coordinates', '']
+        lines += result.tracking_text
+        if result.paths_figure is not None:
+            lines += [f'![paths]({os.path.relpath(result.paths_figure, out)})', '',
+                      'Top view of the reference (grey), the vehicle with the errors of (7) '
+                      '(blue) and the naive vehicle (red, dashed; clipped where it leaves the '
+                      'track).',
+                      '']
     lines += ['## ROS run vs offline run', '']
     lines += _comparison_section(result)
     lines += ['## Timing', '', '| Phase | Wall time [s] |', '|---|---|']
@@ -346,6 +372,9 @@ def results_document(result: StudyResult) -> dict[str, Any]:
         'bags': {law: os.path.relpath(p, out) for law, p in result.bags.items()},
         'figures': [os.path.relpath(p, out) for p in result.figures],
         'parameters': PARAM_NAMES,
+        'body_frame_tracking': [dataclasses.asdict(row) | {'dx_to_zero': row.dx_to_zero,
+                                                           'dv_to_zero': row.dv_to_zero}
+                                for row in result.tracking],
     }
 
 

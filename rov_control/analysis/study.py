@@ -33,9 +33,11 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 
 import numpy as np
 
+from rov_control.analysis import tracking
 from rov_control.analysis.claims import Evidence, evaluate_claims, LawRun
 from rov_control.analysis.evaluation import evaluate_run, load_run, RunData
 from rov_control.core.laws import LAW_KEYS
+from rov_control.core.reference import Sinusoid
 from rov_control.sim.options import OPTION_KEYS
 from rov_control.sim.scenario import Scenario, ScenarioError, scenarios_from_document
 from rov_control.sim.simulator import simulate, SimulationResult
@@ -44,6 +46,13 @@ from rov_control.analysis.study_result import Comparison, StudyOptions, StudyRes
 
 PER_DOF_SECTIONS = ('controller', 'reference', 'initial_state',
                     *sorted(OPTION_KEYS - {'seed'}))   # and the options beyond the paper
+
+
+CLAIMS_NEED_SINUSOIDS = (
+    "the criteria of Section 4's claims are those of its sinusoidal references (whole periods "
+    'per analysis window, the companion run at T/2, a non-zero Δv(0)); this scenario tracks '
+    'another reference, so its laws are judged by the measured Δx, Δv → 0 in body coordinates '
+    'below.')
 
 
 class StudyError(RuntimeError):
@@ -271,25 +280,37 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
         evidence = Evidence({law: law_run_from_bag(runs[law], by_law[law]) for law in laws},
                             {s.label: law_run_from_simulation(half, b)
                              for b, s in enumerate(half.scenarios)}, options.window)
-        claims = evaluate_claims(evidence)
+        sinusoidal = all(isinstance(s.reference, Sinusoid) for s in scenarios)
+        claims = evaluate_claims(evidence) if sinusoidal else []
         metrics = {law: evaluate_run(runs[law], final_window=options.window) for law in laws}
         timing['evaluation_s'] = time.monotonic() - t0
         result = StudyResult(options, 'offline' if options.offline else 'ros', by_law, runs,
                              metrics, claims, comparison, bags, timing=timing,
                              ros_runs=ros_runs,
-                             scenario_text=Path(options.scenario).read_text(encoding='utf-8'))
+                             scenario_text=Path(options.scenario).read_text(encoding='utf-8'),
+                             claims_note='' if sinusoidal else CLAIMS_NEED_SINUSOIDS)
         t0 = time.monotonic()
         progress(f'figures: {len(laws)} laws x {len(first.dof_names)} DOFs + comparison')
         result.figures = figures.finish([runs[law] for law in laws])
         timing['figures_s'] = time.monotonic() - t0
+    if tracking.uses_body_kinematics(scenarios):
+        t0 = time.monotonic()
+        progress(f'the vehicle in the world: {len(laws)} laws with naive (world-frame) errors')
+        naive = simulate(tracking.naive_scenarios(scenarios), final_window=options.window)
+        result.tracking = tracking.tracking_rows(offline, naive)
+        result.tracking_text = tracking.tracking_section(result.tracking, offline)
+        result.paths_figure = tracking.plot_paths(offline, naive, out / 'figures' / 'paths_xy.png')
+        timing['naive_and_paths_s'] = time.monotonic() - t0
     timing['total_s'] = time.monotonic() - t_start
     cpu = os.times()
     result.cpu_s = cpu.user + cpu.system + cpu.children_user + cpu.children_system
     report.write_report(result, out / 'report.md')
     report.write_results(result, out / 'results.json')
     passed = sum(c.verdict == 'PASS' for c in claims)
-    progress(f'done in {timing["total_s"]:.1f} s: {passed}/{len(claims)} claims PASS; '
-             f'{out / "report.md"}')
+    verdicts = (f'{passed}/{len(claims)} claims PASS' if claims else
+                f'Δx → 0 holds for {sum(r.dx_to_zero for r in result.tracking)}/'
+                f'{len(result.tracking)} laws (body coordinates)')
+    progress(f'done in {timing["total_s"]:.1f} s: {verdicts}; {out / "report.md"}')
     return result
 
 

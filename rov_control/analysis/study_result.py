@@ -12,6 +12,7 @@ from typing import Mapping
 
 from rov_control.analysis.claims import Claim
 from rov_control.analysis.evaluation import RunData, RunMetrics
+from rov_control.analysis.tracking import TrackingRow
 from rov_control.core.paths import config_file
 from rov_control.sim.scenario import Scenario
 
@@ -65,3 +66,9 @@ class StudyResult:
     ros_runs: dict[str, dict[str, float]] = field(default_factory=dict)
     scenario_text: str = ''
     cpu_s: float = 0.0                           # CPU time of the study and its processes
+    # with body kinematics: Section 3's claims measured in body coordinates beside the naive
+    # controller (rov_control.analysis.tracking), and the x-y figure of the paths
+    tracking: list[TrackingRow] = field(default_factory=list)
+    claims_note: str = ''                        # why no claim of Section 4 was judged
+    tracking_text: list[str] = field(default_factory=list)
+    paths_figure: Path | None = None

@@ -27,8 +27,10 @@ def register(subparsers: Any) -> None:
                         help='use the offline simulator only (no ROS processes)')
     parser.add_argument('--out', type=Path, default=Path('study'),
                         help='output directory (default: ./study)')
-    parser.add_argument('--scenario', type=Path, default=None,
-                        help='scenario file (default: config/scenarios/section4.yaml)')
+    parser.add_argument('scenario_file', nargs='?', default=None, metavar='SCENARIO',
+                        help='scenario file, or the name of one in config/scenarios (section4, '
+                        'circle, survey, diagonal; default: section4)')
+    parser.add_argument('--scenario', type=Path, default=None, help='the same, as an option')
     parser.add_argument('--duration', type=float, default=None,
                         help='simulated seconds per run (default: the scenario\'s)')
     parser.add_argument('--laws', nargs='+', choices=LAW_KEYS, default=None,
@@ -45,12 +47,24 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
+def scenario_path(name: str | Path) -> Path:
+    """A scenario file, or ``config/scenarios/NAME.yaml`` for a bare name."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    shipped = config_file(f'scenarios/{path.name}') if path.suffix else config_file(
+        f'scenarios/{path.name}.yaml')
+    if len(path.parts) == 1 and Path(shipped).is_file():
+        return Path(shipped)
+    raise CliError(f'no such scenario file: {name}')
+
+
 def run(args: argparse.Namespace) -> int:
     from rov_control.analysis.study import default_jobs, run_study, StudyError, StudyOptions
 
-    scenario = args.scenario or config_file('scenarios/section4.yaml')
-    if not Path(scenario).is_file():
-        raise CliError(f'no such scenario file: {scenario}')
+    if args.scenario_file and args.scenario:
+        raise CliError('give the scenario once: SCENARIO or --scenario')
+    scenario = scenario_path(args.scenario_file or args.scenario or 'section4')
     options = StudyOptions(scenario=Path(scenario), out=args.out, duration=args.duration,
                            laws=tuple(dict.fromkeys(args.laws)) if args.laws else None,
                            dofs=tuple(dict.fromkeys(args.dofs)) if args.dofs else None,
