@@ -10,6 +10,7 @@ what remains is the time of a sample, [ns] / 1e9 over ROS vs k * T offline (1 ul
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ import pytest
 
 import harness
 from nav_msgs.msg import Path as PathMsg
+from rov_control.core.paths import config_file
 from rov_control.ros.bringup import scenario_node_parameters
 from rov_control.ros.conversions import read_estimates, stamp_to_ns
 from rov_control.sim.scenario import load_scenarios
@@ -68,3 +70,22 @@ def test_lockstep_matches_offline_simulator(ros_session, probe, scenario_path, l
         expected = offline.x[k, 0, dofs.index(name)] if name in dofs else np.zeros(len(k))
         np.testing.assert_allclose(xyz[:, axis], expected, rtol=0, atol=TOLERANCE)
     assert paths[-1].header.frame_id == 'odom_ned' and poses[0].header.frame_id == 'odom_ned'
+
+
+@pytest.mark.parametrize('track, law', [('survey', 'pid'), ('diagonal', 'el')])
+def test_lockstep_matches_offline_on_the_tracks(ros_session, probe, track, law):
+    """The first 15 s of the survey (PID) and of the diagonal (EL), body kinematics: the
+    reference node builds the track's knots from its keys, the run equals the offline one."""
+    scenario = replace(load_scenarios(config_file(f'scenarios/{track}.yaml'), laws=[law])[0],
+                       duration=15.0)
+    offline = simulate(scenario)
+    n = scenario.n_steps
+    errors, estimates = harness.run_lockstep(
+        ros_session, probe, f'track_{track}', scenario_node_parameters(scenario), n, 120.0)
+    assert len(errors) == n
+    for name, recorded in (('dx', [m.position for m in errors]),
+                           ('dv', [m.velocity for m in errors]),
+                           ('tau', [m.effort for m in errors])):
+        np.testing.assert_allclose(np.array(recorded), getattr(offline, name)[:, 0], rtol=0,
+                                   atol=TOLERANCE, err_msg=name)
+    assert np.abs(offline.tau[:, 0]).max() > 1.0      # the vehicle was driven
