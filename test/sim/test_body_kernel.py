@@ -129,3 +129,25 @@ def test_a_mixed_batch_runs_each_run_in_its_kernel() -> None:
     np.testing.assert_array_equal(mixed.x[:, len(LAW_KEYS):], alone.x)
     np.testing.assert_array_equal(mixed.metrics['sum_dx2'][len(LAW_KEYS):],
                                   alone.metrics['sum_dx2'])
+
+
+def test_the_world_rate_is_the_body_velocity_rotated_by_the_heading() -> None:
+    """REP-105 odometry: the pose is in the world frame, the twist in the body frame, so the
+    rate of the world position is R(ψ) ν (the decoupled model breaks this by up to the whole
+    sway/surge speed once ψ ≠ 0)."""
+    result = simulate(scenarios_from_document(document('body', sweep={}))[0])
+    x, v, period = result.x[:, 0], result.v[:, 0], 0.01
+    rate = (x[2:, :2] - x[:-2, :2]) / (2 * period)
+    psi = x[1:-1, 3]
+    rotated = np.stack([v[1:-1, 0] * np.cos(psi) - v[1:-1, 1] * np.sin(psi),
+                        v[1:-1, 0] * np.sin(psi) + v[1:-1, 1] * np.cos(psi)], axis=-1)
+    speed = np.abs(v[:, :2]).max()
+    assert np.abs(rate - rotated).max() < 2e-3 * speed
+    decoupled = simulate(scenarios_from_document(document('decoupled', sweep={}))[0])
+    xd, vd = decoupled.x[:, 0], decoupled.v[:, 0]
+    rate_d = (xd[2:, :2] - xd[:-2, :2]) / (2 * period)
+    np.testing.assert_allclose(rate_d, vd[1:-1, :2], atol=2e-3 * speed)   # world = body rates
+    psi_d = xd[1:-1, 3]
+    rotated_d = np.stack([vd[1:-1, 0] * np.cos(psi_d) - vd[1:-1, 1] * np.sin(psi_d),
+                          vd[1:-1, 0] * np.sin(psi_d) + vd[1:-1, 1] * np.cos(psi_d)], axis=-1)
+    assert np.abs(rate_d - rotated_d).max() > 0.1 * speed      # what a REP-105 reader would see
