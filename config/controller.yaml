@@ -25,11 +25,6 @@
                                  # heading (REP-105); decoupled: per DOF (read-only)
     body_frame: base_link_fsd
     world_frame: odom_ned        # expected frame_id of odom and reference
-    # body: odom as REP-105 (pose in world_frame, twist in body_frame), errors (7) in body
-    # coordinates; decoupled: each DOF on its own (the paper's Section 4)
-    kinematics: body
-    path_spacing: 0.5            # [s] the vehicle path on `path`: one pose per 0.5 s; 0: off
-    path_length: 2000            # poses kept (the newest)
     # Input checks and watchdogs (nodes.validation): odometry or a reference beyond these is
     # rejected (counted on /diagnostics, the last good command is kept); tau is clipped.
     odom_timeout: 0.5            # [s] zero wrench after this long without odometry; 0: off

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rov_control.core.laws import LAW_KEYS
 from rov_control.ros.param_files import _node_parts, check_parameter_file, read_parameter_file
 from rov_control.ros.params import Spec
 from rov_sim.params import DOF_NAMES
@@ -172,7 +173,6 @@ def test_the_section4_scenario_states_its_gains_from_table3() -> None:
     for m, ki in zip(mass, ctl['ki']):
         roots = np.sort(np.roots([m, 2.0 * m, m, ki]).real)
         np.testing.assert_allclose(roots, [-4.0 / 3.0, -1.0 / 3.0, -1.0 / 3.0], atol=0.01)
-    from rov_control.core.laws import LAW_KEYS
     assert doc['sweep'] == {'controller.law': list(LAW_KEYS)}
     assert ctl['gamma']['buoyancy'] == mass
 
@@ -191,7 +191,7 @@ def test_the_track_scenarios_load_and_their_references_are_continuous(name: str)
     from rov_control.core.reference import Knots
     from rov_control.sim.scenario import load_scenarios
     runs = load_scenarios(CONFIG / 'scenarios' / f'{name}.yaml')
-    assert [r.controller.laws[0].key for r in runs] == ['pd', 'el', 'nl', 'ael', 'anl', 'eanl']
+    assert [r.controller.laws[0].key for r in runs] == list(LAW_KEYS)
     ref = runs[0].reference
     assert isinstance(ref, Knots)
     for run in runs[1:]:
@@ -205,8 +205,7 @@ def test_the_track_scenarios_load_and_their_references_are_continuous(name: str)
     assert runs[0].control_period == 0.01 and runs[0].plant_substeps == 10
     offset = runs[0].initial_position - ref.positions[0]
     assert 0.0 < np.abs(offset).max() <= 0.5
-    text = (CONFIG / 'scenarios' / f'{name}.yaml').read_text()
-    assert '# kinematics: body   (added with the body-frame kinematics)' in text
+    assert all(run.kinematics == 'body' and run.plant_axes == (0, 1, 3) for run in runs)
 
 
 @pytest.mark.parametrize('name', TRACK_SCENARIOS)
@@ -228,4 +227,4 @@ def test_the_track_scenarios_state_section4s_gains_from_table3(name: str) -> Non
     assert ctl['gamma'] == section4['controller']['gamma']
     assert ctl['epsilon'] == section4['controller']['epsilon'] == [0.5] * 4
     assert ctl['psi_hat0'] == {p: [0.0] * 4 for p in PARAM_NAMES}
-    assert doc['sweep'] == {'controller.law': ['pd', 'el', 'nl', 'ael', 'anl', 'eanl']}
+    assert doc['sweep'] == {'controller.law': list(LAW_KEYS)}

@@ -25,6 +25,7 @@ import pytest
 
 from rov_control.ros import bringup
 from rov_control.analysis.claims import PASS
+from rov_control.core.laws import LAW_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 CLAIM_KEYS = ['pd_bounded', 'pd_lasting', 'pid_bounded', 'pid_lasting', 'pid_offset',
@@ -136,7 +137,7 @@ def test_the_main_job_bring_up_at_60_s(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     results = json.loads((out / 'results.json').read_text())
     assert results['source'] == 'ros'
-    assert set(results['ros_runs']) == {'pd', 'el', 'nl', 'ael', 'anl', 'eanl'}
+    assert set(results['ros_runs']) == set(LAW_KEYS)
     assert results['ros_vs_offline']['max_difference'] < 1e-9
     for law in results['ros_runs']:
         log = (out / 'logs' / law / 'recorder.log').read_text()

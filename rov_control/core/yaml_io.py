@@ -1,4 +1,6 @@
-"""Safe, bounded YAML loading: no arbitrary objects, no alias bombs, no huge documents."""
+"""Safe, bounded YAML loading: no arbitrary objects, no alias bombs, no huge documents, no
+duplicate keys (YAML forbids them; PyYAML would keep the last silently, rcl's parser may read
+another, so a parameter file could mean two things)."""
 
 from __future__ import annotations
 
@@ -25,6 +27,18 @@ class _NoAliasLoader(yaml.SafeLoader):
             line = event.start_mark.line + 1
             raise ConfigError('<yaml>', f'aliases are not allowed (line {line})')
         return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if not isinstance(key, (str, int, float, bool)):
+                continue                      # unhashable keys are refused by the caller
+            if key in seen:
+                line = key_node.start_mark.line + 1
+                raise ConfigError('<yaml>', f'duplicate key {key!r} (line {line})')
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 # YAML 1.1 (PyYAML) reads 5e5 or 1e-3 as strings; resolve them as floats, as YAML 1.2 does.

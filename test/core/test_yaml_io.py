@@ -19,6 +19,8 @@ def test_exponent_floats_are_numbers() -> None:
     ('a: &x [1, 2]\nb: *x\n', 'aliases are not allowed'),
     ('!!python/object/apply:os.system ["true"]', 'invalid YAML'),
     ('a: [1, 2\n', 'invalid YAML at line'),
+    ('kp: [1.0]\nki: [2.0]\nkp: [3.0]\n', "duplicate key 'kp' (line 3)"),
+    ('n:\n  ros__parameters:\n    a: 1\n    b: {c: 1, c: 2}\n', "duplicate key 'c' (line 4)"),
     ('[' * 5000 + ']' * 5000, 'nested too deeply'),
 ])
 def test_hostile_or_broken_yaml_is_refused(text: str, problem: str) -> None:
@@ -38,3 +40,7 @@ def test_huge_and_binary_files_are_refused(tmp_path: Path) -> None:
         load_yaml_file(binary)
     with pytest.raises(ConfigError, match='cannot read'):
         load_yaml_file(tmp_path / 'missing.yaml')
+
+
+def test_equal_values_under_different_keys_are_not_duplicates() -> None:
+    assert load_yaml_text('a: 1\nb: 1\nc: {a: 1}\n') == {'a': 1, 'b': 1, 'c': {'a': 1}}
