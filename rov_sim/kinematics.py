@@ -25,12 +25,11 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numpy as np
 
 from rov_sim.arrays import FloatArray, IntArray
-from rov_sim.dynamics import acceleration
+from rov_sim.dynamics import acceleration, hold_and_integrate
 from rov_sim.jit import jit
-from rov_sim.thrusters import saturate
+from rov_sim.thrusters import hold_and_integrate_lag, saturate
 
 BODY = 'body'
 DECOUPLED = 'decoupled'
@@ -82,76 +81,99 @@ def turned(c: float, s: float, delta: float) -> tuple[float, float]:
 
 
 @jit
-def _stage(v_s: FloatArray, a_s: FloatArray, u: FloatArray, d: FloatArray, m: FloatArray,
-           d_q: FloatArray, d_l: FloatArray, b: FloatArray, lag: FloatArray,
-           k_out: FloatArray, l_out: FloatArray) -> None:
-    """One RK4 stage of every DOF: v' of (4) with the thrust (tau_a with a lag, else u) plus d,
-    and the lag's tau_a' = (u - tau_a) / T_th."""
-    for j in range(v_s.shape[0]):
-        if lag[j] > 0.0:
-            k_out[j] = acceleration(v_s[j], a_s[j] + d[j], m[j], d_q[j], d_l[j], b[j])
-            l_out[j] = (u[j] - a_s[j]) / lag[j]
-        else:
-            k_out[j] = acceleration(v_s[j], u[j] + d[j], m[j], d_q[j], d_l[j], b[j])
-            l_out[j] = 0.0
+def _dof_stage(v_s: float, a_s: float, u: float, d: float, m: float, d_q: float, d_l: float,
+               b: float, lag: float) -> tuple[float, float]:
+    """One RK4 stage of one DOF: v' of (4) with the thrust (the lag's tau_a when lag T_th > 0,
+    else the set value u) plus d, and the lag's tau_a' = (u - tau_a) / T_th."""
+    if lag > 0.0:
+        return acceleration(v_s, a_s + d, m, d_q, d_l, b), (u - a_s) / lag
+    return acceleration(v_s, u + d, m, d_q, d_l, b), 0.0
+
+
+@jit
+def _planar_rk4(x: FloatArray, v: FloatArray, tau_a: FloatArray, u: FloatArray, d: FloatArray,
+                m: FloatArray, d_q: FloatArray, d_l: FloatArray, b: FloatArray,
+                lag: FloatArray, iu: int, iv: int, ir: int, h: float) -> None:
+    """One RK4 step of length h of the coupled DOFs (surge iu, sway iv, yaw ir), in place: the
+    velocity stages of (4) per DOF, the pose stages T(x_w) v at the stage heading. Scalars
+    throughout (this is the body kernel's inner loop)."""
+    pu, pv, psi = x[iu], x[iv], x[ir]
+    su, sv, sr = v[iu], v[iv], v[ir]
+    au, av, ar = tau_a[iu], tau_a[iv], tau_a[ir]
+    k1u, l1u = _dof_stage(su, au, u[iu], d[iu], m[iu], d_q[iu], d_l[iu], b[iu], lag[iu])
+    k1v, l1v = _dof_stage(sv, av, u[iv], d[iv], m[iv], d_q[iv], d_l[iv], b[iv], lag[iv])
+    k1r, l1r = _dof_stage(sr, ar, u[ir], d[ir], m[ir], d_q[ir], d_l[ir], b[ir], lag[ir])
+    c1, s1 = math.cos(psi), math.sin(psi)
+    xd1, yd1 = world_rates(su, sv, c1, s1)
+    u2, v2, r2 = su + 0.5 * h * k1u, sv + 0.5 * h * k1v, sr + 0.5 * h * k1r
+    k2u, l2u = _dof_stage(u2, au + 0.5 * h * l1u, u[iu], d[iu], m[iu], d_q[iu], d_l[iu], b[iu],
+                          lag[iu])
+    k2v, l2v = _dof_stage(v2, av + 0.5 * h * l1v, u[iv], d[iv], m[iv], d_q[iv], d_l[iv], b[iv],
+                          lag[iv])
+    k2r, l2r = _dof_stage(r2, ar + 0.5 * h * l1r, u[ir], d[ir], m[ir], d_q[ir], d_l[ir], b[ir],
+                          lag[ir])
+    c2, s2 = turned(c1, s1, 0.5 * h * sr)
+    xd2, yd2 = world_rates(u2, v2, c2, s2)
+    u3, v3, r3 = su + 0.5 * h * k2u, sv + 0.5 * h * k2v, sr + 0.5 * h * k2r
+    k3u, l3u = _dof_stage(u3, au + 0.5 * h * l2u, u[iu], d[iu], m[iu], d_q[iu], d_l[iu], b[iu],
+                          lag[iu])
+    k3v, l3v = _dof_stage(v3, av + 0.5 * h * l2v, u[iv], d[iv], m[iv], d_q[iv], d_l[iv], b[iv],
+                          lag[iv])
+    k3r, l3r = _dof_stage(r3, ar + 0.5 * h * l2r, u[ir], d[ir], m[ir], d_q[ir], d_l[ir], b[ir],
+                          lag[ir])
+    c3, s3 = turned(c1, s1, 0.5 * h * r2)
+    xd3, yd3 = world_rates(u3, v3, c3, s3)
+    u4, v4, r4 = su + h * k3u, sv + h * k3v, sr + h * k3r
+    k4u, l4u = _dof_stage(u4, au + h * l3u, u[iu], d[iu], m[iu], d_q[iu], d_l[iu], b[iu],
+                          lag[iu])
+    k4v, l4v = _dof_stage(v4, av + h * l3v, u[iv], d[iv], m[iv], d_q[iv], d_l[iv], b[iv],
+                          lag[iv])
+    k4r, l4r = _dof_stage(r4, ar + h * l3r, u[ir], d[ir], m[ir], d_q[ir], d_l[ir], b[ir],
+                          lag[ir])
+    c4, s4 = turned(c1, s1, h * r3)
+    xd4, yd4 = world_rates(u4, v4, c4, s4)
+    sixth = h / 6.0
+    x[iu] = pu + sixth * (xd1 + 2.0 * xd2 + 2.0 * xd3 + xd4)
+    x[iv] = pv + sixth * (yd1 + 2.0 * yd2 + 2.0 * yd3 + yd4)
+    x[ir] = psi + sixth * (sr + 2.0 * r2 + 2.0 * r3 + r4)
+    v[iu] = su + sixth * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
+    v[iv] = sv + sixth * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    v[ir] = sr + sixth * (k1r + 2.0 * k2r + 2.0 * k3r + k4r)
+    tau_a[iu] = au + sixth * (l1u + 2.0 * l2u + 2.0 * l3u + l4u)
+    tau_a[iv] = av + sixth * (l1v + 2.0 * l2v + 2.0 * l3v + l4v)
+    tau_a[ir] = ar + sixth * (l1r + 2.0 * l2r + 2.0 * l3r + l4r)
 
 
 @jit
 def advance_body(x: FloatArray, v: FloatArray, tau_a: FloatArray, u: FloatArray, d: FloatArray,
                  m: FloatArray, d_q: FloatArray, d_l: FloatArray, b: FloatArray,
                  lag: FloatArray, limit: FloatArray, axes: IntArray, period: float,
-                 substeps: int, work: FloatArray) -> None:
+                 substeps: int) -> None:
     """One sample period [s] of the body model, in place on the pose x, velocity v (D,) and the
     applied thrust tau_a (D,, used where lag T_th > 0, kept within +-limit).
 
     u (D,) is the thruster set value and d (D,) a force disturbance, both held; ``axes`` the
-    (surge, sway, yaw) indices of :func:`body_axes`; ``work`` scratch of shape (12, D).
-    ``substeps`` classical RK4 steps of the joint state (pose, velocity, lag): the velocity
-    stages are those of (4) per DOF, the pose stages integrate T(x_w) v at the stage heading.
+    (surge, sway, yaw) indices of :func:`body_axes`. ``substeps`` classical RK4 steps of the
+    joint state: surge, sway and yaw together (:func:`_planar_rk4`), every other DOF on its own
+    with the very functions of the decoupled model (so heave, and every DOF without ``axes``,
+    is bit for bit the decoupled one).
     """
-    n = x.shape[0]
     iu, iv, ir = axes[0], axes[1], axes[2]
-    k1, k2, k3, k4 = work[0], work[1], work[2], work[3]
-    l1, l2, l3, l4 = work[4], work[5], work[6], work[7]
-    v2, v3, v4, a_s = work[8], work[9], work[10], work[11]
+    for j in range(x.shape[0]):
+        if j == iu or j == iv or j == ir:
+            continue
+        if lag[j] > 0.0:
+            x[j], v[j], tau_a[j] = hold_and_integrate_lag(x[j], v[j], tau_a[j], u[j], d[j],
+                                                          m[j], d_q[j], d_l[j], b[j], lag[j],
+                                                          limit[j], period, substeps)
+        else:
+            x[j], v[j] = hold_and_integrate(x[j], v[j], u[j] + d[j], m[j], d_q[j], d_l[j],
+                                            b[j], period, substeps)
+    if iu < 0:
+        return
     h = period / substeps
     for _ in range(substeps):
-        _stage(v, tau_a, u, d, m, d_q, d_l, b, lag, k1, l1)
-        for j in range(n):
-            v2[j] = v[j] + 0.5 * h * k1[j]
-            a_s[j] = tau_a[j] + 0.5 * h * l1[j]
-        _stage(v2, a_s, u, d, m, d_q, d_l, b, lag, k2, l2)
-        for j in range(n):
-            v3[j] = v[j] + 0.5 * h * k2[j]
-            a_s[j] = tau_a[j] + 0.5 * h * l2[j]
-        _stage(v3, a_s, u, d, m, d_q, d_l, b, lag, k3, l3)
-        for j in range(n):
-            v4[j] = v[j] + h * k3[j]
-            a_s[j] = tau_a[j] + h * l3[j]
-        _stage(v4, a_s, u, d, m, d_q, d_l, b, lag, k4, l4)
-        xd1 = yd1 = xd2 = yd2 = xd3 = yd3 = xd4 = yd4 = 0.0
-        if iu >= 0:
-            c, s = math.cos(x[ir]), math.sin(x[ir])
-            xd1, yd1 = world_rates(v[iu], v[iv], c, s)
-            c2, s2 = turned(c, s, 0.5 * h * v[ir])
-            xd2, yd2 = world_rates(v2[iu], v2[iv], c2, s2)
-            c3, s3 = turned(c, s, 0.5 * h * v2[ir])
-            xd3, yd3 = world_rates(v3[iu], v3[iv], c3, s3)
-            c4, s4 = turned(c, s, h * v3[ir])
-            xd4, yd4 = world_rates(v4[iu], v4[iv], c4, s4)
-        for j in range(n):
-            if j == iu:
-                x[j] = x[j] + (h / 6.0) * (xd1 + 2.0 * xd2 + 2.0 * xd3 + xd4)
-            elif j == iv:
-                x[j] = x[j] + (h / 6.0) * (yd1 + 2.0 * yd2 + 2.0 * yd3 + yd4)
-            else:
-                x[j] = x[j] + (h / 6.0) * (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j])
-            v[j] = v[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        _planar_rk4(x, v, tau_a, u, d, m, d_q, d_l, b, lag, iu, iv, ir, h)
+        for j in (iu, iv, ir):
             if lag[j] > 0.0:
-                tau_a[j] = saturate(
-                    tau_a[j] + (h / 6.0) * (l1[j] + 2.0 * l2[j] + 2.0 * l3[j] + l4[j]), limit[j])
-
-
-def body_work(n_dofs: int) -> np.ndarray:
-    """The scratch array :func:`advance_body` needs for ``n_dofs`` DOFs."""
-    return np.zeros((12, n_dofs))
+                tau_a[j] = saturate(tau_a[j], limit[j])

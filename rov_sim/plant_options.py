@@ -53,7 +53,7 @@ from rov_sim.disturbance import DisturbanceConfig, gauss_markov_step
 from rov_sim.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, MAX_DELAY, normal_pair,
                              stream_key)
 from rov_sim.dynamics import hold_and_integrate
-from rov_sim.kinematics import advance_body, body_work
+from rov_sim.kinematics import advance_body
 from rov_sim.jit import jit
 from rov_sim.thrusters import (actuate_batch, check_lag_and_band, hold_and_integrate_lag,
                                limits_from_list, ThrusterConfig)
@@ -242,7 +242,6 @@ class PlantOptionState:
         self._g = np.zeros(n)
         self._g_k = -1                         # the step g belongs to (-1: draw afresh)
         self._readings: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=1)
-        self._work = body_work(n)
         self.options = options
         self.configure(options, period)
         self.warm_up()
@@ -321,7 +320,7 @@ class PlantOptionState:
             x_next, v_next = x[0].copy(), v[0].copy()
             d_held = np.where(self._disturbed, d, 0.0)
             advance_body(x_next, v_next, self.tau_a, u[0], d_held, m[0], d_q[0], d_l[0], b[0],
-                         self._lag, self._thrust_limit, axes, period, substeps, self._work)
+                         self._lag, self._thrust_limit, axes, period, substeps)
             self._advance_current(k)
             return x_next[None], v_next[None]
         x_next, v_next = advance_options_batch(

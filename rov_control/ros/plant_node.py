@@ -68,7 +68,7 @@ from rov_control.ros.params import declare, nested, run_node, Spec, Validated
 from rov_control.ros.qos import LOOP_DEPTH
 from rov_sim import plant_options
 from rov_sim.dynamics import advance_batch
-from rov_sim.kinematics import advance_body, BODY, body_axes, body_work, KINEMATICS
+from rov_sim.kinematics import advance_body, BODY, body_axes, KINEMATICS
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
 from rov_sim.validation import as_float, as_int, ConfigError, float_list
 
@@ -206,13 +206,14 @@ class PlantNode(Node):
         n = len(names)
         self._axes = np.array(cfg.axes, dtype=np.int64)
         self._body = self._axes[0] >= 0
-        self._work = body_work(n)
+        # the paper's plant in body kinematics: no lag (so tau_a stays 0), no current
         self._no_lag, self._no_limit = np.zeros(n), np.full(n, np.inf)
+        self._no_tau_a, self._no_current = np.zeros(n), np.zeros(n)
         if process.stop_requested() is None:     # load the compiled kernel before the first step
             if self._body:
                 advance_body(self._x[0].copy(), self._v[0].copy(), np.zeros(n), np.zeros(n),
                              np.zeros(n), self._m[0], self._dq[0], self._dl[0], self._b[0],
-                             self._no_lag, self._no_limit, self._axes, 0.01, 1, self._work)
+                             self._no_lag, self._no_limit, self._axes, 0.01, 1)
             else:
                 advance_batch(self._x, self._v, self._tau, self._m, self._dq, self._dl,
                               self._b, 0.01, 1)
@@ -297,10 +298,10 @@ class PlantNode(Node):
                 self._k, self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b,
                 self._period_ns / conv.NS_PER_S, self._substeps, self._axes)
         elif self._body:                    # in place: the pose rotates with the heading
-            advance_body(self._x[0], self._v[0], self._no_lag, self._tau[0], self._no_lag,
+            advance_body(self._x[0], self._v[0], self._no_tau_a, self._tau[0], self._no_current,
                          self._m[0], self._dq[0], self._dl[0], self._b[0], self._no_lag,
                          self._no_limit, self._axes, self._period_ns / conv.NS_PER_S,
-                         self._substeps, self._work)
+                         self._substeps)
         else:
             self._x, self._v = advance_batch(self._x, self._v, self._tau, self._m, self._dq,
                                              self._dl, self._b, self._period_ns / conv.NS_PER_S,

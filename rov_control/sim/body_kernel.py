@@ -124,7 +124,6 @@ def simulate_body_kernel(controller: Controller, plant: Plant, reference: Refere
         integral = np.zeros(n_d)
         v_hat = np.zeros(n_d)
         x_prev = np.zeros(n_d)
-        work = np.zeros((12, n_d))
         acc = np.zeros((n_d, 17))
         guarded = np.zeros(n_d, dtype=np.bool_)
         keys = np.zeros((n_d, 4), dtype=np.int64)
@@ -216,7 +215,7 @@ def simulate_body_kernel(controller: Controller, plant: Plant, reference: Refere
                 d[j] = current[i, j] + g[j] if disturbed else 0.0
             # 4. the vehicle over [t_k, t_k + T)
             advance_body(x, v, tau_a, u, d, mass[i], d_q[i], d_l[i], buoyancy[i], lag[i],
-                         limit[i], plant_axes[i], period, substeps, work)
+                         limit[i], plant_axes[i], period, substeps)
             for j in range(n_d):
                 if gm_sigma[i, j] > 0.0:
                     g[j] = gauss_markov_step(g[j], gm_decay[i, j], gm_sigma[i, j],

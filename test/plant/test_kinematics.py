@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rov_sim.kinematics import advance_body, body_axes, body_work, NO_AXES
+from rov_sim.kinematics import advance_body, body_axes, NO_AXES
 from rov_sim.params import DOF_NAMES
 
 AXES = np.array(body_axes('body', DOF_NAMES))
@@ -18,10 +18,9 @@ def coast(x: np.ndarray, v: np.ndarray, seconds: float, *, tau: np.ndarray = ZER
           d_q: np.ndarray = ZERO, axes: np.ndarray = AXES, period: float = 0.01) -> None:
     """Integrate in place for ``seconds`` with thrust tau held; drag-free unless d_q given."""
     mass, d_l = np.full(4, 100.0), np.zeros(4)
-    work = body_work(4)
     for _ in range(int(round(seconds / period))):
         advance_body(x, v, np.zeros(4), tau, ZERO, mass, d_q, d_l, ZERO, ZERO,
-                     np.full(4, np.inf), axes, period, 4, work)
+                     np.full(4, np.inf), axes, period, 4)
 
 
 @pytest.mark.parametrize('heading', [0.0, 0.7, -2.5, math.pi])
