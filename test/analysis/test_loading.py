@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from rov_control.analysis.evaluation import EvaluationError, evaluate_run, load_run, TopicNames
-from rov_control.analysis.evaluation.loading import wrap_angle
+from rov_control.analysis.evaluation.loading import (controller_node_parameters,
+                                                     kinematics_from_metadata,
+                                                     laws_from_metadata, wrap_angle)
 from rov_control.sim.simulator import SimulationResult
 
 from offline_bags import LAWS, write_reference_bag
@@ -122,3 +124,20 @@ def test_the_error_frame_of_a_bag() -> None:
     assert kinematics_from_metadata(stored(
         'kinematics: body\ncontroller: {kinematics: decoupled}\n')) == 'decoupled'
     assert kinematics_from_metadata(stored('kinematics: sideways\n')) == 'body'
+
+
+def test_the_law_and_frame_of_a_rov_run_bag_come_from_the_stored_controller_parameters() -> None:
+    """`rov run --record` stores the nodes' parameters, not a scenario: the evaluation reads the
+    controller's law (per DOF) and kinematics from them."""
+    stored = {'/rov1/controller': '/rov1/controller: {"ros__parameters": {"law": "anl", '
+                                  '"law_per_dof": ["", "pid", "", ""], "kinematics": '
+                                  '"decoupled"}}',
+              '/rov1/plant': '/rov1/plant: {"ros__parameters": {"kinematics": "body"}}'}
+    metadata = {'parameters': stored}
+    assert controller_node_parameters(metadata)['law'] == 'anl'
+    assert laws_from_metadata(metadata, 4, 'bag') == ('anl', 'pid', 'anl', 'anl')
+    assert kinematics_from_metadata(metadata) == 'decoupled'
+    two = {'parameters': {**stored, '/rov2/controller': stored['/rov1/controller']}}
+    assert controller_node_parameters(two) is None             # which one? neither
+    assert laws_from_metadata(two, 4, 'pd') == ('pd',) * 4      # falls back to the bag's name
+    assert kinematics_from_metadata({}) == 'body'               # REP-105 odometry by default

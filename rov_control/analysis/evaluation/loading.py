@@ -158,9 +158,27 @@ def _scenario_document(metadata: Mapping[str, Mapping[str, str]]) -> Any:
         return None
 
 
+def controller_node_parameters(metadata: Mapping[str, Mapping[str, str]]
+                               ) -> Mapping[str, Any] | None:
+    """The ``ros__parameters`` of the one controller node whose parameters the recorder stored
+    (``parameters`` record, key ``/controller`` or ``/NS/controller``); None if none or several."""
+    stored = metadata.get('parameters') or {}
+    keys = [k for k in stored if k.rstrip('/').rsplit('/', 1)[-1] == 'controller']
+    if len(keys) != 1:
+        return None
+    try:
+        doc = yaml.safe_load(stored[keys[0]])
+    except yaml.YAMLError:
+        return None
+    node = next(iter(doc.values()), None) if isinstance(doc, Mapping) and len(doc) == 1 else None
+    params = node.get('ros__parameters') if isinstance(node, Mapping) else None
+    return params if isinstance(params, Mapping) else None
+
+
 def laws_from_metadata(metadata: Mapping[str, Mapping[str, str]], n: int,
                        label: str) -> tuple[str, ...]:
-    """Law key per DOF: ``rov_control.core.laws``, the stored scenario, or the bag's name."""
+    """Law key per DOF: ``rov_control.core.laws``, the stored scenario, the stored parameters
+    of the controller node (``rov run --record``), or the bag's name."""
     text = (metadata.get('rov_control') or {}).get('laws', '')
     keys = [k.strip().lower() for k in text.split(',') if k.strip()]
     if len(keys) == n and all(k in LAW_KEYS for k in keys):
@@ -169,6 +187,8 @@ def laws_from_metadata(metadata: Mapping[str, Mapping[str, str]], n: int,
         return (keys[0],) * n
     scenario = _scenario_document(metadata)
     controller = scenario.get('controller') if isinstance(scenario, Mapping) else None
+    if not isinstance(controller, Mapping):
+        controller = controller_node_parameters(metadata)
     if isinstance(controller, Mapping):
         law = str(controller.get('law', '')).lower()
         per_dof = controller.get('law_per_dof')
@@ -224,10 +244,13 @@ def kinematics_from_metadata(metadata: Mapping[str, Mapping[str, str]]) -> str:
     the stored scenario's ``controller.kinematics``, else its ``kinematics``, else
     ``rov_control.kinematics``; body (the default of scenarios and nodes) when none is stored."""
     scenario = _scenario_document(metadata)
+    node = controller_node_parameters(metadata)
     if isinstance(scenario, Mapping):
         controller = scenario.get('controller')
         chosen = controller.get('kinematics') if isinstance(controller, Mapping) else None
         kinematics = chosen or scenario.get('kinematics', BODY)
+    elif node is not None and 'kinematics' in node:
+        kinematics = node['kinematics']
     else:
         kinematics = (metadata.get('rov_control') or {}).get('kinematics', BODY)
     return str(kinematics) if kinematics in KINEMATICS else BODY
