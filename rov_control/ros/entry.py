@@ -37,3 +37,7 @@ def recorder() -> NoReturn:
 
 def replay() -> NoReturn:
     _main('rov_control.ros.replay_node')
+
+
+def view() -> NoReturn:
+    _main('rov_control.ros.view_node')

@@ -1,0 +1,291 @@
+"""``view``: serve the running graph's topics live on the Foxglove WebSocket protocol.
+
+The server is the ``foxglove-sdk`` package's (Rust, ``foxglove.start_server``); this node only
+feeds it. Every ``discovery_period`` it lists the graph's topics (those of ``topics``, or, when
+that is empty, every topic in the node's namespace and every root topic such as ``/clock``)
+and advertises each as a channel: schema encoding ``ros2msg`` with the definition text
+rosbag2 stores (:func:`rov_control.codec.msgdefs.msgdef`), message encoding ``cdr``.
+``topic_types`` (``NAME=pkg/msg/Type``) are advertised at start, before any publisher exists,
+so a client can subscribe before the run starts. Topics that appear later (the kinematics
+work's ``path`` and ``reference/path``) are advertised when they appear.
+
+A ROS subscription exists only while some client is subscribed to its channel (and always
+for the ``subscribe`` topics, which ``rov run --view`` counts before the lockstep plant
+starts): raw CDR bytes (``raw=True``), passed to the SDK as they are, never re-encoded; best
+effort, except for a latched (transient-local) topic such as ``reference``. ``/clock`` sets
+the log time of every message and the server time (``Time`` capability), so a lockstep run or
+a replay plays in simulated time.
+
+The callbacks never wait on a socket: ``Channel.log`` hands the bytes to the SDK, which
+queues them per client (``backlog`` messages, the oldest dropped when full) and writes them
+from its own threads, so a slow or stalled client loses messages and never slows the graph.
+What the SDK reports (a client connected or gone, an invalid message, a subscription to an
+unknown channel) goes to this node's log. The server binds to ``host`` (default
+``127.0.0.1``: this machine only) and ``port`` (default 8765; 0 picks a free one; the port
+is logged as ``serving ws://HOST:PORT``).
+"""
+
+from __future__ import annotations
+
+if __name__ == '__main__':      # first, before rclpy: SIGINT/SIGTERM request a clean stop
+    from rov_control.ros import process
+    process.install()
+
+import logging
+import struct
+import sys
+import threading
+import time
+from typing import Any, Callable, Sequence
+
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from rov_control.codec.errors import MsgdefError
+from rov_control.codec.msgdefs import msgdef
+from rov_control.ros import process
+from rov_control.ros import recording as rec
+from rov_control.ros.messages import message_class
+from rov_control.ros.params import declare, run_node, Spec
+from rov_control.ros.qos import offered
+from rov_sim.validation import ConfigError
+
+CLOCK = '/clock'
+TIME_PERIOD_NS = 20_000_000     # server time broadcast at most every 20 ms (wall)
+SYNC_PERIOD = 0.05              # [s] between applying client (un)subscriptions
+BEST_EFFORT_DEPTH = 100
+
+
+def parameter_specs() -> list[Spec]:
+    return [
+        Spec('host', '127.0.0.1', 'address to bind (0.0.0.0: every interface)',
+             read_only=True),
+        Spec('port', 8765, 'TCP port (0: any free one)', minimum=0, maximum=65535,
+             read_only=True),
+        Spec('topics', [], 'topics to serve (empty: the namespace\'s and the root ones)',
+             read_only=True, element=str),
+        Spec('topic_types', [], 'NAME=pkg/msg/Type advertised before a publisher exists',
+             read_only=True, element=str),
+        Spec('subscribe', [], 'topics subscribed even without a client (rov run counts them)',
+             read_only=True, element=str),
+        Spec('discovery_period', 0.5, 'graph discovery period [s]', minimum=0.05,
+             maximum=60.0, read_only=True),
+        Spec('backlog', 1024, 'messages queued per client before the oldest is dropped',
+             minimum=1, maximum=1_000_000, read_only=True),
+    ]
+
+
+def served(topic: str, namespace: str, wanted: set[str]) -> bool:
+    """Whether ``topic`` is served: in ``wanted`` if given, else in ``namespace`` (the root
+    namespace: every topic) or at the root (``/clock``, ``/diagnostics``)."""
+    if wanted:
+        return topic in wanted
+    ns = namespace.rstrip('/')
+    return not ns or topic.count('/') == 1 or topic.startswith(ns + '/')
+
+
+def clock_ns(data: bytes) -> int | None:
+    """The time of a CDR ``rosgraph_msgs/msg/Clock`` [ns] (None if it is too short)."""
+    if len(data) < 12:
+        return None
+    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class _ToRosLog(logging.Handler):
+    """The SDK's log records (Python logging, ``foxglove.*``) in the node's log."""
+
+    def __init__(self, node: Node) -> None:
+        super().__init__(logging.INFO)
+        self._logger = node.get_logger()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = f'foxglove: {record.getMessage()}'
+        if record.levelno >= logging.ERROR:
+            self._logger.error(text)
+        elif record.levelno >= logging.WARNING:
+            self._logger.warn(text)
+        else:
+            self._logger.info(text)
+
+
+class _Listener:
+    """Client (un)subscriptions, from the SDK's threads: counted here, applied by the node."""
+
+    def __init__(self, changed: Callable[[], None]) -> None:
+        self.lock = threading.Lock()
+        self.wanted: dict[str, int] = {}
+        self._changed = changed
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        with self.lock:
+            self.wanted[channel.topic] = self.wanted.get(channel.topic, 0) + 1
+        self._changed()
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        with self.lock:
+            self.wanted[channel.topic] = max(0, self.wanted.get(channel.topic, 0) - 1)
+        self._changed()
+
+
+class ViewNode(Node):
+    """The Foxglove WebSocket server of the graph; ``port`` is the one it listens on."""
+
+    def __init__(self, *, context: Context | None = None, node_name: str = 'view',
+                 **kwargs: Any) -> None:
+        super().__init__(node_name, context=context, **kwargs)
+        import foxglove
+        from foxglove.websocket import Capability
+
+        values = declare(self, parameter_specs())
+        ns = self.get_namespace()
+        try:
+            self._wanted = {rec.resolve_name(t, ns) for t in values['topics'] or ()}
+            self._early = {rec.resolve_name(t, ns): m for t, m in rec.parse_topic_types(
+                values['topic_types'] or ()).items()}
+            self._always = {rec.resolve_name(t, ns) for t in values['subscribe'] or ()}
+        except rec.RecordingError as error:
+            raise ConfigError('view', str(error)) from None
+        self.done = False
+        self.exit_status = 0
+        self.forwarded = 0
+        self._log_handler = _ToRosLog(self)
+        logging.getLogger('foxglove').addHandler(self._log_handler)
+        logging.getLogger('foxglove').setLevel(logging.INFO)
+        logging.getLogger('foxglove').propagate = False
+        self._dirty = True
+        self._listener = _Listener(self._mark)
+        self._fox = foxglove.Context()
+        self._channels: dict[str, Any] = {}
+        self._types: dict[str, str] = {}
+        self._subs: dict[str, Any] = {}
+        self._time_ns: int | None = None       # latest /clock
+        self._time_sent = 0
+        self._channel_class = foxglove.Channel
+        self._schema_class = foxglove.Schema
+        self.server = foxglove.start_server(
+            name=f'rov_control view {self.get_fully_qualified_name()}', host=values['host'],
+            port=values['port'], capabilities=[Capability.Time], supported_encodings=['cdr'],
+            server_listener=self._listener, context=self._fox,
+            message_backlog_size=values['backlog'])
+        self.port = self.server.port
+        for topic, msgtype in sorted(self._early.items()):
+            self._advertise(topic, msgtype)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(values['discovery_period'], self._discover, clock=steady)
+        self.create_timer(SYNC_PERIOD, self._sync, clock=steady)
+        self._discover()
+        self.get_logger().info(f'serving ws://{values["host"]}:{self.port} '
+                               f'(Foxglove WebSocket, namespace {ns})')
+
+    def _mark(self) -> None:
+        self._dirty = True
+
+    # -- channels ---------------------------------------------------------------------------
+
+    def _advertise(self, topic: str, msgtype: str) -> None:
+        try:
+            message_class(msgtype)
+            text = msgdef(msgtype)
+        except (ImportError, AttributeError, ValueError, MsgdefError) as error:
+            self.get_logger().warn(f'{topic}: type {msgtype} cannot be served: {error}')
+            self._channels[topic] = None
+            return
+        schema = self._schema_class(name=msgtype, encoding='ros2msg', data=text.encode())
+        self._channels[topic] = self._channel_class(topic, schema=schema,
+                                                    message_encoding='cdr', context=self._fox)
+        self._types[topic] = msgtype
+        self._dirty = True
+        self.get_logger().info(f'advertised {topic} [{msgtype}]')
+
+    def _discover(self) -> None:
+        if self.done:
+            return
+        ns = self.get_namespace()
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._channels or not served(topic, ns, self._wanted):
+                continue
+            if len(types) != 1:
+                self.get_logger().warn(f'{topic} has {len(types)} types {list(types)}: not '
+                                       'served', throttle_duration_sec=30.0)
+                continue
+            self._advertise(topic, types[0])
+        self._sync()
+
+    # -- subscriptions ----------------------------------------------------------------------
+
+    def _sync(self) -> None:
+        """Create or destroy ROS subscriptions to match the clients' (in this thread)."""
+        if not self._dirty or self.done:
+            return
+        self._dirty = False
+        with self._listener.lock:
+            clients = {t for t, n in self._listener.wanted.items() if n > 0}
+        need = (clients | self._always) & {t for t, c in self._channels.items() if c}
+        if clients and CLOCK in self._channels and self._channels[CLOCK]:
+            need.add(CLOCK)                    # the server time follows /clock while watched
+        for topic in sorted(set(self._subs) - need):
+            self.destroy_subscription(self._subs.pop(topic))
+            self.get_logger().info(f'unsubscribed {topic}')
+        for topic in sorted(need - set(self._subs)):
+            self._subscribe(topic)
+
+    def _subscribe(self, topic: str) -> None:
+        pubs = offered(self.get_publishers_info_by_topic(topic))
+        latched = bool(pubs) and all(t for _, t in pubs) or (
+            not pubs and topic.endswith('/reference'))
+        qos = (QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL) if latched else
+               QoSProfile(depth=BEST_EFFORT_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._subs[topic] = self.create_subscription(
+            message_class(self._types[topic]), topic, self._callback(topic), qos, raw=True)
+        self.get_logger().info(f'subscribed {topic} ({"latched" if latched else "best effort"})')
+
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        log = self._channels[topic].log
+        if topic != CLOCK:
+            def forward(data: bytes) -> None:
+                log(data, log_time=self._time_ns or time.time_ns())
+                self.forwarded += 1
+            return forward
+
+        def on_clock(data: bytes) -> None:
+            now = clock_ns(data)
+            if now is None:
+                return
+            self._time_ns = now
+            log(data, log_time=now)
+            self.forwarded += 1
+            wall = time.monotonic_ns()
+            if wall - self._time_sent >= TIME_PERIOD_NS:
+                self._time_sent = wall
+                self.server.broadcast_time(now)
+        return on_clock
+
+    def destroy_node(self) -> None:
+        self.done = True
+        try:
+            self.server.stop()
+        finally:
+            logging.getLogger('foxglove').removeHandler(self._log_handler)
+            super().destroy_node()
+
+
+def failed(error: Exception) -> int | None:
+    """The server could not start (the port is taken, the host is not this machine's): 1."""
+    if isinstance(error, RuntimeError) and 'Foxglove' in str(error):
+        print(f'view: cannot serve: {" ".join(str(error).split())}', file=sys.stderr)
+        return 1
+    return None
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """The ``view`` executable: 0 on SIGINT/SIGTERM, 1 if it cannot serve, 2 on a bad
+    parameter."""
+    return run_node('view', lambda context: ViewNode(context=context), args, failed=failed)
+
+
+if __name__ == '__main__':
+    process.end(main())
