@@ -19,7 +19,8 @@ from typing import Sequence
 
 from rov_control.cli.errors import CliError
 
-SUBCOMMANDS = ('simulate', 'run', 'bag', 'replay', 'evaluate', 'identify', 'study', 'robustness')
+SUBCOMMANDS = ('simulate', 'run', 'view', 'bag', 'replay', 'evaluate', 'identify', 'study',
+               'robustness')
 USER_ERRORS: dict[str, tuple[str, ...]] = {
     'rov_sim.validation': ('ConfigError',),
     'rov_control.codec.errors': ('CodecError',),

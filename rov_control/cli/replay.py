@@ -1,10 +1,24 @@
 """``rov replay BAG_DIR``: publish a bag's topics again with their recorded timing (the
-``replay`` node, see :mod:`rov_control.ros.replay_node`)."""
+``replay`` node, see :mod:`rov_control.ros.replay_node`).
+
+``--view``: the ``view`` node (``rov view``) runs beside it as a child process, started first
+(the replay waits until its port answers), so the bag's topics, with its recorded ``/clock`` as
+the time, are served live to Foxglove; it is stopped when the replay ends (``--loop`` keeps
+it going).
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+import socket
+import sys
+import time
+from typing import Any
+
+from rov_control.cli import view
+
+VIEW_TIMEOUT = 30.0   # [s] for the view node to serve
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help='first wait until every topic has N subscribers')
     p.add_argument('--delay', type=float, default=0.0, help='wait this long first [s]')
     p.add_argument('--node-name', default='replay')
+    p.add_argument('--view', action='store_true',
+                   help='also serve the replayed topics live to Foxglove (rov view)')
+    view.add_arguments(p, prefix='view-')
     p.set_defaults(func=run)
 
 
@@ -65,6 +82,43 @@ def run(args: argparse.Namespace) -> int:
     with BagReader(args.bag) as reader:
         options.plan(reader.topics)         # topic names resolved in the bag, before ROS too
     from rov_control.ros import process
-    from rov_control.ros.replay_node import main as replay_main
     process.install()       # SIGINT/SIGTERM request a stop for the rest of the process
-    return replay_main(['rov'] + node_arguments(args))
+    graph = _start_view(args) if args.view else None
+    try:
+        from rov_control.ros.replay_node import main as replay_main
+        return replay_main(['rov'] + node_arguments(args))
+    finally:
+        if graph is not None:
+            graph.shutdown()
+
+
+def _start_view(args: argparse.Namespace) -> Any:
+    """The view node as a child process, once its port answers (or it has exited)."""
+    from rov_control.cli.errors import CliError
+    from rov_control.ros import bringup
+
+    graph = bringup.NodeGraph(env=bringup.ros_environment())
+    params = view.view_parameters(args.view_host, args.view_port)
+    child = graph.start('view', [sys.executable, '-m', 'rov_control.ros.view_node']
+                        + view.node_arguments('', params))
+    deadline = time.monotonic() + VIEW_TIMEOUT
+    while args.view_port and time.monotonic() < deadline:
+        if child.returncode() is not None:
+            graph.shutdown()
+            raise CliError(f'--view: the view node exited with status {child.returncode()}')
+        if _listening(args.view_host, args.view_port):
+            break
+        time.sleep(0.1)
+    return graph
+
+
+def _listening(host: str, port: int) -> bool:
+    """Whether something listens on (host, port): a bind with SO_REUSEADDR fails only then
+    (a connection would be a client the server logs as a failed handshake)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError:
+            return True
+    return False

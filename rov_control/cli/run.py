@@ -10,6 +10,11 @@ Start-up is ordered and bounded: reference, controller and recorder first; the p
 drives the run, only once a watcher in this process sees the controller's and the recorder's
 subscriptions and publishers (``--discovery-timeout``; the error names what did not appear).
 
+``--view`` also starts the ``view`` node (``rov view``: the graph on the Foxglove WebSocket
+protocol, ``--view-port``, ``--view-host``) with the first group; in lockstep it subscribes to
+odom and /clock at once and the plant's first step waits for it too, so a client connected
+before the start sees the run from t = 0.
+
 ``--record`` in lockstep with ``--duration``: the recorder logs in simulated time (so the bag's
 span is the simulated one), the plant publishes step 0 only once the recorder is matched, and
 the recorder is told the run's step count (``stop_after``): it closes the bag by itself when it
@@ -32,6 +37,7 @@ from typing import Any, Mapping
 
 from rov_control.ros import bringup
 from rov_control.ros import recording
+from rov_control.cli import view
 from rov_control.cli.errors import CliError
 from rov_control.ros.graph_watch import DiscoveryTimeout
 from rov_control.core.paths import config_file
@@ -54,6 +60,9 @@ def register(subparsers: Any) -> None:
                         help='also start the recorder (into BAG_DIR, default: a dated name)')
     parser.add_argument('--recorder-params', type=Path, default=None)
     parser.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID to use')
+    parser.add_argument('--view', action='store_true',
+                        help='also serve the graph live to Foxglove (the view node, rov view)')
+    view.add_arguments(parser, prefix='view-')
     parser.add_argument('--discovery-timeout', type=float, default=DISCOVERY_TIMEOUT,
                         metavar='S', help='longest wait for the nodes to discover each other '
                         f'before the plant starts [s] (default {DISCOVERY_TIMEOUT:g})')
@@ -156,6 +165,16 @@ def run(args: argparse.Namespace) -> int:
                                                            '/controller/estimates'))]
                 if exact:
                     overrides['recorder']['stop_after'] = [f'{t}={n}' for t in exact]
+    if args.view:
+        if not 0 <= args.view_port <= 65535:
+            raise CliError('--view-port must be in 0..65535')
+        modules['view'] = 'rov_control.ros.view_node'
+        overrides['view'] = view.view_parameters(args.view_host, args.view_port,
+                                                 lockstep=mode == 'lockstep')
+        if mode == 'lockstep':      # the viewer's odom and /clock subscriptions, counted
+            for key, alone in (('lockstep_wait_odom', 1), ('lockstep_wait_clock', 0)):
+                wait = plant_params.get(key, alone)
+                plant_params[key] = (wait if isinstance(wait, int) else alone) + 1
     from rov_control.ros.param_files import check_parameter_file
     for name in ('plant', 'controller', 'reference'):   # one line and status 2, not a dead node
         check_parameter_file(name, files[name], overrides[name])
@@ -165,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     status = 0
     watch = None
     try:
-        for name in ('reference', 'controller', 'recorder'):
+        for name in ('reference', 'controller', 'recorder', 'view'):
             if name in modules:
                 _start(graph, name, modules[name], ns, files.get(name), overrides[name])
         watch = _watch(env, ns)
@@ -174,6 +193,9 @@ def run(args: argparse.Namespace) -> int:
         subs = {'odom': 1, 'reference': 1}
         for topic in early if 'recorder' in modules else ():
             subs[topic] = subs.get(topic, 0) + 1
+        if 'view' in modules and mode == 'lockstep':
+            for topic in view.LOCKSTEP_SUBSCRIBE:
+                subs[topic] = subs.get(topic, 0) + 1
         watch.wait_for(pubs, subs, args.discovery_timeout, alive=lambda: _alive(graph))
         _start(graph, 'plant', modules['plant'], ns, files['plant'], overrides['plant'])
         plant = next(c for c in graph.children if c.name == 'plant')

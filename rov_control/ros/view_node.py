@@ -38,6 +38,8 @@ import threading
 import time
 from typing import Any, Callable, Sequence
 
+import foxglove
+from foxglove.websocket import Capability, ServerListener
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
@@ -111,7 +113,7 @@ class _ToRosLog(logging.Handler):
             self._logger.info(text)
 
 
-class _Listener:
+class _Listener(ServerListener):
     """Client (un)subscriptions, from the SDK's threads: counted here, applied by the node."""
 
     def __init__(self, changed: Callable[[], None]) -> None:
@@ -136,9 +138,6 @@ class ViewNode(Node):
     def __init__(self, *, context: Context | None = None, node_name: str = 'view',
                  **kwargs: Any) -> None:
         super().__init__(node_name, context=context, **kwargs)
-        import foxglove
-        from foxglove.websocket import Capability
-
         values = declare(self, parameter_specs())
         ns = self.get_namespace()
         try:
@@ -163,16 +162,18 @@ class ViewNode(Node):
         self._subs: dict[str, Any] = {}
         self._time_ns: int | None = None       # latest /clock
         self._time_sent = 0
-        self._channel_class = foxglove.Channel
-        self._schema_class = foxglove.Schema
+        # channels known in advance exist before the server: a client connecting gets them
+        # with the first advertisement (foxglove-sdk 0.30.3 advertises a channel added later
+        # to a connected client a moment before it accepts subscriptions to it: a client that
+        # subscribes at once is told "Unknown channel ID")
+        for topic, msgtype in sorted(self._early.items()):
+            self._advertise(topic, msgtype)
         self.server = foxglove.start_server(
             name=f'rov_control view {self.get_fully_qualified_name()}', host=values['host'],
             port=values['port'], capabilities=[Capability.Time], supported_encodings=['cdr'],
             server_listener=self._listener, context=self._fox,
             message_backlog_size=values['backlog'])
         self.port = self.server.port
-        for topic, msgtype in sorted(self._early.items()):
-            self._advertise(topic, msgtype)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(values['discovery_period'], self._discover, clock=steady)
         self.create_timer(SYNC_PERIOD, self._sync, clock=steady)
@@ -193,9 +194,9 @@ class ViewNode(Node):
             self.get_logger().warn(f'{topic}: type {msgtype} cannot be served: {error}')
             self._channels[topic] = None
             return
-        schema = self._schema_class(name=msgtype, encoding='ros2msg', data=text.encode())
-        self._channels[topic] = self._channel_class(topic, schema=schema,
-                                                    message_encoding='cdr', context=self._fox)
+        schema = foxglove.Schema(name=msgtype, encoding='ros2msg', data=text.encode())
+        self._channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding='cdr',
+                                                 context=self._fox)
         self._types[topic] = msgtype
         self._dirty = True
         self.get_logger().info(f'advertised {topic} [{msgtype}]')
