@@ -9,8 +9,11 @@ lockstep the controller waits for the reference (``wait_for_reference``), so the
 it. With ``record:=true`` the recorder takes ``config/recorder.yaml`` (its topic types, so it
 subscribes before the publishers exist); in lockstep it logs in simulated time and the plant
 publishes step 0 only once the recorder's subscription to odom and /clock is matched, so the bag
-starts at t = 0 whatever order the processes come up in. Without a ROS install, ``rov run``
-starts the same graph.
+starts at t = 0 whatever order the processes come up in. ``view:=true`` also starts the ``view``
+node (the graph on the Foxglove WebSocket protocol, ``view_port`` default 8765, ``view_host``
+default 127.0.0.1: this machine only); in lockstep it subscribes to odom and /clock at once and
+the plant's first step waits for it too. Without a ROS install, ``rov run`` starts the same
+graph (``rov run --view``).
 """
 
 from __future__ import annotations
@@ -23,6 +26,15 @@ from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+# the view node's channels known in advance (as rov_control.cli.view.TOPIC_TYPES)
+TOPIC_TYPES = ('odom=nav_msgs/msg/Odometry', 'cmd_wrench=geometry_msgs/msg/WrenchStamped',
+               'reference=trajectory_msgs/msg/MultiDOFJointTrajectory',
+               'controller/error=sensor_msgs/msg/JointState',
+               'controller/estimates=std_msgs/msg/Float64MultiArray',
+               '/clock=rosgraph_msgs/msg/Clock', 'path=nav_msgs/msg/Path',
+               'reference/path=nav_msgs/msg/Path')
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -32,10 +44,15 @@ def generate_launch_description() -> LaunchDescription:
     lockstep = PythonExpression(["'", mode, "' == 'lockstep'"])
     record = LaunchConfiguration('record')
     recording = PythonExpression(["'", record, "'.lower() in ('true', '1', 'yes')"])
+    viewing = PythonExpression(["'", LaunchConfiguration('view'),
+                                "'.lower() in ('true', '1', 'yes')"])
     # lockstep: step 0 waits for the controller, and for the recorder when there is one
-    odom_subscribers = PythonExpression(["2 if ", recording, " else 1"])
+    # (and for the viewer's subscription in lockstep)
+    odom_subscribers = PythonExpression(["(2 if ", recording, " else 1) + (1 if ", viewing,
+                                         " and ", lockstep, " else 0)"])
     # the recorder's recording subscription and its use_sim_time clock subscription
-    clock_subscribers = PythonExpression(["2 if ", recording, " else 0"])
+    clock_subscribers = PythonExpression(["(2 if ", recording, " else 0) + (1 if ", viewing,
+                                          " and ", lockstep, " else 0)"])
     arguments = [
         DeclareLaunchArgument('namespace', default_value='', description='vehicle namespace'),
         DeclareLaunchArgument('mode', default_value='realtime',
@@ -47,6 +64,11 @@ def generate_launch_description() -> LaunchDescription:
                               default_value=os.path.join(config, 'reference.yaml')),
         DeclareLaunchArgument('record', default_value='false', description='start the recorder'),
         DeclareLaunchArgument('bag', default_value='', description='recorder output directory'),
+        DeclareLaunchArgument('view', default_value='false',
+                              description='serve the graph live to Foxglove (WebSocket)'),
+        DeclareLaunchArgument('view_port', default_value='8765'),
+        DeclareLaunchArgument('view_host', default_value='127.0.0.1',
+                              description='address to bind (127.0.0.1: this machine only)'),
     ]
     nodes = [
         Node(package='rov_control', executable='reference', name='reference',
@@ -60,6 +82,13 @@ def generate_launch_description() -> LaunchDescription:
              namespace=namespace, output='screen', condition=IfCondition(record),
              parameters=[os.path.join(config, 'recorder.yaml'),
                          {'output': LaunchConfiguration('bag'), 'use_sim_time': lockstep}]),
+        Node(package='rov_control', executable='view', name='view', namespace=namespace,
+             output='screen', condition=IfCondition(LaunchConfiguration('view')),
+             parameters=[{'host': LaunchConfiguration('view_host'),
+                          'port': ParameterValue(LaunchConfiguration('view_port'), value_type=int),
+                          'topic_types': list(TOPIC_TYPES),
+                          'subscribe': PythonExpression([
+                              "['odom', '/clock'] if ", lockstep, " else ['']"])}]),
         Node(package='rov_control', executable='plant', name='plant', namespace=namespace,
              output='screen',
              parameters=[LaunchConfiguration('plant_params'),

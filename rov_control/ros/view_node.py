@@ -56,6 +56,7 @@ from rov_sim.validation import ConfigError
 
 CLOCK = '/clock'
 TIME_PERIOD_NS = 20_000_000     # server time broadcast at most every 20 ms (wall)
+CLOCK_CHECK_NS = 100_000_000   # the graph asked for a /clock publisher at most every 100 ms
 SYNC_PERIOD = 0.05              # [s] between applying client (un)subscriptions
 BEST_EFFORT_DEPTH = 100
 
@@ -144,7 +145,7 @@ class ViewNode(Node):
             self._wanted = {rec.resolve_name(t, ns) for t in values['topics'] or ()}
             self._early = {rec.resolve_name(t, ns): m for t, m in rec.parse_topic_types(
                 values['topic_types'] or ()).items()}
-            self._always = {rec.resolve_name(t, ns) for t in values['subscribe'] or ()}
+            self._always = {rec.resolve_name(t, ns) for t in values['subscribe'] or () if t}
         except rec.RecordingError as error:
             raise ConfigError('view', str(error)) from None
         self.done = False
@@ -162,6 +163,8 @@ class ViewNode(Node):
         self._subs: dict[str, Any] = {}
         self._time_ns: int | None = None       # latest /clock
         self._time_sent = 0
+        self._clock_checked = -CLOCK_CHECK_NS
+        self._clock_live = False
         # channels known in advance exist before the server: a client connecting gets them
         # with the first advertisement (foxglove-sdk 0.30.3 advertises a channel added later
         # to a connected client a moment before it accepts subscriptions to it: a client that
@@ -248,7 +251,8 @@ class ViewNode(Node):
         log = self._channels[topic].log
         if topic != CLOCK:
             def forward(data: bytes) -> None:
-                log(data, log_time=self._time_ns or time.time_ns())
+                log(data, log_time=self._time_ns if self._time_ns is not None
+                    else self._log_time())
                 self.forwarded += 1
             return forward
 
@@ -264,6 +268,16 @@ class ViewNode(Node):
                 self._time_sent = wall
                 self.server.broadcast_time(now)
         return on_clock
+
+    def _log_time(self) -> int:
+        """Before the first /clock: 0 if /clock has a publisher (the simulated time has not
+        started yet: a lockstep plant publishes step 0's odometry first), else the wall time
+        (realtime). The graph is asked at most every CLOCK_CHECK_NS."""
+        now = time.monotonic_ns()
+        if now - self._clock_checked >= CLOCK_CHECK_NS:
+            self._clock_checked = now
+            self._clock_live = self.count_publishers(CLOCK) > 0
+        return 0 if self._clock_live else time.time_ns()
 
     def destroy_node(self) -> None:
         self.done = True

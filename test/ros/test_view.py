@@ -1,0 +1,232 @@
+"""``rov run --view`` seen by a Foxglove client that no one here wrote: Foxglove's own
+``@foxglove/ws-protocol`` (npm, pinned in test/foxglove/package-lock.json) driven by
+test/foxglove/client.mjs under node.
+
+- During a lockstep ``rov run --record``, the client lists the advertised channels with their
+  schemas, subscribes to ``odom`` and ``controller/error`` and hands the payloads back: they
+  are the recorder's bytes for the same stamps and decode (rosbags) to the same values; the
+  server time and the log times are simulated time.
+- A client that stops reading does not slow the lockstep run.
+- Garbage and unknown ids from a client are logged and answered with an error status; the
+  viewer, the other clients and the graph go on; bytes that are no WebSocket frame drop it.
+
+The client's packages are installed by the test (``npm ci`` into ``.cache/foxglove-client``,
+gitignored), so a clean clone needs only node and the npm registry; without node the tests
+are skipped and say so.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+from pathlib import Path
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+from typing import Any, Iterator
+
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
+
+import harness
+from rov_control.codec.msgdefs import msgdef
+
+REPO = harness.REPO
+CLIENT_FILES = ('package.json', 'package-lock.json', 'client.mjs')
+TYPES = {'/odom': 'nav_msgs/msg/Odometry', '/controller/error': 'sensor_msgs/msg/JointState',
+         '/controller/estimates': 'std_msgs/msg/Float64MultiArray',
+         '/cmd_wrench': 'geometry_msgs/msg/WrenchStamped', '/clock': 'rosgraph_msgs/msg/Clock',
+         '/reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory'}
+STORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+@pytest.fixture(scope='session')
+def client_script() -> Path:
+    """client.mjs with its pinned packages installed next to it (npm ci, once per lock)."""
+    node, npm = shutil.which('node'), shutil.which('npm')
+    if node is None or npm is None:
+        pytest.skip('node/npm are not installed: the Foxglove client (@foxglove/ws-protocol, '
+                    'an npm package) cannot run')
+    source = REPO / 'test' / 'foxglove'
+    cache = REPO / '.cache' / 'foxglove-client'
+    cache.mkdir(parents=True, exist_ok=True)
+    lock = (source / 'package-lock.json').read_bytes()
+    installed = cache / 'node_modules' / '.installed-lock.json'
+    for name in CLIENT_FILES:
+        shutil.copyfile(source / name, cache / name)
+    if not installed.exists() or installed.read_bytes() != lock:
+        done = subprocess.run([npm, 'ci', '--no-audit', '--no-fund'], cwd=cache,
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stdout + done.stderr
+        installed.write_bytes(lock)
+    return cache / 'client.mjs'
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return int(s.getsockname()[1])
+
+
+def client(script: Path, port: int, topics: list[str], *, count: int = 50,
+           mode: str = 'normal', timeout: float = 120.0) -> subprocess.Popen:
+    argv = [shutil.which('node') or 'node', str(script), '--url', f'ws://127.0.0.1:{port}',
+            '--subscribe', ','.join(topics), '--count', str(count), '--mode', mode,
+            '--timeout', str(timeout)]
+    return subprocess.Popen(argv, cwd=script.parent, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def client_result(process: subprocess.Popen, timeout: float = 180.0) -> dict[str, Any]:
+    out, err = process.communicate(timeout=timeout)
+    assert process.returncode == 0, (out, err)
+    return json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.fixture
+def processes() -> Iterator[list[subprocess.Popen]]:
+    """Processes a test starts; any still running at its end are interrupted, then killed."""
+    started: list[subprocess.Popen] = []
+    yield started
+    for process in started:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(20.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(5.0)
+
+
+def rov_run(session: harness.Session, tmp: Path, *options: str) -> subprocess.Popen:
+    argv = [sys.executable, '-m', 'rov_control.cli.main', 'run', '--domain-id',
+            str(session.domain_id), *options]
+    log = open(tmp / 'rov_run.log', 'w')
+    return subprocess.Popen(argv, env=session.env, cwd=tmp, stdout=log,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def plant_wall_s(log: str) -> float:
+    match = re.search(r'plant: done at t = .*?misses=(\d+).*?wall_s=([0-9.]+)', log)
+    assert match, log
+    assert match.group(1) == '0', log
+    return float(match.group(2))
+
+
+def stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def recorded(bag: Path, topic: str) -> dict[int, tuple[bytes, Any]]:
+    """stamp -> (CDR bytes, decoded message) of ``topic`` in the bag, read by rosbags."""
+    out = {}
+    with AnyReader([bag]) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        for connection, _, raw in reader.messages(connections=connections):
+            msg = reader.deserialize(raw, connection.msgtype)
+            out[stamp_ns(msg)] = (bytes(raw), msg)
+    return out
+
+
+def test_a_foxglove_client_sees_the_lockstep_run_as_recorded(ros_session, client_script,
+                                                             processes, tmp_path):
+    port, bag, steps = free_port(), tmp_path / 'bag', 2000
+    run = rov_run(ros_session, tmp_path, '--mode', 'lockstep', '--duration', '20', '--record',
+                  str(bag), '--view', '--view-port', str(port))
+    processes.append(run)
+    fox = client(client_script, port, ['/odom', '/controller/error'], count=200)
+    processes.append(fox)
+    result = client_result(fox)
+    assert run.wait(240.0) == 0, (tmp_path / 'rov_run.log').read_text()
+    log = (tmp_path / 'rov_run.log').read_text()
+    assert f'recorded every step ({steps})' in log, log
+    channels = {c['topic']: c for c in result['channels']}
+    for topic, msgtype in TYPES.items():        # advertised with the schema rosbag2 stores
+        channel = channels[topic]
+        assert (channel['encoding'], channel['schemaEncoding'], channel['schemaName']) == (
+            'cdr', 'ros2msg', msgtype), channel
+        assert channel['schema'] == msgdef(msgtype)
+    for topic in ('/odom', '/controller/error'):
+        bag_messages = recorded(bag, topic)
+        got = result['messages'][topic]
+        assert len(got) >= 200, (topic, len(got))
+        for item in got:
+            data = base64.b64decode(item['data'])
+            msg = STORE.deserialize_cdr(data, TYPES[topic])
+            raw, expected = bag_messages[stamp_ns(msg)]
+            assert data == raw                  # passed through, not re-encoded
+            if topic == '/odom':
+                for part in ('position', 'orientation'):
+                    a, b = getattr(msg.pose.pose, part), getattr(expected.pose.pose, part)
+                    assert [a.x, a.y, a.z] == [b.x, b.y, b.z]
+                assert msg.twist.twist.linear.x == expected.twist.twist.linear.x
+                assert msg.twist.twist.angular.z == expected.twist.twist.angular.z
+            else:
+                assert list(msg.name) == list(expected.name)
+                for field in ('position', 'velocity', 'effort'):
+                    assert list(getattr(msg, field)) == list(getattr(expected, field))
+            # the log time is the simulated time of /clock (no later than the stamp + a step)
+            assert 0 <= int(item['logTime']) <= stamp_ns(msg) + 10_000_000
+    assert result['times'] > 0 and 0 < int(result['lastTime']) <= 20 * 10**9, result['times']
+
+
+def test_a_client_that_stops_reading_does_not_slow_the_lockstep_run(ros_session, client_script,
+                                                                    processes, tmp_path):
+    """The same lockstep run, with the viewer alone and with a client subscribed to every
+    stepped topic that then never reads its socket again: it ends in about the same time."""
+    duration = '100'            # 10,000 steps: far more than the socket buffers and backlog
+    walls = {}
+    for case in ('alone', 'stalled'):
+        port, out = free_port(), tmp_path / case
+        out.mkdir()
+        run = rov_run(ros_session, out, '--mode', 'lockstep', '--duration', duration,
+                      '--view', '--view-port', str(port))
+        processes.append(run)
+        if case == 'stalled':
+            fox = client(client_script, port, ['/odom', '/controller/error', '/clock',
+                                               '/controller/estimates', '/cmd_wrench'],
+                         mode='stall', timeout=120)
+            processes.append(fox)
+            assert fox.stdout is not None
+            assert json.loads(fox.stdout.readline())['stalled']
+        assert run.wait(240.0) == 0, (out / 'rov_run.log').read_text()
+        log = (out / 'rov_run.log').read_text()
+        walls[case] = plant_wall_s(log)
+        if case == 'stalled':
+            assert 'subscribed /controller/estimates' in log, log
+            fox.communicate(input='', timeout=30)
+    assert walls['stalled'] < 1.5 * walls['alone'] + 1.0, walls
+
+
+def test_bad_input_is_logged_and_the_viewer_goes_on(ros_session, client_script, processes,
+                                                    tmp_path):
+    port = free_port()
+    run = rov_run(ros_session, tmp_path, '--mode', 'realtime', '--view', '--view-port',
+                  str(port), '--namespace', 'viewbad')
+    processes.append(run)
+    bad = client(client_script, port, ['/viewbad/odom'], count=30, mode='garbage')
+    processes.append(bad)
+    result = client_result(bad)
+    statuses = [s['message'] for s in result['statuses']]
+    assert any(s.startswith('Invalid message') for s in statuses), statuses
+    assert 'Unknown channel ID: 424242' in statuses, statuses
+    assert result['afterGarbage'] >= 30         # still served after the garbage
+    assert result['closed'] is not None         # dropped after bytes that are no frame
+    good = client(client_script, port, ['/viewbad/odom', '/viewbad/controller/error'],
+                  count=20)
+    processes.append(good)
+    assert all(len(v) >= 20 for v in client_result(good)['messages'].values())
+    assert run.poll() is None                   # the graph goes on
+    run.send_signal(signal.SIGINT)
+    assert run.wait(30.0) == 130
+    log = (tmp_path / 'rov_run.log').read_text()
+    assert 'exit status reference=0, controller=0, view=0, plant=0' in log, log
+    assert re.search(r'\[viewbad.view\]: foxglove: Invalid message from 127\.0\.0\.1:\d+',
+                     log), log
+    assert 'attempted to subscribe to unknown channel: 424242' in log, log
+    assert re.search(r'\[viewbad.view\]: foxglove: Error receiving from client 127\.0\.0\.1:\d+: '
+                     r'WebSocket protocol error', log), log
