@@ -21,8 +21,8 @@ TOPIC_TYPES = ('odom=nav_msgs/msg/Odometry', 'cmd_wrench=geometry_msgs/msg/Wrenc
                'controller/estimates=std_msgs/msg/Float64MultiArray',
                '/clock=rosgraph_msgs/msg/Clock', 'path=nav_msgs/msg/Path',
                'reference/path=nav_msgs/msg/Path')
-# subscribed by `rov run --view` in lockstep whether or not a client watches: the plant's
-# first step waits for these subscribers too, so a client sees the run from t = 0
+# subscribed by `rov run --view` in lockstep from the start until their first message: the
+# plant's first step waits for these subscribers too, so a client sees the run from t = 0
 LOCKSTEP_SUBSCRIBE = ('odom', '/clock')
 
 

@@ -9,10 +9,11 @@ rosbag2 stores (:func:`rov_control.codec.msgdefs.msgdef`), message encoding ``cd
 so a client can subscribe before the run starts. Topics that appear later (the kinematics
 work's ``path`` and ``reference/path``) are advertised when they appear.
 
-A ROS subscription exists only while some client is subscribed to its channel (and always
-for the ``subscribe`` topics, which ``rov run --view`` counts before the lockstep plant
-starts): raw CDR bytes (``raw=True``), passed to the SDK as they are, never re-encoded; best
-effort, except for a latched (transient-local) topic such as ``reference``. ``/clock`` sets
+A ROS subscription exists only while some client is subscribed to its channel, and for the
+``subscribe`` topics from the start until their first message (``rov run --view`` counts
+them before the lockstep plant publishes its first step): raw CDR bytes (``raw=True``),
+passed to the SDK as they are, never re-encoded; best effort, except for a latched
+(transient-local) topic such as ``reference``. ``/clock`` sets
 the log time of every message and the server time (``Time`` capability), so a lockstep run or
 a replay plays in simulated time.
 
@@ -71,8 +72,8 @@ def parameter_specs() -> list[Spec]:
              read_only=True, element=str),
         Spec('topic_types', [], 'NAME=pkg/msg/Type advertised before a publisher exists',
              read_only=True, element=str),
-        Spec('subscribe', [], 'topics subscribed even without a client (rov run counts them)',
-             read_only=True, element=str),
+        Spec('subscribe', [], 'topics subscribed before any client, until their first message '
+             '(rov run counts them)', read_only=True, element=str),
         Spec('discovery_period', 0.5, 'graph discovery period [s]', minimum=0.05,
              maximum=60.0, read_only=True),
         Spec('backlog', 1024, 'messages queued per client before the oldest is dropped',
@@ -145,7 +146,7 @@ class ViewNode(Node):
             self._wanted = {rec.resolve_name(t, ns) for t in values['topics'] or ()}
             self._early = {rec.resolve_name(t, ns): m for t, m in rec.parse_topic_types(
                 values['topic_types'] or ()).items()}
-            self._always = {rec.resolve_name(t, ns) for t in values['subscribe'] or () if t}
+            self._held = {rec.resolve_name(t, ns) for t in values['subscribe'] or () if t}
         except rec.RecordingError as error:
             raise ConfigError('view', str(error)) from None
         self.done = False
@@ -227,7 +228,7 @@ class ViewNode(Node):
         self._dirty = False
         with self._listener.lock:
             clients = {t for t, n in self._listener.wanted.items() if n > 0}
-        need = (clients | self._always) & {t for t, c in self._channels.items() if c}
+        need = (clients | self._held) & {t for t, c in self._channels.items() if c}
         if clients and CLOCK in self._channels and self._channels[CLOCK]:
             need.add(CLOCK)                    # the server time follows /clock while watched
         for topic in sorted(set(self._subs) - need):
@@ -254,6 +255,8 @@ class ViewNode(Node):
                 log(data, log_time=self._time_ns if self._time_ns is not None
                     else self._log_time())
                 self.forwarded += 1
+                if self._held:
+                    self._release(topic)
             return forward
 
         def on_clock(data: bytes) -> None:
@@ -263,11 +266,20 @@ class ViewNode(Node):
             self._time_ns = now
             log(data, log_time=now)
             self.forwarded += 1
+            if self._held:
+                self._release(topic)
             wall = time.monotonic_ns()
             if wall - self._time_sent >= TIME_PERIOD_NS:
                 self._time_sent = wall
                 self.server.broadcast_time(now)
         return on_clock
+
+    def _release(self, topic: str) -> None:
+        """A ``subscribe`` topic has had its first message: from now on it is subscribed
+        only while a client watches it."""
+        if topic in self._held:
+            self._held.discard(topic)
+            self._dirty = True
 
     def _log_time(self) -> int:
         """Before the first /clock: 0 if /clock has a publisher (the simulated time has not

@@ -1,0 +1,134 @@
+"""Lockstep steps/s with and without the Foxglove viewer (issue 16; target >= 0.9).
+
+Three cases of the same ``rov run --mode lockstep --duration D`` (plant, controller, reference;
+no recorder), in rounds that alternate the cases so that a change in the machine's load hits
+them alike; the plant's own count of steps and wall time (its final log line) gives steps/s:
+
+- ``without``: no viewer;
+- ``viewer``: ``--view``, no client (the viewer subscribes to odom and /clock anyway);
+- ``watched``: ``--view`` and a Foxglove client (``@foxglove/ws-protocol``, test/foxglove)
+  subscribed to odom, cmd_wrench, controller/error, controller/estimates and /clock, reading
+  everything.
+
+Reported: the median of each case over the rounds and the ratios to ``without``. Needs node
+and the client's packages (``npm ci`` into ``.cache/foxglove-client``, as the tests do).
+
+    python -m bench.bench_view [--duration 60] [--rounds 3] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import re
+import shutil
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+from typing import Any
+
+from rov_control.ros import bringup
+
+REPO = Path(__file__).resolve().parents[1]
+CLIENT = REPO / 'test' / 'foxglove'
+CACHE = REPO / '.cache' / 'foxglove-client'
+TOPICS = '/odom,/cmd_wrench,/controller/error,/controller/estimates,/clock'
+CASES = ('without', 'viewer', 'watched')
+
+
+def client_script() -> Path:
+    """client.mjs with its pinned packages (npm ci when the lock changed)."""
+    npm = shutil.which('npm')
+    if npm is None or shutil.which('node') is None:
+        raise SystemExit('bench_view: node and npm are needed for the Foxglove client')
+    CACHE.mkdir(parents=True, exist_ok=True)
+    for name in ('package.json', 'package-lock.json', 'client.mjs'):
+        shutil.copyfile(CLIENT / name, CACHE / name)
+    lock = (CLIENT / 'package-lock.json').read_bytes()
+    stamp = CACHE / 'node_modules' / '.installed-lock.json'
+    if not stamp.exists() or stamp.read_bytes() != lock:
+        subprocess.run([npm, 'ci', '--no-audit', '--no-fund'], cwd=CACHE, check=True,
+                       capture_output=True, timeout=600)
+        stamp.write_bytes(lock)
+    return CACHE / 'client.mjs'
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return int(s.getsockname()[1])
+
+
+def one_run(case: str, duration: float, domain: int, script: Path, tmp: Path) -> dict[str, Any]:
+    port = free_port()
+    argv = [sys.executable, '-m', 'rov_control.cli.main', 'run', '--mode', 'lockstep',
+            '--duration', str(duration), '--domain-id', str(domain)]
+    if case != 'without':
+        argv += ['--view', '--view-port', str(port)]
+    env = bringup.ros_environment(domain_id=domain, log_dir=tmp)
+    fox = None
+    if case == 'watched':
+        fox = subprocess.Popen(['node', str(script), '--url', f'ws://127.0.0.1:{port}',
+                                '--subscribe', TOPICS, '--count', '100000000',
+                                '--timeout', str(600)], cwd=script.parent,
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        done = subprocess.run(argv, env=env, cwd=tmp, capture_output=True, text=True,
+                              timeout=600)
+    finally:
+        received = 0
+        if fox is not None:
+            out, _ = fox.communicate(timeout=60)   # the server closes: the client reports
+            try:
+                result = json.loads(out.strip().splitlines()[-1])
+                received = sum(len(v) for v in result['messages'].values())
+            except (IndexError, ValueError, KeyError):
+                received = -1
+    match = re.search(r'plant: done at t = .*?steps=(\d+).*?misses=(\d+).*?wall_s=([0-9.]+)',
+                      done.stderr)
+    if done.returncode != 0 or match is None:
+        raise SystemExit(f'bench_view: {case} run failed:\n{done.stderr[-3000:]}')
+    steps, wall = int(match.group(1)), float(match.group(3))
+    return {'steps': steps, 'misses': int(match.group(2)), 'wall_s': wall,
+            'steps_per_s': steps / wall, 'client_messages': received}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=60.0, help='simulated s per run')
+    parser.add_argument('--rounds', type=int, default=3)
+    parser.add_argument('--json', type=Path, default=None)
+    args = parser.parse_args(argv)
+    script = client_script()
+    domain = 100 + (os.getpid() + 37) % 100
+    runs: dict[str, list[dict[str, Any]]] = {c: [] for c in CASES}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(args.rounds):
+            for case in CASES:
+                runs[case].append(one_run(case, args.duration, domain, script, Path(tmp)))
+                r = runs[case][-1]
+                print(f'round {k + 1} {case:<8} {r["steps_per_s"]:8.0f} steps/s '
+                      f'({r["steps"]} steps, {r["wall_s"]:.2f} s, client got '
+                      f'{r["client_messages"]} messages)', flush=True)
+    bringup.cleanup_shm(set())
+    median = {c: statistics.median(r['steps_per_s'] for r in runs[c]) for c in CASES}
+    report = {'duration_s': args.duration, 'rounds': args.rounds, 'runs': runs,
+              'median_steps_per_s': median,
+              'viewer_over_without': median['viewer'] / median['without'],
+              'watched_over_without': median['watched'] / median['without']}
+    print('\nlockstep steps/s (median)   without viewer   viewer, no client   viewer + client')
+    print(f'{"":<28}{median["without"]:14.0f} {median["viewer"]:19.0f} '
+          f'{median["watched"]:17.0f}')
+    print(f'ratio to without: viewer {report["viewer_over_without"]:.2f}, viewer + client '
+          f'{report["watched_over_without"]:.2f} (target >= 0.9)')
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""The Foxglove/Lichtblick layouts in config/foxglove/: the layout format (``configById`` +
+a mosaic ``layout`` tree, Tab panels with their own trees) and every message path they plot,
+resolved against the ros2msg definitions of the topics the project publishes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+import re
+from typing import Any, Iterator
+
+import pytest
+from rosbags.typesys import get_typestore, Stores
+
+from rov_control.cli.view import TOPIC_TYPES
+
+ROOT = Path(__file__).resolve().parents[2]
+LAYOUTS = ROOT / 'config' / 'foxglove'
+STORE = get_typestore(Stores.ROS2_JAZZY)
+TYPES = {'/' + entry.split('=')[0].lstrip('/'): entry.split('=')[1] for entry in TOPIC_TYPES}
+LAWS = ('pd', 'el', 'nl', 'ael', 'anl', 'eanl')
+PATH_RE = re.compile(r'^(/[A-Za-z0-9_/]+?)((?:\.[A-Za-z_][A-Za-z0-9_]*(?:\[(?:\d+|:)\])?)+)$')
+
+
+def leaves(tree: Any) -> Iterator[str]:
+    if isinstance(tree, str):
+        yield tree
+        return
+    assert set(tree) >= {'first', 'second', 'direction'}, tree
+    assert tree['direction'] in ('row', 'column')
+    assert 0 < tree.get('splitPercentage', 50) < 100
+    yield from leaves(tree['first'])
+    yield from leaves(tree['second'])
+
+
+def panel_ids(layout: dict[str, Any]) -> list[str]:
+    """Every panel in the layout tree and in the trees of its Tab panels."""
+    found, todo = [], list(leaves(layout['layout']))
+    while todo:
+        panel = todo.pop()
+        found.append(panel)
+        if panel.startswith('Tab!'):
+            config = layout['configById'][panel]
+            assert 0 <= config['activeTabIdx'] < len(config['tabs'])
+            for tab in config['tabs']:
+                assert tab['title']
+                todo.extend(leaves(tab['layout']))
+    return found
+
+
+def topic_type(topic: str) -> str:
+    """The type of a topic of a run (``/odom``) or of a replayed law (``/anl/odom``)."""
+    parts = topic.strip('/').split('/', 1)
+    if parts[0] in LAWS and len(parts) == 2:
+        topic = '/' + parts[1]
+    assert topic in TYPES, topic
+    return TYPES[topic]
+
+
+def resolve(msgtype: str, fields: str) -> str:
+    """Walk ``.a.b[0].c`` through the definitions; the type of the final field."""
+    current: Any = ('name', msgtype)
+    for name, index in re.findall(r'\.([A-Za-z_][A-Za-z0-9_]*)(\[(?:\d+|:)\])?', fields):
+        assert current[0] == 'name', (msgtype, fields)
+        _, defs = STORE.fielddefs[current[1]]
+        spec = dict(defs).get(name)
+        assert spec is not None, f'{current[1]} has no field {name} ({msgtype}{fields})'
+        kind, detail = int(spec[0]), spec[1]
+        if kind in (3, 4):                     # array, sequence
+            assert index, f'{name} is an array: index it ({msgtype}{fields})'
+            kind, detail = int(detail[0][0]), detail[0][1]
+        else:
+            assert not index, f'{name} is not an array ({msgtype}{fields})'
+        current = ('name', detail) if kind == 2 else ('base', detail)
+    assert current[0] == 'base', f'{msgtype}{fields} is a message, not a value to plot'
+    return str(current[1][0] if isinstance(current[1], tuple) else current[1])
+
+
+def test_the_checks_catch_a_wrong_field_and_an_unindexed_array() -> None:
+    with pytest.raises(AssertionError, match='no field positionx'):
+        resolve('sensor_msgs/msg/JointState', '.positionx[0]')
+    with pytest.raises(AssertionError, match='is an array'):
+        resolve('sensor_msgs/msg/JointState', '.position')
+    assert resolve('nav_msgs/msg/Odometry', '.pose.pose.position.x') == 'float64'
+
+
+@pytest.mark.parametrize('name', ['run.json', 'compare_laws.json'])
+def test_layout_is_well_formed_and_every_path_resolves(name: str) -> None:
+    layout = json.loads((LAYOUTS / name).read_text(encoding='utf-8'))
+    assert set(layout) >= {'configById', 'layout', 'globalVariables', 'userNodes',
+                           'playbackConfig'}
+    ids = panel_ids(layout)
+    assert sorted(ids) == sorted(layout['configById']), 'a panel without config or unused'
+    plotted = 0
+    for panel, config in layout['configById'].items():
+        kind = panel.split('!')[0]
+        assert kind in ('Plot', 'Tab', '3D'), panel
+        if kind == 'Plot':
+            assert config['xAxisVal'] in ('timestamp', 'index', 'custom', 'currentCustom')
+            paths = [p['value'] for p in config['paths']]
+            if config['xAxisVal'] == 'custom':
+                paths.append(config['xAxisPath']['value'])
+            for p in config['paths']:
+                assert p['timestampMethod'] in ('receiveTime', 'headerStamp'), p
+                if p['timestampMethod'] == 'headerStamp':
+                    msgtype = topic_type(PATH_RE.match(p['value']).group(1))  # type: ignore
+                    assert 'header' in dict(STORE.fielddefs[msgtype][1]), p
+            for value in paths:
+                match = PATH_RE.match(value)
+                assert match, value
+                base = resolve(topic_type(match.group(1)), match.group(2))
+                assert base.startswith(('float', 'int', 'uint')), (value, base)
+                plotted += 1
+        if kind == '3D':
+            for topic in config['topics']:
+                assert topic_type(topic) == 'nav_msgs/msg/Path', topic
+            assert config['followTf'] == 'odom_ned'     # the world frame (docs/design.md)
+    assert plotted >= 12
+
+
+def test_the_run_layout_plots_every_dof_and_estimate() -> None:
+    layout = json.loads((LAYOUTS / 'run.json').read_text(encoding='utf-8'))
+    values = {p['value'] for c in layout['configById'].values() for p in c.get('paths', [])}
+    for i in range(4):
+        for field in ('position', 'velocity', 'effort'):
+            assert f'/controller/error.{field}[{i}]' in values
+    assert {f'/controller/estimates.data[{k}]' for k in range(16)} <= values
+    assert '/path' in layout['configById']['3D!paths']['topics']
+    assert '/reference/path' in layout['configById']['3D!paths']['topics']
