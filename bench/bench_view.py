@@ -8,7 +8,9 @@ them alike; the plant's own count of steps and wall time (its final log line) gi
 - ``viewer``: ``--view``, no client (the viewer subscribes to odom and /clock anyway);
 - ``watched``: ``--view`` and a Foxglove client (``@foxglove/ws-protocol``, test/foxglove)
   subscribed to odom, cmd_wrench, controller/error, controller/estimates and /clock, reading
-  everything.
+  everything it is sent (the default ``--view-max-rate`` 200 messages/s per topic);
+- ``watched-all``: the same with ``--view-max-rate 0``: every message of every step goes to
+  the client (and its CPU, on the same 2 cores, counts against the graph).
 
 Reported: the median of each case over the rounds and the ratios to ``without``. Needs node
 and the client's packages (``npm ci`` into ``.cache/foxglove-client``, as the tests do).
@@ -37,7 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 CLIENT = REPO / 'test' / 'foxglove'
 CACHE = REPO / '.cache' / 'foxglove-client'
 TOPICS = '/odom,/cmd_wrench,/controller/error,/controller/estimates,/clock'
-CASES = ('without', 'viewer', 'watched')
+CASES = ('without', 'viewer', 'watched', 'watched-all')
 
 
 def client_script() -> Path:
@@ -69,9 +71,11 @@ def one_run(case: str, duration: float, domain: int, script: Path, tmp: Path) ->
             '--duration', str(duration), '--domain-id', str(domain)]
     if case != 'without':
         argv += ['--view', '--view-port', str(port)]
+    if case == 'watched-all':
+        argv += ['--view-max-rate', '0']
     env = bringup.ros_environment(domain_id=domain, log_dir=tmp)
     fox = None
-    if case == 'watched':
+    if case.startswith('watched'):
         fox = subprocess.Popen(['node', str(script), '--url', f'ws://127.0.0.1:{port}',
                                 '--subscribe', TOPICS, '--count', '100000000',
                                 '--timeout', str(600)], cwd=script.parent,
@@ -116,15 +120,12 @@ def main(argv: list[str] | None = None) -> int:
                       f'{r["client_messages"]} messages)', flush=True)
     bringup.cleanup_shm(set())
     median = {c: statistics.median(r['steps_per_s'] for r in runs[c]) for c in CASES}
+    ratios = {c: median[c] / median['without'] for c in CASES}
     report = {'duration_s': args.duration, 'rounds': args.rounds, 'runs': runs,
-              'median_steps_per_s': median,
-              'viewer_over_without': median['viewer'] / median['without'],
-              'watched_over_without': median['watched'] / median['without']}
-    print('\nlockstep steps/s (median)   without viewer   viewer, no client   viewer + client')
-    print(f'{"":<28}{median["without"]:14.0f} {median["viewer"]:19.0f} '
-          f'{median["watched"]:17.0f}')
-    print(f'ratio to without: viewer {report["viewer_over_without"]:.2f}, viewer + client '
-          f'{report["watched_over_without"]:.2f} (target >= 0.9)')
+              'median_steps_per_s': median, 'ratio_to_without': ratios}
+    print(f'\nlockstep steps/s, median of {args.rounds} (ratio to without; target >= 0.9)')
+    for case in CASES:
+        print(f'  {case:<12} {median[case]:8.0f}  ({ratios[case]:.2f})')
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
     return 0

@@ -98,7 +98,7 @@ def _start_view(args: argparse.Namespace) -> Any:
     from rov_control.ros import bringup
 
     graph = bringup.NodeGraph(env=bringup.ros_environment())
-    params = view.view_parameters(args.view_host, args.view_port)
+    params = view.view_parameters(args.view_host, args.view_port, args.view_max_rate)
     child = graph.start('view', [sys.executable, '-m', 'rov_control.ros.view_node']
                         + view.node_arguments('', params))
     deadline = time.monotonic() + VIEW_TIMEOUT

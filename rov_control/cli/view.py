@@ -12,6 +12,7 @@ from typing import Any
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
+DEFAULT_MAX_RATE = 200.0
 # the design's topics and the kinematics work's paths (vehicle and reference), advertised
 # before their publishers exist: a client can subscribe before a lockstep run starts, and the
 # paths fill in once they are published
@@ -46,11 +47,16 @@ def add_arguments(p: argparse.ArgumentParser, prefix: str = '') -> None:
     p.add_argument(f'--{prefix}host', default=DEFAULT_HOST,
                    help=f'address to bind [{DEFAULT_HOST}: this machine only; 0.0.0.0 opens '
                    'it to the network]')
+    p.add_argument(f'--{prefix}max-rate', type=float, default=DEFAULT_MAX_RATE, metavar='HZ',
+                   help=f'messages per topic and second forwarded at most [{DEFAULT_MAX_RATE:g}]'
+                   ' (a lockstep run is decimated for watching; 0: every message)')
 
 
-def view_parameters(host: str, port: int, *, lockstep: bool = False) -> dict[str, Any]:
+def view_parameters(host: str, port: int, max_rate: float = DEFAULT_MAX_RATE, *,
+                    lockstep: bool = False) -> dict[str, Any]:
     """The ``view`` node's parameters for ``rov run``/``rov replay``/``rov view``."""
-    params: dict[str, Any] = {'host': host, 'port': int(port), 'topic_types': list(TOPIC_TYPES)}
+    params: dict[str, Any] = {'host': host, 'port': int(port), 'max_rate': float(max_rate),
+                              'topic_types': list(TOPIC_TYPES)}
     if lockstep:
         params['subscribe'] = list(LOCKSTEP_SUBSCRIBE)
     return params
@@ -81,4 +87,5 @@ def run(args: argparse.Namespace) -> int:
     process.install()       # SIGINT/SIGTERM request a stop for the rest of the process
     from rov_control.ros.view_node import main as view_main
     return view_main(['rov'] + node_arguments(args.namespace,
-                                              view_parameters(args.host, args.port)))
+                                              view_parameters(args.host, args.port,
+                                                              args.max_rate)))

@@ -17,6 +17,10 @@ passed to the SDK as they are, never re-encoded; best effort, except for a latch
 the log time of every message and the server time (``Time`` capability), so a lockstep run or
 a replay plays in simulated time.
 
+``max_rate`` (default 200) caps the messages forwarded per topic and second of wall time: a
+realtime run (100 Hz) is served whole, a lockstep run, which computes thousands of steps a
+second, is decimated for watching (the bag has every step; ``max_rate:=0`` forwards all).
+
 The callbacks never wait on a socket: ``Channel.log`` hands the bytes to the SDK, which
 queues them per client (``backlog`` messages, the oldest dropped when full) and writes them
 from its own threads, so a slow or stalled client loses messages and never slows the graph.
@@ -76,6 +80,8 @@ def parameter_specs() -> list[Spec]:
              '(rov run counts them)', read_only=True, element=str),
         Spec('discovery_period', 0.5, 'graph discovery period [s]', minimum=0.05,
              maximum=60.0, read_only=True),
+        Spec('max_rate', 200.0, 'messages forwarded per topic and second of wall time at most '
+             '(0: every one)', minimum=0.0, maximum=1e6, read_only=True),
         Spec('backlog', 1024, 'messages queued per client before the oldest is dropped',
              minimum=1, maximum=1_000_000, read_only=True),
     ]
@@ -152,6 +158,9 @@ class ViewNode(Node):
         self.done = False
         self.exit_status = 0
         self.forwarded = 0
+        self.skipped = 0
+        rate = float(values['max_rate'])
+        self._min_gap_ns = int(1e9 / rate) if rate > 0 else 0
         self._log_handler = _ToRosLog(self)
         logging.getLogger('foxglove').addHandler(self._log_handler)
         logging.getLogger('foxglove').setLevel(logging.INFO)
@@ -250,24 +259,40 @@ class ViewNode(Node):
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         log = self._channels[topic].log
+        gap = self._min_gap_ns
+        last = [-gap]                   # wall time [ns] of the last message forwarded
+
+        def due() -> bool:
+            """At most ``max_rate`` messages a second of wall time per topic."""
+            if not gap:
+                return True
+            wall = time.monotonic_ns()
+            if wall - last[0] < gap:
+                self.skipped += 1
+                return False
+            last[0] = wall
+            return True
+
         if topic != CLOCK:
             def forward(data: bytes) -> None:
-                log(data, log_time=self._time_ns if self._time_ns is not None
-                    else self._log_time())
-                self.forwarded += 1
                 if self._held:
                     self._release(topic)
+                if due():
+                    log(data, log_time=self._time_ns if self._time_ns is not None
+                        else self._log_time())
+                    self.forwarded += 1
             return forward
 
         def on_clock(data: bytes) -> None:
             now = clock_ns(data)
             if now is None:
                 return
-            self._time_ns = now
-            log(data, log_time=now)
-            self.forwarded += 1
+            self._time_ns = now         # every /clock sets the log time, forwarded or not
             if self._held:
                 self._release(topic)
+            if due():
+                log(data, log_time=now)
+                self.forwarded += 1
             wall = time.monotonic_ns()
             if wall - self._time_sent >= TIME_PERIOD_NS:
                 self._time_sent = wall

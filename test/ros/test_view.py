@@ -138,7 +138,7 @@ def test_a_foxglove_client_sees_the_lockstep_run_as_recorded(ros_session, client
     run = rov_run(ros_session, tmp_path, '--mode', 'lockstep', '--duration', '20', '--record',
                   str(bag), '--view', '--view-port', str(port))
     processes.append(run)
-    fox = client(client_script, port, ['/odom', '/controller/error'], count=200)
+    fox = client(client_script, port, ['/odom', '/controller/error'], count=100)
     processes.append(fox)
     result = client_result(fox)
     assert run.wait(240.0) == 0, (tmp_path / 'rov_run.log').read_text()
@@ -153,7 +153,10 @@ def test_a_foxglove_client_sees_the_lockstep_run_as_recorded(ros_session, client
     for topic in ('/odom', '/controller/error'):
         bag_messages = recorded(bag, topic)
         got = result['messages'][topic]
-        assert len(got) >= 200, (topic, len(got))
+        assert len(got) >= 100, (topic, len(got))
+        stamps = [stamp_ns(STORE.deserialize_cdr(base64.b64decode(m['data']), TYPES[topic]))
+                  for m in got]
+        assert stamps == sorted(set(stamps))    # in order, none twice
         for item in got:
             data = base64.b64decode(item['data'])
             msg = STORE.deserialize_cdr(data, TYPES[topic])
@@ -177,14 +180,16 @@ def test_a_foxglove_client_sees_the_lockstep_run_as_recorded(ros_session, client
 def test_a_client_that_stops_reading_does_not_slow_the_lockstep_run(ros_session, client_script,
                                                                     processes, tmp_path):
     """The same lockstep run, with the viewer alone and with a client subscribed to every
-    stepped topic that then never reads its socket again: it ends in about the same time."""
+    stepped topic that then never reads its socket again: it ends in about the same time.
+    Every message is forwarded (``--view-max-rate 0``), so the client's socket and backlog
+    fill up many times over."""
     duration = '100'            # 10,000 steps: far more than the socket buffers and backlog
     walls = {}
     for case in ('alone', 'stalled'):
         port, out = free_port(), tmp_path / case
         out.mkdir()
         run = rov_run(ros_session, out, '--mode', 'lockstep', '--duration', duration,
-                      '--view', '--view-port', str(port))
+                      '--view', '--view-port', str(port), '--view-max-rate', '0')
         processes.append(run)
         if case == 'stalled':
             fox = client(client_script, port, ['/odom', '/controller/error', '/clock',
