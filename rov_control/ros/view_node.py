@@ -21,6 +21,9 @@ a replay plays in simulated time.
 realtime run (100 Hz) is served whole, a lockstep run, which computes thousands of steps a
 second, is decimated for watching (the bag has every step; ``max_rate:=0`` forwards all).
 
+The process runs at a lower priority (``nice``, default +10): on a busy machine the control
+loop gets the CPU and the viewer, a best-effort observer, loses messages instead.
+
 The callbacks never wait on a socket: ``Channel.log`` hands the bytes to the SDK, which
 queues them per client (``backlog`` messages, the oldest dropped when full) and writes them
 from its own threads, so a slow or stalled client loses messages and never slows the graph.
@@ -37,6 +40,7 @@ if __name__ == '__main__':      # first, before rclpy: SIGINT/SIGTERM request a 
     process.install()
 
 import logging
+import os
 import struct
 import sys
 import threading
@@ -82,6 +86,8 @@ def parameter_specs() -> list[Spec]:
              maximum=60.0, read_only=True),
         Spec('max_rate', 200.0, 'messages forwarded per topic and second of wall time at most '
              '(0: every one)', minimum=0.0, maximum=1e6, read_only=True),
+        Spec('nice', 10, 'niceness added to the process: the graph wins the CPU, the viewer '
+             'loses messages', minimum=0, maximum=19, read_only=True),
         Spec('backlog', 1024, 'messages queued per client before the oldest is dropped',
              minimum=1, maximum=1_000_000, read_only=True),
     ]
@@ -159,6 +165,8 @@ class ViewNode(Node):
         self.exit_status = 0
         self.forwarded = 0
         self.skipped = 0
+        if values['nice']:
+            os.nice(int(values['nice']))        # the SDK's threads are started after this
         rate = float(values['max_rate'])
         self._min_gap_ns = int(1e9 / rate) if rate > 0 else 0
         self._log_handler = _ToRosLog(self)
