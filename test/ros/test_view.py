@@ -28,12 +28,16 @@ import subprocess
 import sys
 from typing import Any, Iterator
 
+import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
 import harness
+from rov_control.bag import BagWriter, encode_clock, encode_odometry
 from rov_control.codec.msgdefs import msgdef
+from rov_control.ros.bringup import NODE_MODULES
+from rov_control.ros.view_node import clock_ns, served
 
 REPO = harness.REPO
 CLIENT_FILES = ('package.json', 'package-lock.json', 'client.mjs')
@@ -235,3 +239,58 @@ def test_bad_input_is_logged_and_the_viewer_goes_on(ros_session, client_script, 
     assert 'attempted to subscribe to unknown channel: 424242' in log, log
     assert re.search(r'\[viewbad.view\]: foxglove: Error receiving from client 127\.0\.0\.1:\d+: '
                      r'WebSocket protocol error', log), log
+
+
+def test_what_is_served_and_the_clock_decoding():
+    assert served('/rov1/odom', '/rov1', set()) and served('/clock', '/rov1', set())
+    assert not served('/rov2/odom', '/rov1', set())
+    assert served('/rov2/odom', '/', set())                 # the root: every topic
+    assert served('/a', '/rov1', {'/a'}) and not served('/rov1/odom', '/rov1', {'/a'})
+    logs = np.array([5_000_000_000, 12_345_678_901], dtype=np.int64)
+    assert [clock_ns(bytes(b)) for b in encode_clock(logs)] == list(logs)
+    assert clock_ns(b'\x00\x01\x00\x00') is None
+
+
+def test_view_is_an_executable_and_a_node_module():
+    assert "'view = rov_control.ros.entry:view'" in (REPO / 'setup.py').read_text()
+    assert 'rov_control.ros.view_node' in NODE_MODULES     # started with the stop handler
+
+
+def test_rov_replay_view_serves_the_bag_in_its_time(ros_session, client_script, processes,
+                                                    tmp_path):
+    """``rov replay BAG --view``: the bag's topics to a Foxglove client, the log times and the
+    server time from the bag's /clock."""
+    n, t0 = 200, 5_000_000_000
+    logs = t0 + np.arange(n, dtype=np.int64) * 10_000_000
+    zeros = np.zeros((n, 3))
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/syn/odom', 'nav_msgs/msg/Odometry')
+        writer.write_block('/syn/odom', logs, encode_odometry(
+            logs, 'odom_ned', 'base_link_fsd', zeros, np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)),
+            zeros, zeros))
+        writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        writer.write_block('/clock', logs, encode_clock(logs))
+    port = free_port()
+    replay = subprocess.Popen(
+        [sys.executable, '-m', 'rov_control.cli.main', 'replay', str(bag), '--view',
+         '--view-port', str(port), '--view-max-rate', '0', '--delay', '3'],
+        env=ros_session.env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True)
+    processes.append(replay)
+    fox = client(client_script, port, ['/syn/odom'], count=n // 2)
+    processes.append(fox)
+    result = client_result(fox)
+    out, _ = replay.communicate(timeout=60)
+    assert replay.returncode == 0, out
+    got = result['messages']['/syn/odom']
+    assert len(got) >= n // 2
+    # the log time is the latest /clock, i.e. the stamp of the odometry of the same step or
+    # of the one before; 0 for an odometry replayed before the first /clock (the first one)
+    for k, item in enumerate(got):
+        msg = STORE.deserialize_cdr(base64.b64decode(item['data']), 'nav_msgs/msg/Odometry')
+        if k == 0 and int(item['logTime']) == 0:
+            continue
+        assert 0 <= stamp_ns(msg) - int(item['logTime']) <= 10_000_000, item['logTime']
+    assert result['times'] > 0 and t0 <= int(result['lastTime']) <= logs[-1]
+    assert 'replay done: 400 messages' in out, out
