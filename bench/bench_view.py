@@ -1,6 +1,6 @@
 """Lockstep steps/s with and without the Foxglove viewer (issue 16; target >= 0.9).
 
-Three cases of the same ``rov run --mode lockstep --duration D`` (plant, controller, reference;
+Four cases of the same ``rov run --mode lockstep --duration D`` (plant, controller, reference;
 no recorder), in rounds that alternate the cases so that a change in the machine's load hits
 them alike; the plant's own count of steps and wall time (its final log line) gives steps/s:
 
@@ -15,7 +15,7 @@ them alike; the plant's own count of steps and wall time (its final log line) gi
 Reported: the median of each case over the rounds and the ratios to ``without``. Needs node
 and the client's packages (``npm ci`` into ``.cache/foxglove-client``, as the tests do).
 
-    python -m bench.bench_view [--duration 60] [--rounds 3] [--json FILE]
+    python -m bench.bench_view [--duration 150] [--rounds 3] [--json FILE]
 """
 
 from __future__ import annotations
@@ -103,7 +103,8 @@ def one_run(case: str, duration: float, domain: int, script: Path, tmp: Path) ->
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--duration', type=float, default=60.0, help='simulated s per run')
+    parser.add_argument('--duration', type=float, default=150.0, help='simulated s per run '
+                        '(long enough that start-up transients do not dominate)')
     parser.add_argument('--rounds', type=int, default=3)
     parser.add_argument('--json', type=Path, default=None)
     args = parser.parse_args(argv)

@@ -9,6 +9,8 @@ from pathlib import Path
 import re
 from typing import Any, Iterator
 
+import foxglove.layouts as fl
+import foxglove_format
 import pytest
 from rosbags.typesys import get_typestore, Stores
 
@@ -19,6 +21,10 @@ LAYOUTS = ROOT / 'config' / 'foxglove'
 STORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = {'/' + entry.split('=')[0].lstrip('/'): entry.split('=')[1] for entry in TOPIC_TYPES}
 LAWS = ('pd', 'el', 'nl', 'ael', 'anl', 'eanl')
+# the keys the Foxglove app's panel configurations have (foxglove-sdk's layout model)
+PLOT_KEYS = set(fl.PlotConfig()._to_dict()) | set(foxglove_format.TITLE_KEYS)
+SERIES_KEYS = set(fl.PlotSeries(value='')._to_dict())
+THREE_D_KEYS = set(fl.ThreeDeeConfig()._to_dict()) | set(foxglove_format.TITLE_KEYS)
 PATH_RE = re.compile(r'^(/[A-Za-z0-9_/]+?)((?:\.[A-Za-z_][A-Za-z0-9_]*(?:\[(?:\d+|:)\])?)+)$')
 
 
@@ -96,6 +102,8 @@ def test_layout_is_well_formed_and_every_path_resolves(name: str) -> None:
         kind = panel.split('!')[0]
         assert kind in ('Plot', 'Tab', '3D'), panel
         if kind == 'Plot':
+            assert set(config) <= PLOT_KEYS, set(config) - PLOT_KEYS
+            assert all(set(p) <= SERIES_KEYS for p in config['paths'])
             assert config['xAxisVal'] in ('timestamp', 'index', 'custom', 'currentCustom')
             paths = [p['value'] for p in config['paths']]
             if config['xAxisVal'] == 'custom':
@@ -112,6 +120,7 @@ def test_layout_is_well_formed_and_every_path_resolves(name: str) -> None:
                 assert base.startswith(('float', 'int', 'uint')), (value, base)
                 plotted += 1
         if kind == '3D':
+            assert set(config) <= THREE_D_KEYS, set(config) - THREE_D_KEYS
             for topic in config['topics']:
                 assert topic_type(topic) == 'nav_msgs/msg/Path', topic
             assert config['followTf'] == 'odom_ned'     # the world frame (docs/design.md)
@@ -127,3 +136,12 @@ def test_the_run_layout_plots_every_dof_and_estimate() -> None:
     assert {f'/controller/estimates.data[{k}]' for k in range(16)} <= values
     assert '/path' in layout['configById']['3D!paths']['topics']
     assert '/reference/path' in layout['configById']['3D!paths']['topics']
+
+
+@pytest.mark.parametrize('name', foxglove_format.NAMES)
+def test_the_foxglove_format_files_are_built_from_the_layouts(name: str) -> None:
+    """``NAME.foxglove.json`` (the Foxglove app's format) is NAME.json converted with the
+    SDK's layout model (``python test/foxglove/foxglove_format.py`` rebuilds it)."""
+    committed = (LAYOUTS / f'{name}.foxglove.json').read_text(encoding='utf-8')
+    assert committed == foxglove_format.text(name)
+    assert json.loads(committed)['version'] == 1
