@@ -20,7 +20,7 @@ setup(
          glob('config/scenarios/*.yaml')),
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
         (os.path.join('share', package_name, 'config', 'foxglove'),
-         glob('config/foxglove/*.json')),
+         glob('config/foxglove/*.json') + glob('config/foxglove/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -28,14 +28,6 @@ from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-# the view node's channels known in advance (as rov_control.cli.view.TOPIC_TYPES)
-TOPIC_TYPES = ('odom=nav_msgs/msg/Odometry', 'cmd_wrench=geometry_msgs/msg/WrenchStamped',
-               'reference=trajectory_msgs/msg/MultiDOFJointTrajectory',
-               'controller/error=sensor_msgs/msg/JointState',
-               'controller/estimates=std_msgs/msg/Float64MultiArray',
-               '/clock=rosgraph_msgs/msg/Clock', 'path=nav_msgs/msg/Path',
-               'reference/path=nav_msgs/msg/Path')
-
 
 def generate_launch_description() -> LaunchDescription:
     config = os.path.join(get_package_share_directory('rov_control'), 'config')
@@ -84,9 +76,9 @@ def generate_launch_description() -> LaunchDescription:
                          {'output': LaunchConfiguration('bag'), 'use_sim_time': lockstep}]),
         Node(package='rov_control', executable='view', name='view', namespace=namespace,
              output='screen', condition=IfCondition(LaunchConfiguration('view')),
-             parameters=[{'host': LaunchConfiguration('view_host'),
+             parameters=[os.path.join(config, 'foxglove', 'view.yaml'),
+                         {'host': LaunchConfiguration('view_host'),
                           'port': ParameterValue(LaunchConfiguration('view_port'), value_type=int),
-                          'topic_types': list(TOPIC_TYPES),
                           'subscribe': PythonExpression([
                               "['odom', '/clock'] if ", lockstep, " else ['']"])}]),
         Node(package='rov_control', executable='plant', name='plant', namespace=namespace,

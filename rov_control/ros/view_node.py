@@ -30,7 +30,8 @@ from its own threads, so a slow or stalled client loses messages and never slows
 What the SDK reports (a client connected or gone, an invalid message, a subscription to an
 unknown channel) goes to this node's log. The server binds to ``host`` (default
 ``127.0.0.1``: this machine only) and ``port`` (default 8765; 0 picks a free one; the port
-is logged as ``serving ws://HOST:PORT``).
+is logged as ``serving ws://HOST:PORT``). Every parameter, with its default and unit, is in
+``config/foxglove/view.yaml``.
 """
 
 from __future__ import annotations

@@ -294,3 +294,22 @@ def test_rov_replay_view_serves_the_bag_in_its_time(ros_session, client_script, 
         assert 0 <= stamp_ns(msg) - int(item['logTime']) <= 10_000_000, item['logTime']
     assert result['times'] > 0 and t0 <= int(result['lastTime']) <= logs[-1]
     assert 'replay done: 400 messages' in out, out
+
+
+def test_the_view_parameter_file_lists_every_parameter_with_its_type():
+    from rov_control.cli.view import TOPIC_TYPES
+    from rov_control.ros.param_files import read_parameter_file
+    from rov_control.ros.view_node import parameter_specs
+
+    path = REPO / 'config' / 'foxglove' / 'view.yaml'
+    values = read_parameter_file(path, 'view')
+    specs = {spec.name: spec for spec in parameter_specs()}
+    commented = {'topics', 'subscribe'}             # empty lists: explained in a comment
+    assert set(values) == set(specs) - commented
+    assert all(f'# {name}: []' in path.read_text() for name in commented)
+    for name, value in values.items():
+        assert type(value) is type(specs[name].default) or (
+            isinstance(value, list) and isinstance(specs[name].default, list)), name
+        if not isinstance(value, list):
+            assert value == specs[name].default, name
+    assert values['topic_types'] == list(TOPIC_TYPES)
