@@ -2,14 +2,15 @@
 ``replay`` node, see :mod:`rov_control.ros.replay_node`).
 
 ``--view``: the ``view`` node (``rov view``) runs beside it as a child process, started first
-(the replay waits until its port answers), so the bag's topics, with its recorded ``/clock`` as
+(the replay waits until its port listens), so the bag's topics, with its recorded ``/clock`` as
 the time, are served live to Foxglove; it is stopped when the replay ends (``--loop`` keeps
-it going).
+it going). Both then discover over loopback only, as the graph of ``rov run`` does.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 import socket
 import sys
@@ -97,7 +98,11 @@ def _start_view(args: argparse.Namespace) -> Any:
     from rov_control.cli.errors import CliError
     from rov_control.ros import bringup
 
-    graph = bringup.NodeGraph(env=bringup.ros_environment())
+    env = bringup.ros_environment()
+    # the replay (this process) joins the viewer's discovery settings: loopback only, as the
+    # children of rov run
+    os.environ.update({k: v for k, v in env.items() if k != 'PYTHONPATH'})
+    graph = bringup.NodeGraph(env=env)
     params = view.view_parameters(args.view_host, args.view_port, args.view_max_rate)
     child = graph.start('view', [sys.executable, '-m', 'rov_control.ros.view_node']
                         + view.node_arguments('', params))
