@@ -17,9 +17,12 @@ passed to the SDK as they are, never re-encoded; best effort, except for a latch
 the log time of every message and the server time (``Time`` capability), so a lockstep run or
 a replay plays in simulated time.
 
-``max_rate`` (default 200) caps the messages forwarded per topic and second of wall time: a
-realtime run (100 Hz) is served whole, a lockstep run, which computes thousands of steps a
-second, is decimated for watching (the bag has every step; ``max_rate:=0`` forwards all).
+``max_rate`` (default 200) caps the messages forwarded per topic and second of wall time: the
+subscriptions (depth 1) are then on a second node that no executor spins, and a timer at
+``max_rate`` takes the latest message of each, so a lockstep run, which computes thousands of
+steps a second, costs the viewer one take per topic and period, and is decimated for
+watching (the bag has every step); a realtime run (100 Hz) is served whole. ``max_rate:=0``
+forwards every message, from callbacks.
 
 The process runs at a lower priority (``nice``, default +10): on a busy machine the control
 loop gets the CPU and the viewer, a best-effort observer, loses messages instead.
@@ -165,7 +168,7 @@ class ViewNode(Node):
         self.done = False
         self.exit_status = 0
         self.forwarded = 0
-        self.skipped = 0
+        self.idle = 0
         if values['nice']:
             os.nice(int(values['nice']))        # the SDK's threads are started after this
         rate = float(values['max_rate'])
@@ -180,6 +183,12 @@ class ViewNode(Node):
         self._channels: dict[str, Any] = {}
         self._types: dict[str, str] = {}
         self._subs: dict[str, Any] = {}
+        self._handlers: dict[str, Callable[[bytes], None]] = {}
+        # polled (max_rate > 0): the subscriptions live on a node no executor spins, so a
+        # message costs nothing here until the poll takes the latest one
+        self._sub_node: Node = (Node(f'{node_name}_tap', namespace=self.get_namespace(),
+                                     context=self.context, start_parameter_services=False)
+                                if self._min_gap_ns else self)
         self._time_ns: int | None = None       # latest /clock
         self._time_sent = 0
         self._clock_checked = -CLOCK_CHECK_NS
@@ -199,6 +208,8 @@ class ViewNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(values['discovery_period'], self._discover, clock=steady)
         self.create_timer(SYNC_PERIOD, self._sync, clock=steady)
+        if self._min_gap_ns:
+            self.create_timer(self._min_gap_ns / 1e9, self._poll, clock=steady)
         self._discover()
         self.get_logger().info(f'serving ws://{values["host"]}:{self.port} '
                                f'(Foxglove WebSocket, namespace {ns})')
@@ -250,7 +261,8 @@ class ViewNode(Node):
         if clients and CLOCK in self._channels and self._channels[CLOCK]:
             need.add(CLOCK)                    # the server time follows /clock while watched
         for topic in sorted(set(self._subs) - need):
-            self.destroy_subscription(self._subs.pop(topic))
+            self._sub_node.destroy_subscription(self._subs.pop(topic))
+            self._handlers.pop(topic, None)
             self.get_logger().info(f'unsubscribed {topic}')
         for topic in sorted(need - set(self._subs)):
             self._subscribe(topic)
@@ -259,54 +271,53 @@ class ViewNode(Node):
         pubs = offered(self.get_publishers_info_by_topic(topic))
         latched = bool(pubs) and all(t for _, t in pubs) or (
             not pubs and topic.endswith('/reference'))
+        depth = 1 if self._min_gap_ns else BEST_EFFORT_DEPTH    # polled: the latest only
         qos = (QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL) if latched else
-               QoSProfile(depth=BEST_EFFORT_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self._subs[topic] = self.create_subscription(
-            message_class(self._types[topic]), topic, self._callback(topic), qos, raw=True)
+               QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT))
+        handler = self._callback(topic)
+        self._handlers[topic] = handler
+        self._subs[topic] = self._sub_node.create_subscription(
+            message_class(self._types[topic]), topic, handler, qos, raw=True)
         self.get_logger().info(f'subscribed {topic} ({"latched" if latched else "best effort"})')
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         log = self._channels[topic].log
-        gap = self._min_gap_ns
-        last = [-gap]                   # wall time [ns] of the last message forwarded
-
-        def due() -> bool:
-            """At most ``max_rate`` messages a second of wall time per topic."""
-            if not gap:
-                return True
-            wall = time.monotonic_ns()
-            if wall - last[0] < gap:
-                self.skipped += 1
-                return False
-            last[0] = wall
-            return True
 
         if topic != CLOCK:
             def forward(data: bytes) -> None:
                 if self._held:
                     self._release(topic)
-                if due():
-                    log(data, log_time=self._time_ns if self._time_ns is not None
-                        else self._log_time())
-                    self.forwarded += 1
+                log(data, log_time=self._time_ns if self._time_ns is not None
+                    else self._log_time())
+                self.forwarded += 1
             return forward
 
         def on_clock(data: bytes) -> None:
             now = clock_ns(data)
             if now is None:
                 return
-            self._time_ns = now         # every /clock sets the log time, forwarded or not
+            self._time_ns = now
             if self._held:
                 self._release(topic)
-            if due():
-                log(data, log_time=now)
-                self.forwarded += 1
+            log(data, log_time=now)
+            self.forwarded += 1
             wall = time.monotonic_ns()
             if wall - self._time_sent >= TIME_PERIOD_NS:
                 self._time_sent = wall
                 self.server.broadcast_time(now)
         return on_clock
+
+    def _poll(self) -> None:
+        """``max_rate`` > 0: take the latest message of each subscription (``/clock`` first,
+        the time of the others), at most one per topic and period."""
+        for topic in sorted(self._subs, key=lambda t: t != CLOCK):
+            sub = self._subs[topic]
+            taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is not None:
+                self._handlers[topic](taken[0])
+            else:
+                self.idle += 1
 
     def _release(self, topic: str) -> None:
         """A ``subscribe`` topic has had its first message: from now on it is subscribed
@@ -331,6 +342,8 @@ class ViewNode(Node):
             self.server.stop()
         finally:
             logging.getLogger('foxglove').removeHandler(self._log_handler)
+            if self._sub_node is not self:
+                self._sub_node.destroy_node()
             super().destroy_node()
 
 
