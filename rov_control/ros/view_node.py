@@ -187,7 +187,8 @@ class ViewNode(Node):
         # polled (max_rate > 0): the subscriptions live on a node no executor spins, so a
         # message costs nothing here until the poll takes the latest one
         self._sub_node: Node = (Node(f'{node_name}_tap', namespace=self.get_namespace(),
-                                     context=self.context, start_parameter_services=False)
+                                     context=self.context, start_parameter_services=False,
+                                     enable_rosout=False)
                                 if self._min_gap_ns else self)
         self._time_ns: int | None = None       # latest /clock
         self._time_sent = 0
