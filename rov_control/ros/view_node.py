@@ -13,9 +13,9 @@ A ROS subscription exists only while some client is subscribed to its channel, a
 ``subscribe`` topics from the start until their first message (``rov run --view`` counts
 them before the lockstep plant publishes its first step): raw CDR bytes (``raw=True``),
 passed to the SDK as they are, never re-encoded; best effort, except for a latched
-(transient-local) topic such as ``reference``. ``/clock`` sets
-the log time of every message and the server time (``Time`` capability), so a lockstep run or
-a replay plays in simulated time.
+(transient-local) topic such as ``reference``. ``/clock`` sets the log time of every message
+and the server time (``Time`` capability), so a lockstep run or a replay plays in simulated
+time.
 
 ``max_rate`` (default 200) caps the messages forwarded per topic and second of wall time: the
 subscriptions (depth 1) are then on a second node that no executor spins, and a timer at
