@@ -1,1 +1,1 @@
-"""Model-based trajectory tracking of underwater vehicles: six laws, references and tools."""
+"""Model-based trajectory tracking of underwater vehicles: the laws, references and tools."""

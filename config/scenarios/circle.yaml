@@ -17,7 +17,7 @@ kinematics: body
 name: circle
 description: >-
   Two laps of a 5 m circle at 0.25 m/s and 2 m depth, heading tangent, from rest to rest, under
-  the six laws of Section 3; the vehicle starts off the track.
+  the six laws of Section 3 and PID (7); the vehicle starts off the track.
 plant: jhu_rov.yaml            # Table 3, physical form
 dofs: [surge, sway, heave, yaw]
 

@@ -17,7 +17,7 @@ kinematics: body
 name: diagonal
 description: >-
   Rest-to-rest minimum-jerk out to (15, 15) m and back at 2 m depth with the heading held at 0,
-  under the six laws of Section 3; the vehicle starts off the track.
+  under the six laws of Section 3 and PID (7); the vehicle starts off the track.
 plant: jhu_rov.yaml            # Table 3, physical form
 dofs: [surge, sway, heave, yaw]
 

@@ -1,5 +1,6 @@
-# Section 4 of the paper: the six laws of Section 3 on the four DOFs of the JHU ROV (Table 3),
-# each tracking a low-speed sinusoid, simulated as sampled data (DESIGN.md).
+# Section 4 of the paper: the six laws of Section 3 and the PID baseline (7) on the four DOFs
+# of the JHU ROV (Table 3), each tracking a low-speed sinusoid, simulated as sampled data
+# (docs/design.md).
 #
 #   rov simulate config/scenarios/section4.yaml --out OUT     # one bag per law: OUT/pd/ ...
 #
@@ -10,8 +11,9 @@
 # Arrays are per DOF [surge, sway, heave, yaw]; SI units (m, rad, s, N, N m).
 name: section4
 description: >-
-  Section 4 study: PD (8), EL (11), NL (15), AEL (20)+(25), ANL (27)+(31) and eANL (27)+(34) on
-  all four DOFs of Table 3, sinusoidal references, start at rest, no prior parameter knowledge.
+  Section 4 study: PD (8), EL (11), NL (15), AEL (20)+(25), ANL (27)+(31) and eANL (27)+(34),
+  and the PID baseline (7), on all four DOFs of Table 3, sinusoidal references, start at rest,
+  no prior parameter knowledge.
 plant: jhu_rov.yaml            # Table 3, physical form
 dofs: [surge, sway, heave, yaw]
 # The paper's Section 4 simulates each DOF on its own, x_i' = v_i (no rotation by the heading);

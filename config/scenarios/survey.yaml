@@ -17,7 +17,7 @@ kinematics: body
 name: survey
 description: >-
   Four 20 m legs 5 m apart at 0.25 m/s and 2 m depth, heading along the track, smoothstep turns,
-  from rest to rest, under the six laws of Section 3; the vehicle starts off the track.
+  from rest to rest, under the six laws of Section 3 and PID (7); the vehicle starts off the track.
 plant: jhu_rov.yaml            # Table 3, physical form
 dofs: [surge, sway, heave, yaw]
 

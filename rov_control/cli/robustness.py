@@ -1,4 +1,4 @@
-"""``rov robustness``: the Monte Carlo robustness study of the six laws (robustness.py)."""
+"""``rov robustness``: the Monte Carlo robustness study of the seven laws (robustness.py)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ FAMILIES = ('noise', 'saturation', 'model_error')
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        'robustness', help='Monte Carlo study: noise, saturation, model error x the six laws',
-        description='Run N samples x the six laws x the four DOFs x a grid of disturbance '
+        'robustness', help='Monte Carlo study: noise, saturation, model error x the seven laws',
+        description='Run N samples x the seven laws x the four DOFs x a grid of disturbance '
         'levels (sensor noise, thrust saturation, model error), with the adaptive safeguards '
         'off and on, as vectorised batches; write tables (CSV, JSON), plots (PNG) and '
         'summary.md to OUT.')

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('scenario', type=Path, help='scenario YAML file')
     p.add_argument('--out', type=Path, required=True, help='output bag directory')
     p.add_argument('--law', action='append', choices=LAW_KEYS + ('all',),
-                   help='run with this law on every DOF (repeat, or "all" for the six)')
+                   help='run with this law on every DOF (repeat, or "all" for the seven)')
     p.add_argument('--overwrite', action='store_true', help='replace existing bags')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
     p.add_argument('--namespace', default='/', metavar='NS',

@@ -1,4 +1,4 @@
-"""``rov study``: reproduce Section 4 (six laws, four DOFs) over ROS or offline, with a report.
+"""``rov study``: Section 4 (six laws and PID, four DOFs), or a track, over ROS or offline.
 
 Writes ``<out>/report.md`` (scenario and gains, the claims of Section 4 and of the conclusion
 with measured numbers and PASS/FAIL, ranking of the laws, ROS-vs-offline difference, figures),
