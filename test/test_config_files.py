@@ -154,20 +154,27 @@ def test_the_controller_file_and_the_node_defaults_are_the_core_defaults() -> No
     assert yaw['model.mass'] == [TABLE3['mass'][3], TABLE3['mass'][0]]
 
 
-def test_the_section4_scenario_states_its_gains_from_table3() -> None:
-    """config/scenarios/section4.yaml: the plant is config/jhu_rov.yaml (Table 3), EL/NL use
-    it (``model: plant``), and its gains follow the rules written next to them from the masses
-    of Table 3: k_p = m (1 s^-2), k_d = 2 m (1 s^-1), k_i = (4/27) m (1 s^-3, to the 4
-    digits written), γ_b = k_p; the sweep runs the six laws and the PID baseline (7)."""
-    from rov_control.core.yaml_io import load_yaml_file
+def assert_error_feedback_rule(doc: dict) -> tuple[dict, list[float]]:
+    """A scenario on the plant of jhu_rov.yaml, all four DOFs, EL/NL on the plant and
+    section4's error feedback k_p = m, k_d = 2 m from Table 3; (controller section, masses)."""
     from rov_sim.params import TABLE3
-    doc = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
     assert doc['plant'] == 'jhu_rov.yaml' and doc['dofs'] == list(DOF_NAMES)
     ctl = doc['controller']
     mass = list(TABLE3['mass'])
     assert ctl['model'] == 'plant'
     assert ctl['kp'] == mass
     assert ctl['kd'] == [2.0 * m for m in mass]
+    return ctl, mass
+
+
+def test_the_section4_scenario_states_its_gains_from_table3() -> None:
+    """config/scenarios/section4.yaml: the plant is config/jhu_rov.yaml (Table 3), EL/NL use
+    it (``model: plant``), and its gains follow the rules written next to them from the masses
+    of Table 3: k_p = m (1 s^-2), k_d = 2 m (1 s^-1), k_i = (4/27) m (1 s^-3, to the 4
+    digits written), γ_b = k_p; the sweep runs the six laws and the PID baseline (7)."""
+    from rov_control.core.yaml_io import load_yaml_file
+    doc = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
+    ctl, mass = assert_error_feedback_rule(doc)
     np.testing.assert_allclose(ctl['ki'], [4.0 / 27.0 * m for m in mass], rtol=5e-4)
     # the roots the comment states: -1/3, -1/3, -4/3 s^-1 (to the rounding of k_i)
     for m, ki in zip(mass, ctl['ki']):
@@ -214,15 +221,10 @@ def test_the_track_scenarios_state_section4s_gains_from_table3(name: str) -> Non
     k_d = 2 m 1 s^-1, γ_b = k_p), EL/NL use the plant, Ψ̂(0) = 0, and Γ and ε are section4's
     (reused, as the files say)."""
     from rov_control.core.yaml_io import load_yaml_file
-    from rov_sim.params import PARAM_NAMES, TABLE3
+    from rov_sim.params import PARAM_NAMES
     doc = load_yaml_file(CONFIG / 'scenarios' / f'{name}.yaml')
     section4 = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
-    assert doc['plant'] == 'jhu_rov.yaml' and doc['dofs'] == list(DOF_NAMES)
-    ctl = doc['controller']
-    mass = list(TABLE3['mass'])
-    assert ctl['model'] == 'plant'
-    assert ctl['kp'] == mass
-    assert ctl['kd'] == [2.0 * m for m in mass]
+    ctl, mass = assert_error_feedback_rule(doc)
     assert ctl['gamma']['buoyancy'] == mass
     assert ctl['gamma'] == section4['controller']['gamma']
     assert ctl['epsilon'] == section4['controller']['epsilon'] == [0.5] * 4
