@@ -75,6 +75,7 @@ from rov_sim.validation import as_float, as_int, ConfigError, float_list
 MODES = ('realtime', 'lockstep')
 LATENCY_CAPACITY = 1 << 20
 START_GRACE = 5.0   # [s] lockstep: how often the wait for the first command is reported
+START_SETTLE = 0.2  # [s] lockstep: step 0 once the waited-for readers stayed matched this long
 
 
 @dataclass(frozen=True)
@@ -251,6 +252,7 @@ class PlantNode(Node):
             self._clock_pub = self.create_publisher(Clock, '/clock', 10)
             self._started = False
             self._first_sent = False
+            self._matched_since: float | None = None   # when the waited-for readers matched
             self._sent_wall = self._step_wall = time.monotonic()
             self.create_timer(cfg.lockstep_retry, self._on_retry)
             self._publish_first_step()
@@ -331,9 +333,15 @@ class PlantNode(Node):
             ('odom', self._odom_pub, self._cfg.lockstep_wait_odom),
             ('/clock', self._clock_pub, self._cfg.lockstep_wait_clock))
             if pub.get_subscription_count() < want]
+        now = time.monotonic()
         if waiting:
+            self._matched_since = None
             self.get_logger().info(f'lockstep: waiting for subscribers ({", ".join(waiting)})',
                                    throttle_duration_sec=5.0)
+            return
+        if self._matched_since is None:
+            self._matched_since = now
+        if now - self._matched_since < START_SETTLE:
             return
         self._first_sent = True
         self._start_wall, self._start_reports = time.monotonic(), 0
