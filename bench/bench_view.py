@@ -7,10 +7,12 @@ them alike; the plant's own count of steps and wall time (its final log line) gi
 - ``without``: no viewer;
 - ``viewer``: ``--view``, no client (the viewer subscribes to odom and /clock anyway);
 - ``watched``: ``--view`` and a Foxglove client (``@foxglove/ws-protocol``, test/foxglove)
-  subscribed to odom, cmd_wrench, controller/error, controller/estimates and /clock, reading
-  everything it is sent (the default ``--view-max-rate`` 200 messages/s per topic);
-- ``watched-all``: the same with ``--view-max-rate 0``: every message of every step goes to
-  the client (and its CPU, on the same 2 cores, counts against the graph).
+  subscribed to the topics of the shipped run layout (``config/foxglove/run.json``: odom,
+  controller/error, controller/estimates, reference, the paths), reading everything it is sent
+  (the default ``--view-max-rate`` 200 messages/s per topic);
+- ``watched-all``: a client subscribed to every per-step topic (odom, cmd_wrench,
+  controller/error, controller/estimates, /clock) with ``--view-max-rate 0``: every message of
+  every step goes to the client (and its CPU, on the same 2 cores, counts against the graph).
 
 Reported: the median of each case over the rounds and the ratios to ``without``. Needs node
 and the client's packages (``npm ci`` into ``.cache/foxglove-client``, as the tests do).
@@ -38,7 +40,9 @@ from rov_control.ros import bringup
 REPO = Path(__file__).resolve().parents[1]
 CLIENT = REPO / 'test' / 'foxglove'
 CACHE = REPO / '.cache' / 'foxglove-client'
-TOPICS = '/odom,/cmd_wrench,/controller/error,/controller/estimates,/clock'
+LAYOUT = REPO / 'config' / 'foxglove' / 'run.json'
+ALL_TOPICS = '/odom,/cmd_wrench,/controller/error,/controller/estimates,/clock'
+MESSAGE_PATH = re.compile(r'^(/[A-Za-z0-9_/]+?)\.[A-Za-z_]')
 CASES = ('without', 'viewer', 'watched', 'watched-all')
 
 
@@ -59,6 +63,30 @@ def client_script() -> Path:
     return CACHE / 'client.mjs'
 
 
+def layout_topics(path: Path = LAYOUT) -> list[str]:
+    """The topics a layout's panels read: the topic of every message path, and the topic
+    lists of the 3D panels."""
+    found: set[str] = set()
+
+    def walk(tree: Any, key: str = '') -> None:
+        if isinstance(tree, dict):
+            if key == 'topics':                 # a 3D panel: {topic: settings}
+                found.update(t for t in tree if t.startswith('/'))
+            for k, v in tree.items():
+                walk(v, k)
+        elif isinstance(tree, list):
+            for v in tree:
+                walk(v, key)
+        elif isinstance(tree, str):
+            match = MESSAGE_PATH.match(tree)
+            if match:
+                found.add(match.group(1))
+            elif key == 'topics' and tree.startswith('/'):
+                found.add(tree)
+    walk(json.loads(path.read_text()))
+    return sorted(found)
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
@@ -75,9 +103,10 @@ def one_run(case: str, duration: float, domain: int, script: Path, tmp: Path) ->
         argv += ['--view-max-rate', '0']
     env = bringup.ros_environment(domain_id=domain, log_dir=tmp)
     fox = None
+    topics = ALL_TOPICS if case == 'watched-all' else ','.join(layout_topics())
     if case.startswith('watched'):
         fox = subprocess.Popen(['node', str(script), '--url', f'ws://127.0.0.1:{port}',
-                                '--subscribe', TOPICS, '--count', '100000000',
+                                '--subscribe', topics, '--count', '100000000',
                                 '--timeout', str(600)], cwd=script.parent,
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:

@@ -13,9 +13,13 @@ A ROS subscription exists only while some client is subscribed to its channel, a
 ``subscribe`` topics from the start until their first message (``rov run --view`` counts
 them before the lockstep plant publishes its first step): raw CDR bytes (``raw=True``),
 passed to the SDK as they are, never re-encoded; best effort, except for a latched
-(transient-local) topic such as ``reference``. ``/clock`` sets the log time of every message
-and the server time (``Time`` capability), so a lockstep run or a replay plays in simulated
-time.
+(transient-local) topic such as ``reference``. A message that begins with a
+``std_msgs/Header`` (odometry, wrenches, the controller's error and estimates) is logged at its
+stamp, and the newest stamp is the server time (``Time`` capability), so a lockstep run or a
+replay plays in simulated time. ``/clock`` is subscribed for that only while a watched topic
+has no stamp (or a client watches ``/clock`` itself): every extra reader of a topic published
+each lockstep step costs its writer about 9 µs per message on this machine's Fast DDS, on the
+loop's critical path.
 
 ``max_rate`` (default 200) caps the messages forwarded per topic and second of wall time: the
 subscriptions (depth 1) are then on a second node that no executor spins, and a timer at
@@ -70,6 +74,7 @@ from rov_sim.validation import ConfigError
 CLOCK = '/clock'
 TIME_PERIOD_NS = 20_000_000     # server time broadcast at most every 20 ms (wall)
 CLOCK_CHECK_NS = 100_000_000   # the graph asked for a /clock publisher at most every 100 ms
+RESTART_NS = 1_000_000_000     # a stamp this much older than the time: the time starts over
 SYNC_PERIOD = 0.05              # [s] between applying client (un)subscriptions
 BEST_EFFORT_DEPTH = 100
 
@@ -107,11 +112,19 @@ def served(topic: str, namespace: str, wanted: set[str]) -> bool:
 
 
 def clock_ns(data: bytes) -> int | None:
-    """The time of a CDR ``rosgraph_msgs/msg/Clock`` [ns] (None if it is too short)."""
+    """The time of a CDR ``rosgraph_msgs/msg/Clock`` [ns], or the stamp of a message that
+    begins with a ``std_msgs/Header`` (the same two fields at the same offset; None if it is
+    too short)."""
     if len(data) < 12:
         return None
     sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
     return sec * 1_000_000_000 + nanosec
+
+
+def stamped(msgtype: str) -> bool:
+    """Whether messages of ``msgtype`` begin with a ``std_msgs/Header``."""
+    fields = list(message_class(msgtype).get_fields_and_field_types().items())
+    return bool(fields) and fields[0] == ('header', 'std_msgs/Header')
 
 
 class _ToRosLog(logging.Handler):
@@ -190,7 +203,8 @@ class ViewNode(Node):
                                      context=self.context, start_parameter_services=False,
                                      enable_rosout=False)
                                 if self._min_gap_ns else self)
-        self._time_ns: int | None = None       # latest /clock
+        self._time_ns: int | None = None       # latest /clock or stamp
+        self._stamped: set[str] = set()        # topics whose messages begin with a Header
         self._time_sent = 0
         self._clock_checked = -CLOCK_CHECK_NS
         self._clock_live = False
@@ -232,6 +246,8 @@ class ViewNode(Node):
         self._channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding='cdr',
                                                  context=self._fox)
         self._types[topic] = msgtype
+        if stamped(msgtype):
+            self._stamped.add(topic)
         self._dirty = True
         self.get_logger().info(f'advertised {topic} [{msgtype}]')
 
@@ -259,8 +275,9 @@ class ViewNode(Node):
         with self._listener.lock:
             clients = {t for t, n in self._listener.wanted.items() if n > 0}
         need = (clients | self._held) & {t for t, c in self._channels.items() if c}
-        if clients and CLOCK in self._channels and self._channels[CLOCK]:
-            need.add(CLOCK)                    # the server time follows /clock while watched
+        unstamped = {t for t in clients if t not in self._stamped and t != CLOCK}
+        if unstamped and CLOCK in self._channels and self._channels[CLOCK]:
+            need.add(CLOCK)            # their log time and the server time follow /clock
         for topic in sorted(set(self._subs) - need):
             self._sub_node.destroy_subscription(self._subs.pop(topic))
             self._handlers.pop(topic, None)
@@ -276,14 +293,28 @@ class ViewNode(Node):
         qos = (QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL) if latched else
                QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT))
-        handler = self._callback(topic)
+        handler = self._callback(topic, latched)
         self._handlers[topic] = handler
         self._subs[topic] = self._sub_node.create_subscription(
             message_class(self._types[topic]), topic, handler, qos, raw=True)
         self.get_logger().info(f'subscribed {topic} ({"latched" if latched else "best effort"})')
 
-    def _callback(self, topic: str) -> Callable[[bytes], None]:
+    def _callback(self, topic: str, latched: bool) -> Callable[[bytes], None]:
         log = self._channels[topic].log
+
+        if topic in self._stamped and not latched:   # a latched stamp is of its start
+            def forward_stamped(data: bytes) -> None:
+                if self._held:
+                    self._release(topic)
+                stamp = clock_ns(data)          # a Header's stamp: where a Clock has its time
+                if stamp is None or (stamp == 0 and self._log_time() != 0):
+                    # too short, or never stamped (0 outside simulated time)
+                    stamp = self._time_ns if self._time_ns is not None else self._log_time()
+                else:
+                    self._advance(stamp)
+                log(data, log_time=stamp)
+                self.forwarded += 1
+            return forward_stamped
 
         if topic != CLOCK:
             def forward(data: bytes) -> None:
@@ -298,16 +329,26 @@ class ViewNode(Node):
             now = clock_ns(data)
             if now is None:
                 return
-            self._time_ns = now
             if self._held:
                 self._release(topic)
             log(data, log_time=now)
             self.forwarded += 1
-            wall = time.monotonic_ns()
-            if wall - self._time_sent >= TIME_PERIOD_NS:
-                self._time_sent = wall
-                self.server.broadcast_time(now)
+            self._advance(now, clock=True)
         return on_clock
+
+    def _advance(self, now: int, clock: bool = False) -> None:
+        """The simulated (or ROS) time is ``now`` [ns]: the log time of the messages without a
+        stamp, and the server time (sent at most every TIME_PERIOD_NS). A stamp older than the
+        time by less than RESTART_NS is a message of an earlier step and leaves it as it is;
+        /clock, or a jump further back (a replay starting over), sets it."""
+        if (not clock and self._time_ns is not None
+                and self._time_ns - RESTART_NS < now <= self._time_ns):
+            return
+        self._time_ns = now
+        wall = time.monotonic_ns()
+        if wall - self._time_sent >= TIME_PERIOD_NS:
+            self._time_sent = wall
+            self.server.broadcast_time(now)
 
     def _poll(self) -> None:
         """``max_rate`` > 0: take the latest message of each subscription (``/clock`` first,

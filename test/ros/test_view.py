@@ -176,9 +176,11 @@ def test_a_foxglove_client_sees_the_lockstep_run_as_recorded(ros_session, client
                 assert list(msg.name) == list(expected.name)
                 for field in ('position', 'velocity', 'effort'):
                     assert list(getattr(msg, field)) == list(getattr(expected, field))
-            # the log time is the simulated time of the latest /clock, about the stamp's
-            assert abs(int(item['logTime']) - stamp_ns(msg)) <= 500_000_000, item['logTime']
+            assert int(item['logTime']) == stamp_ns(msg)    # a stamped message: its stamp
     assert result['times'] > 0 and 0 < int(result['lastTime']) <= 20 * 10**9, result['times']
+    # the time came from the stamps: /clock (held until its first message for the lockstep
+    # start) was given up, not kept as a reader of every step
+    assert 0 <= log.rfind('subscribed /clock (') < log.rfind('unsubscribed /clock'), log
 
 
 def test_a_client_that_stops_reading_does_not_slow_the_lockstep_run(ros_session, client_script,
