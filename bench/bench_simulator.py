@@ -16,7 +16,13 @@ In the same invocation this script
    numba's to 1e-9 (relative) and printing both checksums (sum of every metric);
 3. times the same batch with body kinematics beside decoupled (the C loop's model) at batch 1
    and 1000 (target body >= 0.8 of decoupled);
-4. times one 600 s, 100 Hz, four-DOF scenario (target <= 0.3 s), start-up in a fresh process
+4. on one core (numba at one thread, the C loop single-threaded), at batch 1000 and 10,000:
+   the SIMD-lanes kernel (:mod:`rov_control.sim.lanes_kernel`, what ``simulate(record=False)``
+   runs) against the scalar kernel (``lanes=False``) and the scalar C loop at -O3 (target,
+   issue 13: lanes >= 2x C), their metrics compared (lanes = scalar bit for bit), and the
+   RK4 lane pass alone (the kernel's own sub-step loop over a block, without the control
+   sample): how far the vector units take the plant, and what the control sample costs;
+5. times one 600 s, 100 Hz, four-DOF scenario (target <= 0.3 s), start-up in a fresh process
    (import + numba compile from a cold cache, and from the warm on-disk cache) and bag writing.
 
 The fair comparison is numba against the OpenMP C loop at numba's thread count (both use every
@@ -57,6 +63,9 @@ TOLERANCE = 1e-9
 SINGLE_TARGET_S = 0.3
 RATIO_TARGET = 0.5
 BODY_TARGET = 0.8       # issue 12: the body kernel at >= 0.8 of the decoupled one
+LANES_TARGET = 2.0      # issue 13: one core in lanes >= 2x the scalar C loop (batch >= 1000)
+FLOPS_PER_SUBSTEP = 52  # RK4 of (4): 4 accelerations x 7 (one division) + 24 for the stages
+FLOPS_PER_CONTROL = 42  # (27) + (31) + the metrics, as counted in bench/c/sampled_anl_rk4.c
 
 # The benchmark scenario: ANL on all four DOFs of Table 3, Psi^(0) = 0, a sinusoid per DOF.
 BENCH_DOC: dict[str, Any] = {
@@ -339,6 +348,18 @@ def format_report(report: dict[str, Any]) -> str:
                      f'{row["body_rate"] / 1e6:.2f}, decoupled {row["decoupled_rate"] / 1e6:.2f} '
                      f'M DOF-steps/s -> {ratio:.2f} (target >= {BODY_TARGET}: '
                      f'{"met" if ratio >= BODY_TARGET else "NOT MET"})')
+    for row in report.get('one_core', []):
+        r = row['rates']
+        verdict = 'met' if row['lanes_over_c'] >= LANES_TARGET else 'NOT MET'
+        lines.append(f'one core, batch {row["batch"]}: lanes {r["lanes"] / 1e6:.2f}, scalar '
+                     f'kernel {r["scalar"] / 1e6:.2f}, C -O3 {r["C O3"] / 1e6:.2f} M DOF-steps/s '
+                     f'-> lanes/C {row["lanes_over_c"]:.2f} (target >= {LANES_TARGET}: '
+                     f'{verdict}), lanes/scalar {row["lanes_over_scalar"]:.2f}; bit-identical '
+                     f'{"yes" if row["bit_identical"] else "NO"}')
+        lines.append(f'  {row["flops_per_dof_step"]} flops per DOF-step: lanes '
+                     f'{row["lanes_gflops"]:.1f} GFLOP/s; the RK4 lane pass alone '
+                     f'{r["rk4 pass"] / 1e6:.1f} M DOF-steps/s ({row["rk4_pass_gflops"]:.1f} '
+                     'GFLOP/s): the rest is the control sample, run by run')
     single = report['single']
     verdict = 'met' if single['record_s'] <= SINGLE_TARGET_S else 'NOT MET'
     lines.append(f'single 600 s, 100 Hz, 4-DOF scenario: {single["record_s"]:.3f} s with '
@@ -378,6 +399,78 @@ def measure_kinematics(n_runs: int, duration: float, repeats: int = 3) -> dict[s
             'body_over_decoupled': best['decoupled'] / best['body']}
 
 
+def measure_one_core(n_runs: int, duration: float, c_exes: dict[str, Path],
+                     repeats: int = 3) -> dict[str, Any]:
+    """Lanes vs the scalar kernel vs the single-threaded C loop (-O3), numba at one thread;
+    interleaved rounds, best of ``repeats``. Also the RK4 lane pass alone on the same number
+    of DOF-steps (the plant without the control sample)."""
+    import numba
+
+    from rov_control.sim.simulator import run_arrays, scenario_arrays
+    from rov_sim.dynamics import rk4_step
+    from rov_sim.jit import jit_lanes
+
+    @jit_lanes
+    def rk4_pass(x: np.ndarray, v: np.ndarray, tau: np.ndarray, m: np.ndarray,
+                 d_q: np.ndarray, d_l: np.ndarray, b: np.ndarray, h: float, passes: int
+                 ) -> None:
+        for _ in range(passes):
+            for lane in range(x.shape[0]):
+                x[lane], v[lane] = rk4_step(x[lane], v[lane], tau[lane], m[lane], d_q[lane],
+                                            d_l[lane], b[lane], h)
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        scenarios = bench_batch(n_runs, duration)
+        first = scenarios[0]
+        arrays = scenario_arrays(scenarios)
+        ref = sample_references(scenarios, np.arange(first.n_steps) * first.control_period)
+        kw = dict(period=first.control_period, substeps=first.plant_substeps,
+                  final_steps=max(1, int(round(0.1 * first.duration / first.control_period))),
+                  divergence=DIVERGENCE_LIMIT)
+        dof_steps = n_runs * N_DOFS * first.n_steps
+        input_path = BUILD_DIR / f'input_core_{n_runs}.bin'
+        write_c_input(input_path, scenarios)
+        lane_state = [np.full(64, 0.1), np.zeros(64), np.full(64, 10.0), np.full(64, 100.0),
+                      np.full(64, 50.0), np.full(64, 5.0), np.full(64, 1.0)]
+        passes = max(1, dof_steps * first.plant_substeps // 64)
+        metrics = {}
+        for lanes in (True, False):
+            metrics[lanes] = run_arrays(arrays, ref, first.is_angle, lanes=lanes, **kw)[1]
+        rk4_pass(*lane_state, 0.001, 1)                    # compile
+        best = {'lanes': float('inf'), 'scalar': float('inf'), 'C O3': float('inf'),
+                'rk4 pass': float('inf')}
+        try:
+            for _ in range(repeats):
+                for name in best:
+                    started = time.perf_counter()
+                    if name == 'C O3':
+                        run = run_c(c_exes['O3'], input_path, 1,
+                                    metrics[True]['sum_dx2'].shape + (len(METRICS),))
+                        best[name] = min(best[name], run['best_s'])
+                        continue
+                    if name == 'rk4 pass':
+                        rk4_pass(*lane_state, 0.001, passes)
+                    else:
+                        run_arrays(arrays, ref, first.is_angle, lanes=name == 'lanes', **kw)
+                    best[name] = min(best[name], time.perf_counter() - started)
+        finally:
+            input_path.unlink(missing_ok=True)
+    finally:
+        numba.set_num_threads(previous)
+    identical = all(np.array_equal(metrics[True][k], metrics[False][k]) for k in metrics[True])
+    rates = {name: dof_steps / t for name, t in best.items()}
+    flops = FLOPS_PER_CONTROL + FLOPS_PER_SUBSTEP * first.plant_substeps
+    return {'batch': n_runs, 'dof_steps': dof_steps, 'seconds': best, 'rates': rates,
+            'lanes_over_c': rates['lanes'] / rates['C O3'],
+            'lanes_over_scalar': rates['lanes'] / rates['scalar'],
+            'bit_identical': identical, 'flops_per_dof_step': flops,
+            'lanes_gflops': rates['lanes'] * flops / 1e9,
+            'rk4_pass_gflops': rates['rk4 pass'] * FLOPS_PER_SUBSTEP * first.plant_substeps
+            / 1e9}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--quick', action='store_true', help='small sizes, for a smoke run')
@@ -400,6 +493,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         n_steps = max(10, int(round(dof_steps / (n_runs * N_DOFS))))
         rows.append(measure_batch(n_runs, n_steps * BENCH_DOC['control_period'], c_exes,
                                   threads))
+    one_core = [measure_one_core(n, max(10, int(round(budget[1000] / (n * N_DOFS))))
+                                 * BENCH_DOC['control_period'], c_exes)
+                for n in (1000, 10_000) if n in budget and 'O3' in c_exes]
     kinematics = [measure_kinematics(n, max(10, int(round(budget[n] / (n * N_DOFS))))
                                      * BENCH_DOC['control_period']) for n in (1, 1000)]
     (single,) = bench_batch(1, 600.0)
@@ -413,7 +509,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         'threading_layer': numba.threading_layer(), 'numpy_version': np.__version__,
         'cc': cc_version[0] if cc_version else args.cc,
         'c_builds': {name: C_BUILDS[name] for name in c_exes}, 'batches': rows,
-        'kinematics': kinematics,
+        'kinematics': kinematics, 'one_core': one_core,
         'single': {'duration_s': 600.0, 'record_s': record_s, 'no_record_s': no_record_s},
         'startup': measure_startup(),
         'bag': measure_bag(single_result),

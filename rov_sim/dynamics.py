@@ -16,7 +16,7 @@ from typing import overload
 import numpy as np
 
 from rov_sim.arrays import FloatArray, Real
-from rov_sim.jit import jit
+from rov_sim.jit import jit, jit_inline
 
 
 @overload
@@ -30,13 +30,13 @@ def acceleration(v: FloatArray, tau: Real, m: Real, d_q: Real, d_l: Real,
     ...
 
 
-@jit
+@jit_inline
 def acceleration(v: Real, tau: Real, m: Real, d_q: Real, d_l: Real, b: Real) -> Real:
     """v' of (4) [m/s^2 | rad/s^2] for velocity v, thrust tau and parameters m, d_Q, d_L, b."""
     return (tau - d_q * v * np.abs(v) - d_l * v - b) / m
 
 
-@jit
+@jit_inline
 def rk4_step(x: float, v: float, tau: float, m: float, d_q: float, d_l: float, b: float,
              h: float) -> tuple[float, float]:
     """One classical RK4 step of length h [s] of (x' = v, v' = (4)) with tau held constant."""

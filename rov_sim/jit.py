@@ -56,6 +56,23 @@ def jit_parallel(function: F) -> F:
     return _njit(function, fastmath=False, nogil=True, parallel=True)
 
 
+def jit_inline(function: F) -> F:
+    """Like :func:`jit`, and compiled into each compiled caller (numba IR inlining,
+    ``inline='always'``): a loop over SIMD lanes that calls it stays one vectorisable loop."""
+    if _numba is None:
+        return function
+    return _njit(function, fastmath=False, nogil=True, inline='always')
+
+
+def jit_lanes(function: F, parallel: bool = False) -> F:
+    """Like :func:`jit` for loops over SIMD lanes: a division by zero gives inf or nan as in
+    numpy (``error_model='numpy'``) instead of a check and a branch per division, which would
+    keep the loop from vectorising; ``parallel`` as :func:`jit_parallel`."""
+    if _numba is None:
+        return function
+    return _njit(function, fastmath=False, nogil=True, error_model='numpy', parallel=parallel)
+
+
 def _njit(function: F, **options: Any) -> F:
     """``numba.njit(cache=True, **options)``, with the cache directory of :func:`cache_dir`."""
     assert _numba is not None

@@ -11,6 +11,7 @@ import numpy as np
 from rov_control.core.config import stack_controllers
 from rov_control.sim.body_kernel import simulate_body_kernel
 from rov_control.sim.kernel import ALL_METRICS, simulate_kernel
+from rov_control.sim.lanes_kernel import eligible, simulate_lanes_kernel
 from rov_control.sim.kernel_types import (Controller, Disturbance, Kinematics, Plant, Records,
                                           Reference, Safeguards, Sensing, Stops, Streams,
                                           Thrusters, Timing)
@@ -96,14 +97,16 @@ def _group(group: Any, arrays: Mapping[str, np.ndarray]) -> Any:
 
 def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.ndarray, *,
                period: float, substeps: int, final_steps: int, divergence: float,
-               record: bool = False, stride: int = 1) -> tuple[dict[str, np.ndarray],
-                                                               dict[str, np.ndarray]]:
+               record: bool = False, stride: int = 1, lanes: bool = True
+               ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Run the kernels on prepared arrays; returns (records, named metrics).
 
     Runs in which neither the plant nor the errors rotate with the heading (``plant_axes`` and
     ``error_axes`` (B, 3) all -1, or absent) go to the per-DOF kernel
     (:func:`rov_control.sim.kernel.simulate_kernel`), the others to
-    :func:`rov_control.sim.body_kernel.simulate_body_kernel`.
+    :func:`rov_control.sim.body_kernel.simulate_body_kernel`. Per-DOF calls without records
+    run their RK4 sub-steps in SIMD lanes (:mod:`rov_control.sim.lanes_kernel`, the same
+    numbers; ``lanes=False``: not) where :func:`rov_control.sim.lanes_kernel.eligible` says.
     """
     n_b, n_d = arrays['law'].shape
     n_steps = ref.shape[0]
@@ -134,6 +137,9 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
                                  Kinematics(np.ascontiguousarray(axes.plant_axes[runs]),
                                             np.ascontiguousarray(axes.error_axes[runs])),
                                  timing, *groups, part_records, part_metrics)
+        elif lanes and eligible(*groups[:4], substeps, record):
+            simulate_lanes_kernel(_group(Controller, part), _group(Plant, part), reference,
+                                  timing, *groups, part_metrics)
         else:
             simulate_kernel(_group(Controller, part), _group(Plant, part), reference, timing,
                             *groups, part_records, part_metrics)
