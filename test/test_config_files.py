@@ -184,6 +184,24 @@ def test_the_section4_scenario_states_its_gains_from_table3() -> None:
     assert ctl['gamma']['buoyancy'] == mass
 
 
+def test_the_section4_gains_are_the_design_rule_in_code() -> None:
+    """Every gain of section4.yaml is rov_control.core.design.design_gains (the one copy of the
+    rule, which ``rov identify --write-params`` and ``rov tune`` use) of Table 3's masses and
+    section4's reference, to the digits written (3 for Γ, 4 for k_i); k_p, k_d, ε exactly."""
+    from rov_control.core.design import design_gains
+    from rov_control.core.yaml_io import load_yaml_file
+    from rov_sim.params import PARAM_NAMES, TABLE3
+    doc = load_yaml_file(CONFIG / 'scenarios' / 'section4.yaml')
+    ctl, ref = doc['controller'], doc['reference']
+    rule = design_gains(TABLE3['mass'], ref['amplitude'], ref['period'])
+    for name in ('kp', 'kd', 'epsilon'):
+        assert ctl[name] == rule[name].tolist(), name
+    np.testing.assert_allclose(ctl['ki'], rule['ki'], rtol=5e-4)
+    for p, name in enumerate(PARAM_NAMES):
+        np.testing.assert_allclose(ctl['gamma'][name], rule['gamma'][:, p], rtol=5e-3,
+                                   err_msg=name)
+
+
 # --- the tracks of issue 12 ---------------------------------------------------------------------
 
 TRACK_SCENARIOS = ('circle', 'survey', 'diagonal')
