@@ -144,3 +144,16 @@ def closed_loop_topics(result: SimulationResult, b: int, namespace: str = '/'
                                             [reference_payload(result, b)])
     out['/clock'] = ('rosgraph_msgs/msg/Clock', stamps, columns.encode_clock(stamps))
     return out
+
+
+def identification_bag(out: Path, duration: float = 120.0) -> Path:
+    """The identification experiment of config/scenarios/identification.yaml (velocity noise
+    on, seeded), shortened to ``duration`` [s], recorded to the bag ``out``."""
+    from rov_control.analysis.identification import (load_experiment, run_experiment,
+                                                     write_experiment_bag)
+    from rov_control.analysis.identification.experiment import experiment_from_mapping
+    from rov_control.core.paths import config_dir
+    experiment = load_experiment(config_dir() / 'scenarios' / 'identification.yaml')
+    short = experiment_from_mapping({**experiment.document, 'duration': duration},
+                                    plant=experiment.plant)
+    return write_experiment_bag(run_experiment(short), out)

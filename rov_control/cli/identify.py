@@ -1,6 +1,6 @@
 """``rov identify``: the paper's Section 2, plant identification from a bag.
 
-    rov identify BAG_DIR [--method adaptive|lsq|both] [--json]
+    rov identify BAG_DIR [--method adaptive|lsq|both] [--json] [--write-params DIR [--law LAW]]
     rov identify --experiment config/scenarios/identification.yaml --out BAG_DIR [--no-noise]
 
 The first form fits m, d_Q, d_L, b per DOF from ``cmd_wrench`` and the ``odom`` twist with the
@@ -8,6 +8,11 @@ stable adaptive identifier and/or batch least squares, and prints both forms as 
 the model error e_i = mean |v_model - v_p|. The second records the open-loop identification
 experiment on the simulated vehicle (topics ``/odom`` and ``/cmd_wrench``, or ``/NS/...`` with
 ``--namespace NS``).
+
+With ``--write-params DIR`` the first form also writes ``DIR/controller.yaml`` (the controller
+node's model and Psi^(0) identified, gains by section4.yaml's design rule) and ``DIR/plant.yaml``
+(the identified vehicle) from the method with the smaller mean e_i
+(:mod:`rov_control.analysis.identification.deploy`).
 
 Topic names are resolved as ROS resolves them (:mod:`rov_control.bag.names`): relative names
 in ``--namespace``, or, without it, in the only namespace of the bag that has both topics;
@@ -22,6 +27,8 @@ import math
 from pathlib import Path
 import sys
 from typing import Sequence, TYPE_CHECKING
+
+from rov_control.core.laws import LAW_KEYS
 
 if TYPE_CHECKING:
     import numpy as np
@@ -54,6 +61,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--out', type=Path, metavar='BAG_DIR', help='bag to write (--experiment)')
     p.add_argument('--no-noise', action='store_true', help='record without velocity noise')
     p.add_argument('--overwrite', action='store_true', help='replace an existing --out bag')
+    p.add_argument('--write-params', type=Path, metavar='DIR',
+                   help='write DIR/controller.yaml (identified model and Psi^(0), design-rule '
+                   'gains) and DIR/plant.yaml (the identified vehicle), ROS parameter files')
+    p.add_argument('--law', default='el', choices=LAW_KEYS,
+                   help='the law written to --write-params controller.yaml (default el)')
     p.set_defaults(func=run)
 
 
@@ -135,4 +147,13 @@ def run(args: argparse.Namespace) -> int:
         print(f'{args.bag}: {data.t.size} samples at {1.0 / data.period:g} Hz, '
               f'{data.t[-1]:g} s, DOFs {", ".join(data.dof_names)}')
         print(format_results(results, data.truth))
+    if args.write_params is not None:
+        from rov_control.analysis.identification.deploy import (best_result,
+                                                                write_identified_params)
+        best = best_result(results)
+        paths = write_identified_params(best, args.write_params, source=str(args.bag),
+                                        law=args.law,
+                                        others=[r for r in results if r is not best])
+        for path in paths.values():
+            print(f'wrote {path} ({best.method})', file=sys.stderr if args.json else sys.stdout)
     return 0
