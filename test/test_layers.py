@@ -27,7 +27,9 @@ OFFLINE_TOOLS = ('rov_control.analysis.claims', 'rov_control.analysis.robustness
                  'rov_control.analysis.identification', 'rov_control.ros.controller_options',
                  'rov_control.ros.recording', 'rov_control.cli.simulate',
                  'rov_control.cli.evaluate', 'rov_control.cli.identify', 'rov_control.cli.bag',
-                 'rov_control.cli.robustness')
+                 'rov_control.cli.robustness', 'rov_control.analysis.tune',
+                 'rov_control.analysis.tune_report', 'rov_control.analysis.parameter_writer',
+                 'rov_control.analysis.identification.deploy', 'rov_control.cli.tune')
 """Modules above those layers that must not need ROS either (the offline commands)."""
 ROS_PACKAGES = ('rclpy', 'rosidl_runtime_py', 'rosidl_parser', 'nav_msgs', 'geometry_msgs',
                 'std_msgs', 'sensor_msgs', 'trajectory_msgs', 'rosgraph_msgs',

@@ -149,19 +149,30 @@ def level_document(cfg: RobustnessConfig, scales: Scales, family: str, level: fl
         doc['disturbance'] = {'gauss_markov': {
             'sigma': (cfg.current_sigma * scales.thrust).tolist(),
             'time_constant': [cfg.current_time_constant] * n}}
-    if family == 'noise' and level > 0:
-        doc['sensing'] = {'position_noise': (level * scales.amplitude).tolist(),
-                          'velocity_noise': (level * scales.speed).tolist()}
-    elif family == 'saturation':
-        doc['thrusters'] = {'limit': (level * scales.thrust).tolist()}
-    elif family == 'model_error':
-        factor = {name: [level] * n for name in PARAM_NAMES}
-        doc['model_error'] = {'model_factor': factor, 'psi_hat0_factor': factor}
+    doc.update(family_section(scales, family, level))
     if guarded:
         doc['safeguards'] = guard_section(cfg.guards, scales,
                                           saturating='thrusters' in doc)
     doc['sweep'] = {'controller.law': list(LAW_KEYS)}
     return doc
+
+
+def family_section(scales: Scales, family: str, level: float) -> dict[str, Any]:
+    """The scenario section of one disturbance family at ``level`` (the module docstring of
+    config/scenarios/robustness.yaml): ``sensing`` (noise; none at 0), ``thrusters``
+    (saturation) or ``model_error``."""
+    n = len(scales.amplitude)
+    if family == 'noise':
+        if level == 0:
+            return {}
+        return {'sensing': {'position_noise': (level * scales.amplitude).tolist(),
+                            'velocity_noise': (level * scales.speed).tolist()}}
+    if family == 'saturation':
+        return {'thrusters': {'limit': (level * scales.thrust).tolist()}}
+    if family == 'model_error':
+        factor = {name: [level] * n for name in PARAM_NAMES}
+        return {'model_error': {'model_factor': factor, 'psi_hat0_factor': factor}}
+    raise ValueError(f'unknown disturbance family {family!r} (expected one of {FAMILIES})')
 
 
 def guard_section(guards: Mapping[str, Any], scales: Scales, *,
@@ -194,26 +205,28 @@ def guard_section(guards: Mapping[str, Any], scales: Scales, *,
     return section
 
 
-def batch(cfg: RobustnessConfig, scenarios: Sequence[Scenario], scales: Scales
-          ) -> dict[str, np.ndarray]:
-    """Kernel arrays of the laws x ``cfg.runs`` samples (index law * runs + sample)."""
+def batch(cfg: RobustnessConfig, scenarios: Sequence[Scenario], scales: Scales, *,
+          first: int = 0) -> dict[str, np.ndarray]:
+    """Kernel arrays of the scenarios (laws) x ``cfg.runs`` samples (index law * runs + sample);
+    the samples are ``first`` .. ``first + runs - 1`` (random stream and initial error)."""
     arrays = scenario_arrays(scenarios)
     runs = cfg.runs
     out = {k: np.repeat(v, runs, axis=0) for k, v in arrays.items()}
     n_laws = len(scenarios)
-    sample = np.tile(np.arange(runs, dtype=np.int64), n_laws)
+    sample = np.tile(np.arange(first, first + runs, dtype=np.int64), n_laws)
     out['stream'] = sample
     out['error_limit'] = np.broadcast_to(cfg.divergence_factor * scales.amplitude,
                                          out['law'].shape).copy()
-    offsets = initial_errors(cfg, scales)
+    offsets = initial_errors(cfg, scales, first=first)
     out['x0'] = out['x0'] + np.tile(offsets, (n_laws, 1))
     return {k: np.ascontiguousarray(v) for k, v in out.items()}
 
 
-def initial_errors(cfg: RobustnessConfig, scales: Scales) -> np.ndarray:
-    """(runs, D) random initial position offsets, sample r from the generator (seed, r)."""
+def initial_errors(cfg: RobustnessConfig, scales: Scales, *, first: int = 0) -> np.ndarray:
+    """(runs, D) random initial position offsets, sample r (from ``first``) from the generator
+    (seed, r)."""
     rows = [np.random.default_rng([cfg.seed, r]).standard_normal(len(scales.amplitude))
-            for r in range(cfg.runs)]
+            for r in range(first, first + cfg.runs)]
     return cfg.initial_error * scales.amplitude * np.array(rows)
 
 

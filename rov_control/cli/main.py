@@ -20,7 +20,7 @@ from typing import Sequence
 from rov_control.cli.errors import CliError
 
 SUBCOMMANDS = ('simulate', 'run', 'view', 'bag', 'replay', 'evaluate', 'identify', 'study',
-               'robustness')
+               'robustness', 'tune')
 USER_ERRORS: dict[str, tuple[str, ...]] = {
     'rov_sim.validation': ('ConfigError',),
     'rov_control.codec.errors': ('CodecError',),

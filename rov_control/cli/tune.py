@@ -1,0 +1,115 @@
+"""``rov tune``: search a law's gains by CMA-ES over Monte Carlo conditions (analysis/tune.py).
+
+    rov tune SCENARIO --law LAW --out DIR [--dofs DOF ...] [--config TUNE_YAML] [--seed N]
+             [--quick] [--scheduler tcp://HOST:PORT] [--chunk-runs N]
+
+SCENARIO is a scenario file or the name of one in config/scenarios (``section4``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import shlex
+import sys
+import time
+
+from rov_control.core.laws import LAW_KEYS
+from rov_control.core.paths import config_dir
+
+QUICK = {'duration': 20.0, 'runs': 2, 'held_out': 4, 'population': 6, 'generations': 4}
+"""--quick: a smoke test of the whole pipeline in a few seconds."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'tune', help='search the gains of a law (CMA-ES) over Monte Carlo conditions',
+        description='Search the gains of LAW (k_p, k_d; k_i for PID; Gamma, eps for the '
+        'adaptive laws) around section4.yaml\'s design rule to minimise the cost of the tune '
+        'file (tracking error + effort, no divergence, bounded saturation) over the '
+        'robustness study\'s conditions, by CMA-ES, one kernel batch per generation. Writes '
+        'OUT/controller.yaml (for --params-file), report.md (tuned vs design rule on held-out '
+        'samples), convergence.png, tradeoff.png and candidates.csv.')
+    p.add_argument('scenario', help='scenario file, or a name in config/scenarios (section4)')
+    p.add_argument('--law', required=True, choices=LAW_KEYS, help='the law to tune')
+    p.add_argument('--dofs', nargs='+', metavar='DOF', help='tune these DOFs only')
+    p.add_argument('--out', type=Path, required=True, help='output directory')
+    p.add_argument('--config', type=Path, default=None,
+                   help='tune file (default config/tune.yaml)')
+    p.add_argument('--seed', type=int, default=None, help="override search.seed (>= 1)")
+    p.add_argument('--generations', type=int, default=None, help='override search.generations')
+    p.add_argument('--population', type=int, default=None, help='override search.population')
+    p.add_argument('--quick', action='store_true',
+                   help=f'{QUICK["population"]} candidates x {QUICK["generations"]} '
+                   f'generations, {QUICK["runs"]} samples per case, {QUICK["duration"]:g} s '
+                   'runs: a smoke test')
+    p.add_argument('--scheduler', metavar='tcp://HOST:PORT', default=None,
+                   help='run the batches on this Dask scheduler (default: here)')
+    p.add_argument('--chunk-runs', type=int, default=None, metavar='N',
+                   help='split each generation into pieces of N runs (for --scheduler)')
+    p.add_argument('--overwrite', action='store_true', help='write into a non-empty --out')
+    p.set_defaults(func=run)
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The command as typed (``rov tune ...``), else as the arguments state it."""
+    if len(sys.argv) > 1 and sys.argv[1] == 'tune':
+        return 'rov tune ' + ' '.join(shlex.quote(a) for a in sys.argv[2:])
+    return f'rov tune {args.scenario} --law {args.law} --out {args.out}'
+
+
+def run(args: argparse.Namespace) -> int:
+    from rov_control.cli.errors import CliError
+    from rov_control.analysis.robustness import Progress
+    from rov_control.analysis.tune import (budget, build_problem, load_tune, resolve_scenario,
+                                           tune)
+    from rov_control.analysis.tune_report import write_outputs
+    from rov_control.sim.batches import open_runner
+
+    cfg = load_tune(args.config or config_dir() / 'tune.yaml')
+    changes: dict[str, object] = {}
+    if args.quick:
+        changes.update(QUICK)
+    for name, minimum in (('seed', 1), ('generations', 1), ('population', 2)):
+        value = getattr(args, name)
+        if value is not None:
+            if value < minimum:
+                raise CliError(f'--{name} must be >= {minimum}')
+            changes[name] = value
+    if args.chunk_runs is not None and args.chunk_runs < 1:
+        raise CliError('--chunk-runs must be >= 1')
+    cfg = cfg.with_(**changes)
+    scenario = resolve_scenario(args.scenario)
+    if not scenario.is_file():
+        raise CliError(f'{args.scenario}: no such scenario file (nor config/scenarios/'
+                       f'{args.scenario}.yaml)')
+    if args.out.exists() and any(args.out.iterdir()) and not args.overwrite:
+        raise CliError(f'{args.out} exists and is not empty (--overwrite writes into it)')
+    problem = build_problem(cfg, scenario, args.law, args.dofs)
+    steps = problem.scenario.n_steps
+    n_dofs = len(problem.dof_names)
+    print(f'rov tune {args.law} on {scenario.name}: {len(problem.dimensions)} gains, '
+          f'{cfg.population} x {cfg.generations} candidates x {len(cfg.cases)} cases x '
+          f'{cfg.runs} samples x {n_dofs} DOFs x {cfg.duration:g} s '
+          f'({budget(cfg, n_dofs, steps) / 1e6:.0f} M DOF-steps)', file=sys.stderr)
+    bar = Progress(cfg.generations + 2)
+    command = command_line(args)
+    started = time.perf_counter()
+    runner = open_runner(args.scheduler)
+    try:
+        result = tune(problem, runner, chunk_runs=args.chunk_runs, progress=bar.step)
+    finally:
+        runner.close()
+        if bar.done < bar.total:          # pycma stopped early, or an error: end the line
+            print(file=bar.stream)
+    paths = write_outputs(result, args.out, command)
+    held = result.held_out
+    tuned, rule = held['tuned'], held['design rule']
+    print(f'held out ({cfg.held_out} samples x {len(cfg.cases)} cases): tuned J = '
+          f'{tuned.cost:.4g}{"" if tuned.feasible else " (infeasible: " + tuned.reason + ")"}, '
+          f'design rule J = {rule.cost:.4g}'
+          f'{"" if rule.feasible else " (infeasible: " + rule.reason + ")"}; '
+          f'{len(result.candidates)} candidates in {time.perf_counter() - started:.1f} s')
+    for path in paths.values():
+        print(f'wrote {path}')
+    return 0
