@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rov_control.analysis.identification.deploy import units  # noqa: E402
-from rov_control.analysis.parameter_writer import (controller_entries,  # noqa: E402
+from rov_control.analysis.parameter_writer import (controller_entries, Entry,  # noqa: E402
                                                    parameter_file_text, write_text)
 from rov_control.analysis.tune import Evaluation, pareto_front, TuneResult  # noqa: E402
 from rov_control.core.laws import LAW_TITLES  # noqa: E402
@@ -77,6 +77,11 @@ def write_controller(result: TuneResult, path: Path, command: str) -> Path:
     controller = problem.scenario.controller
     entries = controller_entries(names, problem.law, gains, controller.model,
                                  controller.psi_hat0, comments)
+    kinematics = controller.kinematics or problem.scenario.kinematics
+    entries.insert(2, Entry('kinematics', kinematics, (
+        f'the errors\' frame the gains were tuned with ({problem.scenario_path.name}); body: '
+        'errors rotated by the heading, for a vehicle in the world (needs surge and sway '
+        'with yaw); decoupled: per DOF (read-only)')))
     return write_text(path, parameter_file_text('controller', entries, header))
 
 

@@ -1,6 +1,7 @@
-"""The parameter files of ``rov identify BAG --write-params DIR`` start the nodes: the
-controller and the plant, real processes with ``--params-file DIR/<node>.yaml`` (rcl's parser),
-report over DDS the identified model, Ψ̂(0) and the design-rule gains, bit for bit."""
+"""The parameter files the offline tools write start the nodes: the controller and the plant,
+real processes with ``--params-file`` (rcl's parser), report over DDS what was written, bit for
+bit: ``rov identify BAG --write-params DIR`` (the identified model, Ψ̂(0), design-rule gains)
+and ``rov tune ... --out DIR`` (the tuned gains)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from rov_control.analysis.identification import (adaptive_identify, least_square
 from rov_control.analysis.identification.deploy import best_result, design_reference
 from rov_control.cli.main import main
 from rov_control.core.design import design_gains
+from rov_control.ros.param_files import read_parameter_file
 from rov_sim.params import PARAM_NAMES
 
 
@@ -50,3 +52,20 @@ def test_identified_parameter_files_start_the_nodes(ros_session, probe, tmp_path
         assert actual == value, name
     for (name, value), actual in zip(plant_expected.items(), got_plant):
         assert list(actual) == value, name
+
+
+def test_tuned_parameter_file_starts_the_controller(ros_session, probe, tmp_path: Path):
+    out = tmp_path / 'tuned'
+    assert main(['tune', 'section4', '--law', 'eanl', '--quick', '--out', str(out)]) == 0
+    written = read_parameter_file(out / 'controller.yaml', 'controller')
+    assert written['law'] == 'eanl' and len(written['kp']) == 4
+    names = ['law', 'kinematics', 'kp', 'kd', 'ki', 'epsilon',
+             *(f'{s}.{p}' for s in ('gamma', 'model', 'psi_hat0') for p in PARAM_NAMES)]
+    ns = 'tuned'
+    with ros_session.graph('tuned') as graph:
+        controller = harness.node(graph, 'rov_control.ros.controller_node', name='controller',
+                                  namespace=ns, params_files=[out / 'controller.yaml'])
+        got = probe.get_parameters(f'/{ns}/controller', names, timeout=30.0)
+        assert controller.returncode() is None, controller.output()
+    for name, actual in zip(names, got):
+        assert (actual if isinstance(actual, str) else list(actual)) == written[name], name
