@@ -95,7 +95,11 @@ def run(args: argparse.Namespace) -> int:
     bar = Progress(cfg.generations + 2)
     command = command_line(args)
     started = time.perf_counter()
-    runner = open_runner(args.scheduler)
+    try:
+        runner = open_runner(args.scheduler)
+    except ModuleNotFoundError as error:        # no rov_control.sim.dask_runner, or no dask
+        raise CliError(f'--scheduler {args.scheduler}: the Dask runner is not available here '
+                       f'({error}); run without --scheduler') from None
     try:
         result = tune(problem, runner, chunk_runs=args.chunk_runs, progress=bar.step)
     finally:
