@@ -142,18 +142,43 @@ def plot_convergence(result: TuneResult, path: Path) -> Path:
     return path
 
 
+def _limits(values: np.ndarray) -> tuple[float, float]:
+    """Log-axis limits around positive finite ``values``, padded by 25%."""
+    v = values[np.isfinite(values) & (values > 0)]
+    if v.size == 0:
+        return 1e-3, 1.0
+    lo, hi = float(v.min()), float(v.max())
+    if hi / lo < 1.5:
+        mid = math.sqrt(lo * hi)
+        lo, hi = mid / 1.25, mid * 1.25
+    return lo / 1.25, hi * 1.25
+
+
 def plot_tradeoff(result: TuneResult, path: Path) -> Path:
+    """Error term vs effort term of every candidate, on the range of the feasible ones (and the
+    tuned and start points when they are near it); what lies beyond is counted in the legend,
+    a start far off the range is pointed at from the edge."""
     cands = result.candidates
     error = np.array([c.evaluation.error for c in cands])
     effort = np.array([c.evaluation.effort for c in cands])
-    ok = np.array([c.evaluation.feasible for c in cands]) & np.isfinite(error) & np.isfinite(
-        effort)
+    finite = np.isfinite(error) & np.isfinite(effort) & (error > 0) & (effort > 0)
+    ok = np.array([c.evaluation.feasible for c in cands]) & finite
     gen = np.array([c.generation for c in cands])
+    start, best = result.start.evaluation, result.best.evaluation
+    near = ok if ok.any() else finite
+    xlim, ylim = _limits(effort[near]), _limits(error[near])
+
+    def inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return (x >= xlim[0]) & (x <= xlim[1]) & (y >= ylim[0]) & (y <= ylim[1])
+
     fig, ax = plt.subplots(figsize=(7.5, 5.0))
-    bad = ~ok & np.isfinite(error) & np.isfinite(effort) & (effort > 0) & (error > 0)
+    bad = ~ok
+    shown = bad & finite & inside(effort, error)
     if bad.any():
-        ax.scatter(effort[bad], error[bad], marker='x', color='0.6', s=18,
-                   label=f'infeasible ({int((~ok).sum())})')
+        off = int(bad.sum() - shown.sum())
+        more = f'; {off} off the axes' if off else ''
+        ax.scatter(effort[shown], error[shown], marker='x', color='0.6', s=18,
+                   label=f'infeasible ({int(bad.sum())}{more})')
     points = ax.scatter(effort[ok], error[ok], c=gen[ok], cmap='viridis', s=16,
                         label=f'feasible ({int(ok.sum())})')
     fig.colorbar(points, ax=ax, label='generation')
@@ -164,29 +189,33 @@ def plot_tradeoff(result: TuneResult, path: Path) -> Path:
                 drawstyle='steps-post', label=f'Pareto front ({front.size})')
         ax.scatter(effort[front], error[front], facecolors='none', edgecolors='tab:orange',
                    s=50)
-    start, best = result.start.evaluation, result.best.evaluation
-    ax.scatter([start.effort], [start.error], marker='*', s=200, color='tab:red',
-               edgecolors='k', zorder=5, label='start (design rule)' if
-               result.problem.config.start == 1.0 else 'start')
+    label = 'start (design rule)' if result.problem.config.start == 1.0 else 'start'
+    sx, sy = np.array([start.effort]), np.array([start.error])
+    if np.isfinite(sx[0]) and np.isfinite(sy[0]) and inside(sx, sy)[0]:
+        ax.scatter(sx, sy, marker='*', s=200, color='tab:red', edgecolors='k', zorder=5,
+                   label=label + ('' if start.feasible else ', infeasible'))
+    else:
+        ax.plot([], [], marker='*', ms=12, ls='none', color='tab:red', mec='k',
+                label=f'{label}, off the axes:\neffort {start.effort:.3g}, error '
+                f'{start.error:.3g}{"" if start.feasible else " (infeasible)"}')
     ax.scatter([best.effort], [best.error], marker='D', s=70, color='tab:blue',
                edgecolors='k', zorder=5, label=f'tuned (J = {best.cost:.3g})')
     w = result.problem.config.effort_weight
     if w > 0 and best.feasible:                  # the iso-cost line through the tuned gains
-        xlim, ylim = ax.get_xlim(), ax.get_ylim()
         xs = np.geomspace(xlim[0], xlim[1], 200)
         ys = best.cost - w * xs
         keep = ys > ylim[0]
         ax.plot(xs[keep], ys[keep], ':', color='tab:blue', lw=1,
                 label=f'J = {best.cost:.3g} (effort weight {w:g})')
-        ax.set_xlim(xlim)
-        ax.set_ylim(ylim)
     ax.set_xscale('log')
     ax.set_yscale('log')
+    ax.set_xlim(xlim)
+    ax.set_ylim(ylim)
     ax.set_xlabel('effort: mean τ² / τ_ff² (mean over runs and DOFs)')
     ax.set_ylabel('error: rms(x_d − x) / A (mean over runs and DOFs)')
     ax.set_title(f'rov tune {LAW_TITLES[result.problem.law]}: error vs effort, every candidate')
     ax.grid(True, which='both', alpha=0.3)
-    ax.legend(fontsize=8, loc='best')
+    ax.legend(fontsize=8, loc='best', framealpha=0.85)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
@@ -239,9 +268,14 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
         _row('tuned', tuned), _row('design rule (section4.yaml)', rule)]
     if 'start' in held:
         lines.append(_row(f'start ({cfg.start:g} x rule)', held['start']))
-    lines += ['', f'Tuned J is {gain:.1%} below the design rule\'s.' if math.isfinite(gain) else
-              'The design rule is infeasible on these conditions.', '',
-              '| DOF | rms(x_d - x) tuned | rule | mean tau^2 tuned | rule |',
+    side = 'below' if gain >= 0 else 'above'
+    lines += ['', f'Tuned J is {abs(gain):.1%} {side} the design rule\'s.' if math.isfinite(gain)
+              else 'The design rule is infeasible on these conditions.', '']
+    if not tuned.feasible:
+        lines += [f'The tuned gains meet the constraints on the tuned-on samples but not on '
+                  f'the held-out ones ({tuned.reason}): the constraint binds at the optimum; '
+                  'more conditions.runs, or a tighter bound while tuning, leaves a margin.', '']
+    lines += ['| DOF | rms(x_d - x) tuned | rule | mean tau^2 tuned | rule |',
               '|---|---|---|---|---|']
     for j, d in enumerate(names):
         u = 'rad' if d == 'yaw' else 'm'
