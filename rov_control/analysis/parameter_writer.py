@@ -70,7 +70,7 @@ def _comment_lines(text: str, indent: str) -> list[str]:
     if not text:
         return []
     return [f'{indent}# {line}' for line in textwrap.wrap(
-        text, WIDTH - len(indent) - 2, break_on_hyphens=False)]
+        text, WIDTH - len(indent) - 2, break_on_hyphens=False, break_long_words=False)]
 
 
 def parameter_file_text(node: str, entries: Sequence[Entry], header: Sequence[str] = ()

@@ -235,6 +235,7 @@ class Problem:
     ref: np.ndarray
     limited: np.ndarray          # (cases,) True where the case has a thrust limit
     scenario_path: Path
+    plant_source: str = ''       # the scenario's ``plant:`` (a file name) or the --plant file
     design: DesignRule = SECTION4
 
     @property
@@ -300,9 +301,11 @@ def case_document(rcfg: RobustnessConfig, scales: Scales, case: Mapping[str, flo
 
 
 def build_problem(cfg: TuneConfig, scenario_path: Path, law: str,
-                  dofs: Sequence[str] | None = None) -> Problem:
+                  dofs: Sequence[str] | None = None, plant: Path | None = None) -> Problem:
     """The tuning problem of ``law`` on the scenario file (a sinusoidal reference, as
-    section4.yaml), optionally on a subset of its DOFs."""
+    section4.yaml), optionally on a subset of its DOFs and on another plant file (the
+    ``plant.yaml`` of ``rov identify --write-params``: the design rule then uses its masses,
+    and EL/NL's ``model: plant`` is it)."""
     from rov_control.analysis.study import select_dofs
 
     if law not in cfg.gains:
@@ -313,6 +316,8 @@ def build_problem(cfg: TuneConfig, scenario_path: Path, law: str,
     doc = copy.deepcopy(doc)
     doc.pop('sweep', None)
     doc['controller'] = {**(doc.get('controller') or {}), 'law': law}
+    if plant is not None:
+        doc['plant'] = str(Path(plant).resolve())
     base_dir = scenario_path.parent
     probe = scenarios_from_document(doc, base_dir=base_dir, name=scenario_path.stem)[0]
     if getattr(probe.reference, 'amplitude', None) is None:
@@ -342,7 +347,9 @@ def build_problem(cfg: TuneConfig, scenario_path: Path, law: str,
     ref = np.ascontiguousarray(first.reference.sample(t)[:, None])
     limited = np.array(['saturation' in case for case in cfg.cases])
     return Problem(cfg, law, first, scales, rule, dimensions, rows(cfg.runs, 0),
-                   rows(cfg.held_out, cfg.runs), ref, limited, scenario_path)
+                   rows(cfg.held_out, cfg.runs), ref, limited, scenario_path,
+                   str(doc.get('plant', 'jhu_rov.yaml')) if isinstance(
+                       doc.get('plant', ''), str) else 'inline')
 
 
 # --- costs ---------------------------------------------------------------------------------

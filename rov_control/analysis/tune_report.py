@@ -64,7 +64,8 @@ def write_controller(result: TuneResult, path: Path, command: str) -> Path:
                               f'({rules[name]})')
         else:
             comments[name] = f'{unit}design rule {rules[name]} (not searched for {problem.law})'
-    model_note = f'the model of {problem.scenario_path.name} (EL/NL; what the search used)'
+    model_note = (f'the EL/NL model the search used ({problem.scenario_path.name}, plant '
+                  f'{problem.plant_source})')
     for p in PARAM_NAMES:
         comments[f'model.{p}'] = f'{model_note} {units(p, names)}'
         comments[f'psi_hat0.{p}'] = f'Psi^(0) of {problem.scenario_path.name} {units(p, names)}'

@@ -1,7 +1,8 @@
 """``rov tune``: search a law's gains by CMA-ES over Monte Carlo conditions (analysis/tune.py).
 
-    rov tune SCENARIO --law LAW --out DIR [--dofs DOF ...] [--config TUNE_YAML] [--seed N]
-             [--quick] [--scheduler tcp://HOST:PORT] [--chunk-runs N]
+    rov tune SCENARIO --law LAW --out DIR [--dofs DOF ...] [--plant PLANT_YAML]
+             [--config TUNE_YAML] [--seed N] [--quick] [--scheduler tcp://HOST:PORT]
+             [--chunk-runs N]
 
 SCENARIO is a scenario file or the name of one in config/scenarios (``section4``).
 """
@@ -34,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--law', required=True, choices=LAW_KEYS, help='the law to tune')
     p.add_argument('--dofs', nargs='+', metavar='DOF', help='tune these DOFs only')
     p.add_argument('--out', type=Path, required=True, help='output directory')
+    p.add_argument('--plant', type=Path, metavar='PLANT_YAML',
+                   help='simulate this plant file instead of the scenario\'s (e.g. the '
+                   'plant.yaml of rov identify --write-params)')
     p.add_argument('--config', type=Path, default=None,
                    help='tune file (default config/tune.yaml)')
     p.add_argument('--seed', type=int, default=None, help="override search.seed (>= 1)")
@@ -85,7 +89,9 @@ def run(args: argparse.Namespace) -> int:
                        f'{args.scenario}.yaml)')
     if args.out.exists() and any(args.out.iterdir()) and not args.overwrite:
         raise CliError(f'{args.out} exists and is not empty (--overwrite writes into it)')
-    problem = build_problem(cfg, scenario, args.law, args.dofs)
+    if args.plant is not None and not args.plant.is_file():
+        raise CliError(f'--plant {args.plant}: no such file')
+    problem = build_problem(cfg, scenario, args.law, args.dofs, args.plant)
     steps = problem.scenario.n_steps
     n_dofs = len(problem.dof_names)
     print(f'rov tune {args.law} on {scenario.name}: {len(problem.dimensions)} gains, '

@@ -72,3 +72,27 @@ def test_unknown_scenario_and_law(tmp_path: Path, capsys: pytest.CaptureFixture[
     with pytest.raises(SystemExit) as caught:         # argparse: choices
         main(['tune', 'section4', '--law', 'lqr', '--out', str(tmp_path)])
     assert caught.value.code == 2
+
+
+def test_tune_on_an_identified_plant_file(tmp_path: Path) -> None:
+    """--plant: the vehicle simulated, the masses of the design rule and EL's model are the
+    plant file's (here Table 3 with every mass doubled, as rov identify would write it)."""
+    from rov_control.analysis.parameter_writer import (parameter_file_text, plant_entries,
+                                                       write_text)
+    from rov_sim.params import PlantParameters
+    table3 = PlantParameters.table3()
+    heavy = PlantParameters.from_psi(table3.psi * [2.0, 1.0, 1.0, 1.0])
+    plant = write_text(tmp_path / 'plant.yaml', parameter_file_text('plant', plant_entries(
+        heavy, {})))
+    out = tmp_path / 'tuned'
+    assert main(['tune', 'section4', '--law', 'el', '--dofs', 'heave', '--quick', '--plant',
+                 str(plant), '--out', str(out)]) == 0
+    values = read_parameter_file(out / 'controller.yaml', 'controller')
+    assert values['model.mass'] == [2.0 * 1603.3]
+    with open(out / 'candidates.csv') as handle:
+        rows = list(csv.DictReader(handle))
+    best = min((r for r in rows if r['feasible'] == '1'), key=lambda r: float(r['cost']))
+    rule = design_gains([2.0 * 1603.3], [0.5], [20.0])
+    np.testing.assert_allclose(values['kp'], rule['kp'] * float(best['factor kp[heave]']),
+                               rtol=1e-5)
+    assert str(plant) in ' '.join((out / 'controller.yaml').read_text().split('# '))
