@@ -259,6 +259,8 @@ class PlantNode(Node):
         else:
             self._sent_ns = -1
             self._answered_ns = -1
+            self._tick_ns = 0
+            self._late_seen = (0, 0)             # (dropped, overruns) at the last report
             self._timed_out = False
             self._wall0: int | None = None     # monotonic [ns] of the first tick
             self.create_timer(1.0 / cfg.rate, self._on_tick)
@@ -448,9 +450,20 @@ class PlantNode(Node):
         # missed (counted as overruns), so t_sim stays within one period of the elapsed time.
         behind = (now - self._wall0) // self._period_ns + 1 - (self._k - self._k0)
         steps = int(min(max(behind, 1), 100))
-        self._overruns += steps - 1
+        if steps > 1:
+            self._overruns += steps - 1
+            self.get_logger().warn(
+                f'tick {steps - 1} period(s) late: the plant was not scheduled in time (an '
+                f'overloaded machine); {self._overruns} overruns so far, the periods advanced '
+                'with the held command', throttle_duration_sec=1.0)
         if self._sent_ns >= 0 and self._answered_ns != self._sent_ns:
             self._dropped += 1
+            self.get_logger().warn(
+                f'cycle dropped: no command for the odometry stamped {self._sent_ns} ns by the '
+                f'next tick ({(now - self._tick_ns) / 1e3:.0f} us later: the controller or DDS '
+                f'was late); {self._dropped} dropped so far, the previous command held',
+                throttle_duration_sec=1.0)
+        self._tick_ns = now
         timeout = self._cfg.command_timeout
         # before the first command the graph is still starting: zero thrust, but no fault
         last = self._cmd_wall_ns
@@ -495,6 +508,13 @@ class PlantNode(Node):
         status.counts['odom'] = self._k
         if self._misses:
             status.set_flag('lockstep_misses', True)
+        if not self._lockstep:                  # late cycles since the previous report
+            dropped = self._dropped - self._late_seen[0]
+            overruns = self._overruns - self._late_seen[1]
+            self._late_seen = (self._dropped, self._overruns)
+            status.set_flag('late_cycles', dropped > 0 or overruns > 0, message=(
+                f'{dropped} dropped (command not back by the next tick), {overruns} overruns '
+                '(ticks late by whole periods) since the previous report'))
 
     def _record_latency(self, ns: int) -> None:
         self._latency[self._n_latency % LATENCY_CAPACITY] = ns * 1e-3
@@ -514,6 +534,7 @@ class PlantNode(Node):
     def _on_reset_stats(self, request: Trigger.Request, response: Trigger.Response
                         ) -> Trigger.Response:
         self._n_latency = self._misses = self._dropped = self._overruns = self._commands = 0
+        self._late_seen = (0, 0)
         self._stats_k0 = self._k
         response.success, response.message = True, 'statistics reset'
         return response

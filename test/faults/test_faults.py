@@ -281,3 +281,74 @@ def test_disk_full_under_the_recorder_closes_the_bag(ros_session, probe, ledger,
         if mounted:
             subprocess.run(['umount', '-l', str(where)], capture_output=True)
     fault.survived = True
+
+
+def busy_loop() -> subprocess.Popen:
+    """A process that only burns one core (its own process group, ended by the test)."""
+    return subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                            start_new_session=True)
+
+
+def plant_status(diagnostics: list[DiagnosticArray], ns: str) -> dict[str, str]:
+    return status_values(diagnostics, f'/{ns}/plant')
+
+
+def test_overload_degrades_visibly_and_safely(ros_session, probe, ledger):
+    """Two busy loops compete for the machine's cores with a 500 Hz loop: the plant counts its
+    late cycles on /diagnostics (flag ``late_cycles``, with ``dropped`` and ``overruns``) and
+    logs each kind with its cause; a controller that then stops getting the CPU at all
+    (SIGSTOP) leaves the plant at zero thrust within ``command_timeout``; it resumes on
+    SIGCONT, and once the load is gone the loop tracks again. Nothing crashes: every node is
+    still running and exits cleanly on SIGINT. (How many cycles are late depends on the
+    machine and what else runs on it: ``bench/bench_nodes.py`` measures that.)"""
+    fault = ledger.inject('overload')
+    ns = 'fault_load'
+    params = loop_parameters()
+    params['plant'].update(rate=500.0)
+    params['controller'].update(control_period=0.002)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics', RELIABLE)
+    errors = probe.collect(JointState, f'/{ns}/controller/error', RELIABLE)
+    hogs: list[subprocess.Popen] = []
+    try:
+        with ros_session.graph('fault-overload') as graph:
+            controller = start_loop(graph, probe, ns, params)
+            plant = start_plant(graph, ns, params)
+            wait_tracking(probe, errors, 0, 60.0, 'tracking before the load')
+            hogs = [busy_loop() for _ in range(2 * (os.cpu_count() or 2))]
+            probe.wait_for(lambda: plant_status(diagnostics, ns).get('late_cycles') == 'true',
+                           30.0, 'late cycles flagged on /diagnostics under load')
+            values = plant_status(diagnostics, ns)
+            assert int(values['dropped']) + int(values['overruns']) > 0, values
+            probe.wait_for(lambda: 'cycle dropped' in plant.output()
+                           or 'period(s) late' in plant.output(), 10.0, 'a cause logged')
+            # the controller gets no CPU at all: the watchdog takes the thrust to zero
+            os.kill(controller.pid, signal.SIGSTOP)
+            t_stop = time.monotonic()
+            probe.wait_for(lambda: 'applying zero thrust' in plant.output(), 10.0,
+                           'the command watchdog')
+            assert time.monotonic() - t_stop < COMMAND_TIMEOUT + 2.0
+            probe.wait_for(lambda: plant_status(diagnostics, ns).get('command_timeout')
+                           == 'true', 10.0, 'command_timeout on /diagnostics')
+            os.kill(controller.pid, signal.SIGCONT)
+            probe.wait_for(lambda: 'cmd_wrench resumed' in plant.output(), 20.0,
+                           'commands resumed')
+            for hog in hogs:
+                os.killpg(hog.pid, signal.SIGKILL)
+                hog.wait(10.0)
+            since = len(errors)
+            wait_tracking(probe, errors, since, 60.0, 'tracking after the load')
+            assert all(c.returncode() is None for c in graph.children), [
+                (c.name, c.returncode()) for c in graph.children]
+            graph.send_signal(signal.SIGINT)
+            assert graph.wait(30.0)
+            for child in graph.children:
+                assert child.returncode() == 0, (child.name, child.output()[-2000:])
+                assert 'Traceback' not in child.output(), child.output()[-2000:]
+    finally:
+        for hog in hogs:
+            if hog.poll() is None:
+                os.killpg(hog.pid, signal.SIGKILL)
+                hog.wait(10.0)
+    print(f'overload: plant dropped {values["dropped"]}, overruns {values["overruns"]} by '
+          'the first report under load')
+    fault.survived = True
