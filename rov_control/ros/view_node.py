@@ -123,7 +123,8 @@ def clock_ns(data: bytes) -> int | None:
 
 def stamped(msgtype: str) -> bool:
     """Whether messages of ``msgtype`` begin with a ``std_msgs/Header``."""
-    fields = list(message_class(msgtype).get_fields_and_field_types().items())
+    cls: Any = message_class(msgtype)
+    fields = list(cls.get_fields_and_field_types().items())
     return bool(fields) and fields[0] == ('header', 'std_msgs/Header')
 
 
