@@ -7,57 +7,29 @@ position, so :func:`split` into row chunks and :func:`join` of their metrics giv
 the whole batch bit for bit. That is what lets a runner spread a study over processes or
 machines without changing a result.
 
+(:class:`BatchTask` and :func:`run_task` live in :mod:`rov_control.sim.tasks`, below the
+runners, so that a runner module and this one, which opens it, do not import each other.)
+
 A runner maps tasks to metrics in order. :class:`LocalRunner` runs them here, one after the
-other (the compiled kernel uses one core per call).
+other (the compiled kernel uses one core per call);
+:class:`rov_control.sim.dask_runner.DaskRunner` on a Dask cluster. Both also tell ``slots``
+(tasks they run at once) and ``cpu_seconds`` (CPU time of the kernel calls so far), which
+:func:`chunk_runs_for` and the studies' throughput read.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Callable, Mapping, Protocol, Sequence
+from dataclasses import replace
+import math
+import time
+from typing import Mapping, Protocol, Sequence
 
 import numpy as np
 
-from rov_control.sim.simulator import run_arrays
+from rov_control.sim.tasks import BatchTask, Metrics, Progress, run_task
 
-Metrics = dict[str, np.ndarray]
-"""Named metric arrays of a batch, (B, D) each (:data:`rov_control.sim.kernel.ALL_METRICS`)."""
-
-
-@dataclass(frozen=True)
-class BatchTask:
-    """The arguments of one metrics-only :func:`run_arrays` call.
-
-    ``arrays``: the kernel arrays, first axis B (runs) for the per-run ones; ``ref``: the
-    sampled reference (N, R, D, 3), R = 1 (shared) or B; ``period`` [s]; ``final_steps``: the
-    control steps of the final window; ``divergence``: the |x|, |v| bound of a loop.
-    """
-
-    arrays: Mapping[str, np.ndarray]
-    ref: np.ndarray
-    is_angle: np.ndarray
-    period: float
-    substeps: int
-    final_steps: int
-    divergence: float
-
-    @property
-    def runs(self) -> int:
-        return int(self.arrays['law'].shape[0])
-
-    @property
-    def dof_steps(self) -> int:
-        """Runs x DOFs x control steps: the work of the task."""
-        n_b, n_d = self.arrays['law'].shape
-        return int(n_b * n_d * self.ref.shape[0])
-
-
-def run_task(task: BatchTask) -> Metrics:
-    """The metrics of ``task`` (runs in this process)."""
-    _, metrics = run_arrays(task.arrays, task.ref, task.is_angle, period=task.period,
-                            substeps=task.substeps, final_steps=task.final_steps,
-                            divergence=task.divergence)
-    return metrics
+__all__ = ['BatchTask', 'chunk_runs_for', 'join', 'LocalRunner', 'map_split', 'Metrics',
+           'metrics_equal', 'open_runner', 'Progress', 'rows', 'Runner', 'run_task', 'split']
 
 
 def rows(task: BatchTask, start: int, stop: int) -> BatchTask:
@@ -86,10 +58,6 @@ def join(parts: Sequence[Metrics]) -> Metrics:
     return {name: np.concatenate([p[name] for p in parts], axis=0) for name in parts[0]}
 
 
-Progress = Callable[[int], None]
-"""Called with the index of each task as it completes."""
-
-
 class Runner(Protocol):
     """Maps tasks to their metrics, in the order of the tasks."""
 
@@ -102,11 +70,20 @@ class Runner(Protocol):
 class LocalRunner:
     """Runs every task in this process, one after the other."""
 
+    slots = 1
+    """Tasks run at once."""
+
+    def __init__(self) -> None:
+        self.cpu_seconds = 0.0
+        """CPU seconds of this process in the kernel calls, summed over tasks."""
+
     def map(self, tasks: Sequence[BatchTask], progress: Progress | None = None
             ) -> list[Metrics]:
         out = []
         for index, task in enumerate(tasks):
+            started = time.process_time()
             out.append(run_task(task))
+            self.cpu_seconds += time.process_time() - started
             if progress is not None:
                 progress(index)
         return out
@@ -141,6 +118,24 @@ def map_split(runner: Runner, tasks: Sequence[BatchTask], chunk_runs: int,
         out.append(join(results[start:start + len(group)]))
         start += len(group)
     return out
+
+
+MIN_CHUNK_RUNS = 8
+"""Runs below which a piece is not split further: a 300 s run is ~20 ms of kernel, and a task
+costs a few ms of scheduling and transfer."""
+
+
+def chunk_runs_for(tasks: Sequence[BatchTask], slots: int, pieces_per_slot: int = 3) -> int:
+    """Runs per piece for :func:`map_split` that give a runner of ``slots`` parallel slots
+    about ``pieces_per_slot`` pieces each (load balance, and little left to redo when a worker
+    is lost), never pieces below :data:`MIN_CHUNK_RUNS` runs; one slot: no task is split (in
+    process nothing gets slower)."""
+    largest = max((t.runs for t in tasks), default=1)
+    if slots <= 1:
+        return largest
+    total = sum(t.runs for t in tasks)
+    wanted = math.ceil(total / (slots * pieces_per_slot))
+    return max(1, min(largest, max(MIN_CHUNK_RUNS, wanted)))
 
 
 def metrics_equal(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> bool:
