@@ -4,9 +4,9 @@ bring-up of the ROS graph (``rov run``).
 Each subcommand lives in ``rov_control/cli/<name>.py`` and provides ``register(subparsers)``,
 which adds its parser and sets ``func`` (``args -> int`` exit status). Errors a user can fix are
 the project's own error types (:data:`USER_ERRORS`: :class:`CliError`, a bad configuration, bag,
-scenario, recording, evaluation, study) and ``OSError``; they end with status 2 and a one-line
-message, never a traceback. Anything else (a ``ValueError`` of a programming error, say) is a
-bug and keeps its traceback.
+scenario, recording, evaluation, study, a Dask cluster that cannot be reached or fails) and
+``OSError``; they end with status 2 and a one-line message, never a traceback. Anything else (a
+``ValueError`` of a programming error, say) is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ USER_ERRORS: dict[str, tuple[str, ...]] = {
     'rov_control.codec.errors': ('CodecError',),
     'rov_control.bag.errors': ('BagError',),
     'rov_control.sim.scenario': ('ScenarioError',),
+    'rov_control.sim.dask_runner': ('ClusterError',),
     'rov_control.ros.recording': ('RecordingError',),
     'rov_control.analysis.evaluation.loading': ('EvaluationError',),
     'rov_control.analysis.identification.identifier': ('IdentificationError',),
