@@ -28,6 +28,7 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 import numpy as np
 
 from rov_control.core.laws import LAW_KEYS
+from rov_control.sim.batches import BatchTask, chunk_runs_for, LocalRunner, map_split, Runner
 from rov_control.sim.scenario import _resolve, Scenario, scenarios_from_document
 from rov_control.sim.simulator import DIVERGENCE_LIMIT, run_arrays, scenario_arrays
 from rov_control.core.yaml_io import load_yaml_file
@@ -309,44 +310,87 @@ class Progress:
         self.stream.flush()
 
 
+@dataclass(frozen=True)
+class StudyBatch:
+    """One (family, level, safeguards) batch of the study: its laws x samples as one kernel
+    task (index law * runs + sample)."""
+
+    family: str
+    level: float
+    guarded: bool
+    n_laws: int
+    period: float
+    task: BatchTask
+
+    @property
+    def label(self) -> str:
+        return f'{self.family} {self.level:g} {"on" if self.guarded else "off"}'
+
+
+def study_batches(cfg: RobustnessConfig, families: Sequence[str], scales: Scales
+                  ) -> tuple[list[StudyBatch], tuple[str, ...]]:
+    """The batches of the study in table order, and the DOF names. Batches whose reference is
+    the same share one array (the runners send it once)."""
+    out: list[StudyBatch] = []
+    dof_names: tuple[str, ...] = ()
+    shared: list[np.ndarray] = []
+    for family in families:
+        for level in cfg.levels[family]:
+            for guarded in (False, True):
+                probe = scenarios_from_document(
+                    level_document(cfg, scales, family, level, guarded), base_dir=cfg.base_dir)
+                first = probe[0]
+                dof_names = first.dof_names
+                ref = _reference(first)
+                ref = next((r for r in shared if np.array_equal(r, ref)), ref)
+                if not any(r is ref for r in shared):
+                    shared.append(ref)
+                task = BatchTask(batch(cfg, probe, scales), ref, first.is_angle,
+                                 period=first.control_period, substeps=first.plant_substeps,
+                                 final_steps=max(1, first.n_steps // 10),
+                                 divergence=DIVERGENCE_LIMIT)
+                out.append(StudyBatch(family, level, guarded, len(probe),
+                                      first.control_period, task))
+    return out, dof_names
+
+
 def run_robustness(cfg: RobustnessConfig, *, families: Sequence[str] = FAMILIES,
                    progress: Callable[[str], None] | None = None,
-                   accuracy_check: bool = True) -> RobustnessResult:
-    """Run every (family, level, safeguards) batch; returns the tables."""
-    plan = [(f, level, guarded) for f in families for level in cfg.levels[f]
-            for guarded in (False, True)]
+                   accuracy_check: bool = True, runner: Runner | None = None,
+                   chunk_runs: int | None = None) -> RobustnessResult:
+    """Run every (family, level, safeguards) batch; returns the tables.
+
+    ``runner`` runs the kernel batches (default: here, :class:`LocalRunner`; a
+    :class:`rov_control.sim.dask_runner.DaskRunner` on a cluster, same numbers bit for bit);
+    ``chunk_runs`` splits them into pieces of that many runs (default
+    :func:`chunk_runs_for` the runner's slots: whole batches in process). ``progress(label)`` as
+    each batch completes (in completion order on a cluster). The summary is in table order.
+    """
+    scales = base_scales(cfg)
+    batches, dof_names = study_batches(cfg, families, scales)
+    tasks = [b.task for b in batches]
+    chosen = runner if runner is not None else LocalRunner()
+    try:
+        chunk = chunk_runs or chunk_runs_for(tasks, int(getattr(chosen, 'slots', 1)))
+        cpu_started = float(getattr(chosen, 'cpu_seconds', math.nan))
+        started = time.perf_counter()
+        results = map_split(chosen, tasks, chunk, None if progress is None else
+                            lambda index: progress(batches[index].label))
+        kernel_seconds = time.perf_counter() - started
+        cpu_seconds = float(getattr(chosen, 'cpu_seconds', math.nan)) - cpu_started
+    finally:
+        if runner is None:
+            chosen.close()
     rows: list[dict[str, Any]] = []
     dof_rows: list[dict[str, Any]] = []
-    kernel_seconds = 0.0
-    cpu_seconds = 0.0
-    dof_steps = 0.0
-    total_runs = 0
-    scales = base_scales(cfg)
-    dof_names: tuple[str, ...] = ()
-    for family, level, guarded in plan:
-        probe = scenarios_from_document(level_document(cfg, scales, family, level, guarded),
-                                        base_dir=cfg.base_dir)
-        first = probe[0]
-        dof_names = first.dof_names
-        arrays = batch(cfg, probe, scales)
-        ref = _reference(first)
-        started = time.perf_counter()
-        cpu_started = time.process_time()
-        _, metrics = run_arrays(arrays, ref, first.is_angle, period=first.control_period,
-                                substeps=first.plant_substeps,
-                                final_steps=max(1, first.n_steps // 10),
-                                divergence=DIVERGENCE_LIMIT)
-        kernel_seconds += time.perf_counter() - started
-        cpu_seconds += time.process_time() - cpu_started
-        dof_steps += float(metrics['steps'].sum())
-        total_runs += arrays['law'].shape[0]
-        law_rows, law_dof_rows = summarise(metrics, scales, len(probe), cfg.runs,
-                                           first.control_period)
-        tag = {'family': family, 'level': level, 'safeguards': 'on' if guarded else 'off'}
+    for item, metrics in zip(batches, results):
+        law_rows, law_dof_rows = summarise(metrics, scales, item.n_laws, cfg.runs, item.period)
+        tag = {'family': item.family, 'level': item.level,
+               'safeguards': 'on' if item.guarded else 'off'}
         rows += [{**tag, **row} for row in law_rows]
         dof_rows += [{**tag, **row, 'dof': dof_names[row['dof']]} for row in law_dof_rows]
-        if progress is not None:
-            progress(f'{family} {level:g} {"on" if guarded else "off"}')
+    dof_steps = float(sum(m['steps'].sum() for m in results))
+    total_runs = sum(t.runs for t in tasks)
     accuracy = substep_accuracy(cfg) if accuracy_check else {}
     return RobustnessResult(cfg, dof_names, rows, dof_rows, kernel_seconds, dof_steps,
                             total_runs, accuracy, cpu_seconds)

@@ -11,7 +11,10 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from pathlib import Path
+import shutil
+import tempfile
 from typing import Any, Sequence
 
 import numpy as np
@@ -156,7 +159,36 @@ def findings(result: RobustnessResult) -> list[str]:
 
 
 def write_outputs(result: RobustnessResult, out: Path, *, notes: str = '') -> dict[str, Path]:
-    out.mkdir(parents=True, exist_ok=True)
+    """Write the tables, plots and summary.md of ``result`` to the directory ``out``.
+
+    All or nothing: the files are written into a temporary directory next to ``out``
+    (``.OUT.partial-*``, removed on failure) and moved in at the end. A new ``out`` appears by
+    one rename, complete; into an existing one the files move one by one, its summary.md (what
+    says a run is complete) removed first and the new one moved last, and files of other names
+    in it are left alone.
+    """
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f'.{out.name}.partial-', dir=out.parent))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        staging.chmod(0o777 & ~umask)            # as mkdir would make it, not mkdtemp's 0700
+        written = _write_files(result, staging, notes=notes)
+        if not out.exists():
+            staging.rename(out)
+        else:
+            (out / 'summary.md').unlink(missing_ok=True)
+            for path in sorted(written.values(), key=lambda p: p.name == 'summary.md'):
+                os.replace(path, out / path.name)
+            staging.rmdir()
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return {key: out / path.name for key, path in written.items()}
+
+
+def _write_files(result: RobustnessResult, out: Path, *, notes: str = '') -> dict[str, Path]:
     paths = {'table_csv': out / 'table.csv', 'per_dof_csv': out / 'table_per_dof.csv',
              'json': out / 'results.json', 'summary': out / 'summary.md'}
     write_csv(paths['table_csv'], result.rows, TABLE_COLUMNS)

@@ -287,6 +287,46 @@ def test_the_cli_writes_tables_plots_and_summary(tmp_path, tiny_study, monkeypat
     assert {r['law'] for r in data['table']} == set(LAW_KEYS)
 
 
+def test_the_outputs_appear_complete_or_not_at_all(tmp_path, tiny_study, monkeypatch) -> None:
+    """write_outputs stages into a temp directory next to OUT: a failure while writing leaves
+    no OUT (nor the staging directory), or an existing OUT as it was; success moves every file
+    in and leaves a user's other files alone."""
+    import rov_control.analysis.robustness_report as report
+
+    result = run_robustness(tiny_study, families=('saturation',), accuracy_check=False)
+    out = tmp_path / 'out'
+    real_plot = report.plot
+
+    def broken(result, out):
+        (out / 'saturation.png').write_bytes(b'half a plot')
+        raise OSError('disk full')
+
+    monkeypatch.setattr(report, 'plot', broken)
+    with pytest.raises(OSError, match='disk full'):
+        report.write_outputs(result, out)
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setattr(report, 'plot', real_plot)
+    paths = report.write_outputs(result, out)
+    names = {'table.csv', 'table_per_dof.csv', 'results.json', 'summary.md', 'saturation.png'}
+    assert {p.name for p in out.iterdir()} == names == {p.name for p in paths.values()}
+    assert all(p.parent == out and p.stat().st_size > 0 for p in paths.values())
+    assert list(tmp_path.iterdir()) == [out]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o777 & ~umask
+    (out / 'notes.txt').write_text('a file of the user')
+    summary = (out / 'summary.md').read_text()
+    monkeypatch.setattr(report, 'plot', broken)
+    with pytest.raises(OSError, match='disk full'):
+        report.write_outputs(result, out)
+    assert (out / 'summary.md').read_text() == summary
+    assert (out / 'saturation.png').read_bytes() != b'half a plot'
+    monkeypatch.setattr(report, 'plot', real_plot)
+    report.write_outputs(result, out)
+    assert {p.name for p in out.iterdir()} == names | {'notes.txt'}
+    assert list(tmp_path.iterdir()) == [out]
+
+
 def test_the_ros_bring_up_maps_the_options_onto_node_parameters() -> None:
     from rov_control.ros.bringup import scenario_node_parameters
 
