@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 import time
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
 from rov_control.core.paths import config_dir
+
+if TYPE_CHECKING:
+    from rov_control.sim.batches import Runner
 
 FAMILIES = ('noise', 'saturation', 'model_error')
 
@@ -30,6 +33,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--seed', type=int, default=None, help='override the study seed')
     p.add_argument('--quick', action='store_true',
                    help='4 samples, 60 s runs: a smoke test of the whole pipeline')
+    p.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                   help='run the kernel batches on the Dask cluster of this scheduler (same '
+                   'numbers as here, bit for bit; the workers need this package at the same '
+                   'commit: see the README); default: run them on this machine')
     p.set_defaults(func=run)
 
 
@@ -55,6 +62,18 @@ def parse_levels(items: list[str], defaults) -> tuple[list[str], dict[str, tuple
 
 
 def run(args: argparse.Namespace) -> int:
+    from rov_control.sim.batches import open_runner
+
+    # Connect first: an unreachable scheduler fails in seconds, before any work. OUT is
+    # written only once every result is in (write_outputs: complete, or not at all).
+    runner = open_runner(args.scheduler)
+    try:
+        return _run(args, runner)
+    finally:
+        runner.close()
+
+
+def _run(args: argparse.Namespace, runner: Runner) -> int:
     from rov_control.cli.errors import CliError
     from rov_control.analysis.robustness import load_robustness, Progress, run_robustness
     from rov_control.analysis.robustness_report import format_table, write_outputs
@@ -78,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     n_batches = sum(2 * len(cfg.levels[f]) for f in families)
     bar = Progress(n_batches)
     started = time.perf_counter()
-    result = run_robustness(cfg, families=families, progress=bar.step)
+    result = run_robustness(cfg, families=families, progress=bar.step, runner=runner)
     elapsed = time.perf_counter() - started
     print(format_table(result.rows))
     paths = write_outputs(result, args.out)
