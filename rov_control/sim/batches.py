@@ -11,7 +11,7 @@ machines without changing a result.
 runners, so that a runner module and this one, which opens it, do not import each other.)
 
 A runner maps tasks to metrics in order. :class:`LocalRunner` runs them here, one after the
-other (the compiled kernel uses one core per call);
+other (the compiled kernel spreads the runs of one call over the cores, numba ``prange``);
 :class:`rov_control.sim.dask_runner.DaskRunner` on a Dask cluster. Both also tell ``slots``
 (tasks they run at once) and ``cpu_seconds`` (CPU time of the kernel calls so far), which
 :func:`chunk_runs_for` and the studies' throughput read.

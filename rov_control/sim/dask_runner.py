@@ -1,12 +1,13 @@
 """Kernel batches on a Dask distributed cluster (``--scheduler tcp://HOST:PORT``).
 
 :class:`DaskRunner` is the :class:`rov_control.sim.batches.Runner` of a running Dask cluster:
-it connects to the scheduler, sends every :class:`~rov_control.sim.batches.BatchTask` as one
-Dask task (the compiled kernel runs on a worker thread, one core per task) and hands back the
-metrics in the order of the tasks. The numbers are those of an in-process run bit for bit: a
-task is a pure function of its arrays (each run's random streams are indexed by its ``stream``
-array), and every worker checks that it runs the same code as this process
-(:func:`code_fingerprint`) before it runs a task.
+it connects to the scheduler, sends every :class:`~rov_control.sim.tasks.BatchTask` as one Dask
+task and hands back the metrics in the order of the tasks. The kernel spreads the runs of a task
+over the cores of its worker's machine (numba threads, ``NUMBA_NUM_THREADS``), so the right
+worker is one per machine with one Dask thread (``dask worker --nthreads 1``). The numbers are
+those of an in-process run bit for bit: a task is a pure function of its arrays (each run's
+random streams are indexed by its ``stream`` array), and every worker checks that it runs the
+same code as this process (:func:`code_fingerprint`) before it runs a task.
 
 Dask does the scheduling and the fault tolerance, not this module. A worker that dies (killed,
 out of memory, its machine gone) loses the tasks it was running and the results it held; the
@@ -17,8 +18,9 @@ that died; then Dask gives up with ``KilledWorker``, which this module reports a
 the kernel is a bug that a retry would only repeat.
 
 The reference (N, 1, D, 3) of a batch, megabytes for a 300 s study, is the same for all the
-pieces of that batch; it goes to the cluster once per batch, as a task of its own
-(:func:`_hold`) that every piece depends on, not once per piece. A task rather than
+pieces of that batch (and for all the batches of a robustness study: they share one array); it
+goes to the cluster once per distinct array, as a task of its own (:func:`_hold`) that the tasks
+depend on, not once per task. A task rather than
 ``Client.scatter``: scattered data has no recipe, and is lost with the worker that holds it;
 the scheduler can run a task again.
 """
@@ -79,7 +81,9 @@ def _hold(value: np.ndarray) -> np.ndarray:
 def run_on_worker(task: BatchTask, ref: np.ndarray, fingerprint: str
                   ) -> tuple[Metrics, float]:
     """Runs on a worker: the metrics of ``task`` with its reference ``ref``, and the CPU
-    seconds of this thread that it took. Refuses to run other code than the client's."""
+    seconds of the worker process meanwhile (the kernel's numba threads included; a worker of
+    several Dask threads counts the tasks that overlap more than once). Refuses to run other
+    code than the client's."""
     mine = code_fingerprint()
     if mine != fingerprint:
         import socket
@@ -87,9 +91,9 @@ def run_on_worker(task: BatchTask, ref: np.ndarray, fingerprint: str
             f'the Dask worker on {socket.gethostname()} runs other rov_control code '
             f'(fingerprint {mine}, this machine {fingerprint}): install the same commit and '
             f'requirements on every worker (pip install -e .)')
-    started = time.thread_time()
+    started = time.process_time()
     metrics = run_task(replace(task, ref=ref))
-    return metrics, time.thread_time() - started
+    return metrics, time.process_time() - started
 
 
 class DaskRunner:
@@ -109,7 +113,7 @@ class DaskRunner:
                                '(pip install -r requirements.txt)') from None
         self.address = address
         self.cpu_seconds = 0.0
-        """CPU seconds the tasks took on the workers (their threads), summed over tasks."""
+        """CPU seconds the tasks took on the workers, summed over tasks (:func:`run_on_worker`)."""
         try:
             scheme, location = parse_address(address, strict=True)
             parse_host_port(location)

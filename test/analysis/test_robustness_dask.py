@@ -46,8 +46,10 @@ class Loopback:
     """A Dask cluster of subprocesses on 127.0.0.1, every one of which this object ends.
 
     The scheduler picks a free port itself (``--port 0``) and writes its address to a
-    scheduler file; workers find it there. Safety nets if the test process dies without its
-    teardown: the scheduler stops after 120 s idle, a worker 30 s after losing the scheduler.
+    scheduler file; workers find it there. Each worker runs the kernel on one core
+    (``NUMBA_NUM_THREADS=1``): two workers, two cores. Safety nets if the test process dies
+    without its teardown: the scheduler stops after 120 s idle, a worker 30 s after losing the
+    scheduler.
     """
 
     def __init__(self, tmp: Path) -> None:
@@ -58,7 +60,7 @@ class Loopback:
         self.address = ''
         self.env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
             p for p in (str(ROOT), os.environ.get('PYTHONPATH')) if p),
-            'DASK_LOGGING__DISTRIBUTED': 'warning'}
+            'DASK_LOGGING__DISTRIBUTED': 'warning', 'NUMBA_NUM_THREADS': '1'}
         self.admin: Any = None
 
     def _start(self, name: str, args: Sequence[str]) -> subprocess.Popen[bytes]:
