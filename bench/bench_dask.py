@@ -1,0 +1,129 @@
+"""Benchmark of the robustness study on Dask distributed (``rov robustness --scheduler``).
+
+One study (config/scenarios/robustness.yaml, the noise family: 6 levels x safeguards off/on =
+12 batches, ``--runs`` samples x 7 laws x 4 DOFs x ``--duration`` s) is run, side by side in
+one invocation:
+
+1. in process (:class:`rov_control.sim.batches.LocalRunner`, what ``rov robustness`` does
+   without ``--scheduler``);
+2. through a local Dask cluster of the same size: 1 worker process, 1 thread (target: at least
+   0.9 of the in-process throughput: shipping the batches costs little next to the kernel);
+3. through a local cluster of 2 workers x 1 thread.
+
+The kernel spreads the runs of one call over all the cores (numba ``prange``), in process and
+in each worker alike: on this 2-core machine one worker already uses both cores, and two such
+workers can only share them (ratio ~1). So the 1 vs 2 workers pair is run a second time with
+``NUMBA_NUM_THREADS=1`` in the workers: each worker one core, as on machines of one core each,
+where Dask's scale-out shows (ideal ratio 2 on 2 idle cores).
+
+Each cluster is warmed first (small tasks on every worker: the worker imports the package and
+loads the numba cache; the time is reported, not counted). Throughput is DOF-steps (one control
+period of one DOF of one run) per wall-clock second of the kernel batches (from the first sent
+to the last result in, as ``rov robustness`` reports it; the study's wall clock, which adds
+building the batches here, is reported too); every run must give the same tables bit for bit
+(checked).
+
+Usage: ``python -m bench.bench_dask [--quick] [--runs N] [--duration S] [--json PATH]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import time
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / 'config' / 'scenarios'
+
+
+def run_study(cfg: Any, runner: Any) -> tuple[dict[str, Any], str]:
+    """(timings, the tables as JSON) of the study through ``runner``."""
+    from rov_control.analysis.robustness import run_robustness
+
+    wall = time.perf_counter()
+    result = run_robustness(cfg, families=('noise',), accuracy_check=False, runner=runner)
+    wall = time.perf_counter() - wall
+    row = {'runs': result.total_runs, 'dof_steps': result.dof_steps, 'wall_s': wall,
+           'kernel_wall_s': result.kernel_seconds, 'kernel_cpu_s': result.cpu_seconds,
+           'dof_steps_per_s': result.throughput, 'dof_steps_per_study_s': result.dof_steps / wall}
+    return row, json.dumps([result.rows, result.dof_rows])
+
+
+def on_cluster(cfg: Any, workers: int, numba_threads: int | None = None
+               ) -> tuple[dict[str, Any], str]:
+    """The study through a fresh local cluster of ``workers`` processes x 1 thread (numba's
+    threads in each: ``numba_threads``, default all cores)."""
+    from distributed import LocalCluster
+
+    from rov_control.analysis.robustness import base_scales, study_batches
+    from rov_control.sim.batches import split
+    from rov_control.sim.dask_runner import DaskRunner
+
+    env = {} if numba_threads is None else {'NUMBA_NUM_THREADS': str(numba_threads)}
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      host='127.0.0.1', dashboard_address=None, env=env) as cluster:
+        with DaskRunner(cluster.scheduler_address) as runner:
+            runner.client.wait_for_workers(workers, timeout=120)
+            small = cfg.with_(runs=1, duration=2.0)
+            batches, _ = study_batches(small, ('noise',), base_scales(small))
+            warm = time.perf_counter()
+            runner.map(split(batches[0].task, 1)[:2 * workers])
+            warm = time.perf_counter() - warm
+            row, tables = run_study(cfg, runner)
+    row.update(workers=workers, threads_per_worker=1, numba_threads=numba_threads or 'all',
+               warm_up_s=warm)
+    return row, tables
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--quick', action='store_true', help='4 samples, 60 s runs')
+    parser.add_argument('--runs', type=int, default=26, help='Monte Carlo samples per level')
+    parser.add_argument('--duration', type=float, default=300.0, help='[s] per run')
+    parser.add_argument('--json', type=Path, default=None)
+    args = parser.parse_args()
+    from rov_control.analysis.robustness import load_robustness
+    from rov_control.sim.batches import LocalRunner
+
+    runs, duration = (4, 60.0) if args.quick else (args.runs, args.duration)
+    cfg = load_robustness(SCENARIOS / 'robustness.yaml').with_(runs=runs, duration=duration)
+    print(f'load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; noise family: '
+          f'{2 * len(cfg.levels["noise"])} batches x {runs} samples x 7 laws x {duration:g} s',
+          flush=True)
+    run_study(cfg.with_(runs=1, duration=2.0), LocalRunner())      # load the numba cache
+    rows: dict[str, dict[str, Any]] = {}
+    tables: dict[str, str] = {}
+    for name, start in (('in_process', lambda: run_study(cfg, LocalRunner())),
+                        ('cluster_1_worker', lambda: on_cluster(cfg, 1)),
+                        ('cluster_2_workers', lambda: on_cluster(cfg, 2)),
+                        ('cluster_1_worker_1_core', lambda: on_cluster(cfg, 1, 1)),
+                        ('cluster_2_workers_1_core', lambda: on_cluster(cfg, 2, 1))):
+        rows[name], tables[name] = start()
+        r = rows[name]
+        print(f'{name:<25} {r["runs"]:>5} runs  study {r["wall_s"]:6.2f} s  batches '
+              f'{r["kernel_wall_s"]:6.2f} s wall {r["kernel_cpu_s"]:6.2f} s CPU  '
+              f'{r["dof_steps_per_s"]:9.3g} DOF-steps/s'
+              + (f'  (warm-up {r["warm_up_s"]:.1f} s)' if 'warm_up_s' in r else ''), flush=True)
+    same = len(set(tables.values())) == 1
+    rate = {name: r['dof_steps_per_s'] for name, r in rows.items()}
+    one = rate['cluster_1_worker'] / rate['in_process']
+    two = rate['cluster_2_workers'] / rate['cluster_1_worker']
+    two_cores = rate['cluster_2_workers_1_core'] / rate['cluster_1_worker_1_core']
+    print(f'1-worker cluster / in process:               {one:.3f} (target >= 0.9)')
+    print(f'2 workers / 1 worker (numba on all cores):   {two:.3f} (they share 2 cores: ~1)')
+    print(f'2 workers / 1 worker (numba 1 core each):    {two_cores:.3f} (2 idle cores: up to 2)')
+    print(f'same tables bit for bit: {same}')
+    out = {'load_average': os.getloadavg()[0], 'cores': os.cpu_count(), 'runs': runs,
+           'duration_s': duration, **rows, 'ratio_cluster_1_vs_in_process': one,
+           'ratio_2_vs_1_workers': two, 'ratio_2_vs_1_workers_1_core_each': two_cores,
+           'same_tables': same}
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=1))
+    return 0 if same else 1
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
