@@ -29,7 +29,8 @@ import numpy as np
 from rov_control.sim.tasks import BatchTask, Metrics, Progress, run_task
 
 __all__ = ['BatchTask', 'chunk_runs_for', 'join', 'LocalRunner', 'map_split', 'Metrics',
-           'metrics_equal', 'open_runner', 'Progress', 'rows', 'Runner', 'run_task', 'split']
+           'metrics_equal', 'MIN_CHUNK_RUNS', 'open_runner', 'Progress', 'rows', 'Runner',
+           'run_task', 'split']
 
 
 def rows(task: BatchTask, start: int, stop: int) -> BatchTask:

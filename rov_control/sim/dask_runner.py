@@ -178,6 +178,10 @@ class DaskRunner:
             pending = [f for f in futures if f is not None]
             if pending:
                 self.client.cancel(pending + list(refs.values()))
+        missing = [i for i, m in enumerate(out) if m is None]
+        if missing:                        # cannot happen: as_completed yields every future
+            raise ClusterError(f'the Dask cluster at {self.address} returned no result for '
+                               f'{len(missing)} of {len(tasks)} tasks')
         return [m for m in out if m is not None]
 
     def close(self) -> None:
