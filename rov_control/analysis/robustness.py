@@ -13,6 +13,11 @@ compiled kernel (metrics only). Sample r of every batch shares its random backgr
 initial error, noise streams: stream index r), so the laws are compared on common random
 numbers. Loops that diverge (true |x_d - x| above ``divergence_factor`` x the amplitude, or
 non-finite) are counted per law and level and left out of every median and percentile.
+
+The batches are :class:`rov_control.sim.batches.BatchTask` s run by a runner: in this process
+(:class:`rov_control.sim.batches.LocalRunner`), or split into pieces on a Dask cluster
+(``rov robustness --scheduler``, :class:`rov_control.sim.dask_runner.DaskRunner`), with the
+same numbers bit for bit; the tables are made here, in the order of the plan.
 """
 
 from __future__ import annotations
