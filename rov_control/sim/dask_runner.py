@@ -170,6 +170,10 @@ class DaskRunner:
                 out[i] = metrics
                 if progress is not None:
                     progress(i)
+        except ImportError as error:      # a worker without this package (or another venv)
+            raise ClusterError(f'a Dask worker of {self.address} cannot import the study\'s '
+                               f'code ({error}): install the same commit and requirements on '
+                               f'every worker (pip install -e .)') from None
         except (KilledWorker, asyncio.CancelledError, OSError) as error:
             reason = ' '.join(str(error).split()) or type(error).__name__
             raise ClusterError(f'the Dask cluster at {self.address} failed the study '
