@@ -10,20 +10,23 @@ one invocation:
    0.9 of the in-process throughput: shipping the batches costs little next to the kernel);
 3. through a local cluster of 2 workers x 1 thread.
 
-The kernel spreads the runs of one call over all the cores (numba ``prange``), in process and
-in each worker alike: on this 2-core machine one worker already uses both cores, and two such
-workers can only share them (ratio ~1). So the 1 vs 2 workers pair is run a second time with
-``NUMBA_NUM_THREADS=1`` in the workers: each worker one core, as on machines of one core each,
-where Dask's scale-out shows (ideal ratio 2 on 2 idle cores).
+The kernel may spread the runs of one call over the cores (numba ``prange``), in process and
+in each worker alike (the CPU seconds per wall second of the batches, "cores", show how much it
+does): where one worker already keeps both cores of this machine busy, two can only share them.
+So the 1 vs 2 workers pair is run a second time with ``NUMBA_NUM_THREADS=1`` in the workers:
+each worker one core, as on machines of one core each, where Dask's scale-out shows (ideal
+ratio 2 on 2 idle cores). ``--repeat N`` runs all the cases N times, interleaved, and keeps the
+best of each (the machine is shared).
 
-Each cluster is warmed first (small tasks on every worker: the worker imports the package and
-loads the numba cache; the time is reported, not counted). Throughput is DOF-steps (one control
-period of one DOF of one run) per wall-clock second of the kernel batches (from the first sent
-to the last result in, as ``rov robustness`` reports it; the study's wall clock, which adds
-building the batches here, is reported too); every run must give the same tables bit for bit
-(checked).
+Each cluster is warmed first, as this process is (a small task of every batch on every worker:
+the worker imports the package and loads the numba cache; the time is reported, not counted).
+Throughput is DOF-steps (one control period of one DOF of one run) per wall-clock second of the
+kernel batches (from the first sent to the last result in, as ``rov robustness`` reports it;
+the study's wall clock, which adds building the batches here, is reported too); every run must
+give the same tables bit for bit (checked).
 
-Usage: ``python -m bench.bench_dask [--quick] [--runs N] [--duration S] [--json PATH]``.
+Usage: ``python -m bench.bench_dask [--quick] [--runs N] [--duration S] [--repeat N]
+[--json PATH]``.
 """
 
 from __future__ import annotations
@@ -59,7 +62,7 @@ def on_cluster(cfg: Any, workers: int, numba_threads: int | None = None
     from distributed import LocalCluster
 
     from rov_control.analysis.robustness import base_scales, study_batches
-    from rov_control.sim.batches import split
+    from rov_control.sim.batches import run_task, split
     from rov_control.sim.dask_runner import DaskRunner
 
     env = {} if numba_threads is None else {'NUMBA_NUM_THREADS': str(numba_threads)}
@@ -69,8 +72,11 @@ def on_cluster(cfg: Any, workers: int, numba_threads: int | None = None
             runner.client.wait_for_workers(workers, timeout=120)
             small = cfg.with_(runs=1, duration=2.0)
             batches, _ = study_batches(small, ('noise',), base_scales(small))
-            warm = time.perf_counter()
-            runner.map(split(batches[0].task, 1)[:2 * workers])
+            warm = time.perf_counter()           # every batch's kernels, on every worker
+            runner.client.gather([
+                runner.client.submit(run_task, split(b.task, 1)[0], workers=[address],
+                                     allow_other_workers=False, pure=False)
+                for address in runner.client.nthreads() for b in batches])
             warm = time.perf_counter() - warm
             row, tables = run_study(cfg, runner)
     row.update(workers=workers, threads_per_worker=1, numba_threads=numba_threads or 'all',
@@ -83,6 +89,8 @@ def main() -> int:
     parser.add_argument('--quick', action='store_true', help='4 samples, 60 s runs')
     parser.add_argument('--runs', type=int, default=26, help='Monte Carlo samples per level')
     parser.add_argument('--duration', type=float, default=300.0, help='[s] per run')
+    parser.add_argument('--repeat', type=int, default=1,
+                        help='rounds of all the cases, interleaved; the best of each is kept')
     parser.add_argument('--json', type=Path, default=None)
     args = parser.parse_args()
     from rov_control.analysis.robustness import load_robustness
@@ -94,20 +102,26 @@ def main() -> int:
           f'{2 * len(cfg.levels["noise"])} batches x {runs} samples x 7 laws x {duration:g} s',
           flush=True)
     run_study(cfg.with_(runs=1, duration=2.0), LocalRunner())      # load the numba cache
+    cases = {'in_process': lambda: run_study(cfg, LocalRunner()),
+             'cluster_1_worker': lambda: on_cluster(cfg, 1),
+             'cluster_2_workers': lambda: on_cluster(cfg, 2),
+             'cluster_1_worker_1_core': lambda: on_cluster(cfg, 1, 1),
+             'cluster_2_workers_1_core': lambda: on_cluster(cfg, 2, 1)}
     rows: dict[str, dict[str, Any]] = {}
-    tables: dict[str, str] = {}
-    for name, start in (('in_process', lambda: run_study(cfg, LocalRunner())),
-                        ('cluster_1_worker', lambda: on_cluster(cfg, 1)),
-                        ('cluster_2_workers', lambda: on_cluster(cfg, 2)),
-                        ('cluster_1_worker_1_core', lambda: on_cluster(cfg, 1, 1)),
-                        ('cluster_2_workers_1_core', lambda: on_cluster(cfg, 2, 1))):
-        rows[name], tables[name] = start()
-        r = rows[name]
-        print(f'{name:<25} {r["runs"]:>5} runs  study {r["wall_s"]:6.2f} s  batches '
-              f'{r["kernel_wall_s"]:6.2f} s wall {r["kernel_cpu_s"]:6.2f} s CPU  '
-              f'{r["dof_steps_per_s"]:9.3g} DOF-steps/s'
-              + (f'  (warm-up {r["warm_up_s"]:.1f} s)' if 'warm_up_s' in r else ''), flush=True)
-    same = len(set(tables.values())) == 1
+    tables: set[str] = set()
+    for round_ in range(args.repeat):              # interleaved: a load that comes and goes
+        for name, start in cases.items():          # hits every case alike
+            r, table = start()
+            tables.add(table)
+            r['cores_busy'] = r['kernel_cpu_s'] / r['kernel_wall_s']
+            if name not in rows or r['dof_steps_per_s'] > rows[name]['dof_steps_per_s']:
+                rows[name] = r
+            print(f'{name:<25} {r["runs"]:>5} runs  study {r["wall_s"]:6.2f} s  batches '
+                  f'{r["kernel_wall_s"]:6.2f} s wall {r["kernel_cpu_s"]:6.2f} s CPU '
+                  f'({r["cores_busy"]:.2f} cores)  {r["dof_steps_per_s"]:9.3g} DOF-steps/s'
+                  + (f'  (warm-up {r["warm_up_s"]:.1f} s)' if 'warm_up_s' in r else ''),
+                  flush=True)
+    same = len(tables) == 1
     rate = {name: r['dof_steps_per_s'] for name, r in rows.items()}
     one = rate['cluster_1_worker'] / rate['in_process']
     two = rate['cluster_2_workers'] / rate['cluster_1_worker']
@@ -117,6 +131,7 @@ def main() -> int:
     print(f'2 workers / 1 worker (numba 1 core each):    {two_cores:.3f} (2 idle cores: up to 2)')
     print(f'same tables bit for bit: {same}')
     out = {'load_average': os.getloadavg()[0], 'cores': os.cpu_count(), 'runs': runs,
+           'repeat': args.repeat,
            'duration_s': duration, **rows, 'ratio_cluster_1_vs_in_process': one,
            'ratio_2_vs_1_workers': two, 'ratio_2_vs_1_workers_1_core_each': two_cores,
            'same_tables': same}
