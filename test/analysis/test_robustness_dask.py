@@ -218,7 +218,7 @@ def test_a_worker_killed_mid_study_changes_nothing(cluster, study, here) -> None
         result = run_robustness(study, families=('noise',), accuracy_check=False,
                                 runner=killer, chunk_runs=4, progress=labels.append)
     assert killer.total == 14 and killer.done == 14
-    assert killer.killed['running'] >= 1, 'the victim was running a task when killed'
+    assert killer.killed['running'] >= 1, 'the victim had a task running just before the kill'
     assert killer.killed['pending'] == 13, 'killed after the first of 14 results'
     assert cluster.alive_workers() == 1
     assert sorted(labels) == ['noise 0.01 off', 'noise 0.01 on']
