@@ -234,6 +234,7 @@ def test_the_cli_runs_the_study_on_the_cluster(cluster, study, here, tmp_path,
     import rov_control.analysis.robustness as robustness
     cluster.ensure_workers(1)
     monkeypatch.setattr(robustness, 'load_robustness', lambda path: study)
+    monkeypatch.setattr(robustness, 'substep_accuracy', lambda cfg: {})    # in process anyway
     out = tmp_path / 'out'
     assert main(['robustness', '--scheduler', cluster.address, '--out', str(out),
                  '--levels', 'noise=0.01']) == 0
