@@ -91,6 +91,9 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=300.0, help='[s] per run')
     parser.add_argument('--repeat', type=int, default=1,
                         help='rounds of all the cases, interleaved; the best of each is kept')
+    parser.add_argument('--only', nargs='+', default=None, metavar='CASE',
+                        help='run only these cases (in_process, cluster_1_worker, '
+                        'cluster_2_workers, cluster_1_worker_1_core, cluster_2_workers_1_core)')
     parser.add_argument('--json', type=Path, default=None)
     args = parser.parse_args()
     from rov_control.analysis.robustness import load_robustness
@@ -107,6 +110,8 @@ def main() -> int:
              'cluster_2_workers': lambda: on_cluster(cfg, 2),
              'cluster_1_worker_1_core': lambda: on_cluster(cfg, 1, 1),
              'cluster_2_workers_1_core': lambda: on_cluster(cfg, 2, 1)}
+    if args.only:
+        cases = {name: case for name, case in cases.items() if name in args.only}
     rows: dict[str, dict[str, Any]] = {}
     tables: set[str] = set()
     for round_ in range(args.repeat):              # interleaved: a load that comes and goes
@@ -123,18 +128,22 @@ def main() -> int:
                   flush=True)
     same = len(tables) == 1
     rate = {name: r['dof_steps_per_s'] for name, r in rows.items()}
-    one = rate['cluster_1_worker'] / rate['in_process']
-    two = rate['cluster_2_workers'] / rate['cluster_1_worker']
-    two_cores = rate['cluster_2_workers_1_core'] / rate['cluster_1_worker_1_core']
-    print(f'1-worker cluster / in process:               {one:.3f} (target >= 0.9)')
-    print(f'2 workers / 1 worker (numba on all cores):   {two:.3f} (they share 2 cores: ~1)')
-    print(f'2 workers / 1 worker (numba 1 core each):    {two_cores:.3f} (2 idle cores: up to 2)')
+    ratios: dict[str, float] = {}
+    for key, (a, b), text in (
+            ('ratio_cluster_1_vs_in_process', ('cluster_1_worker', 'in_process'),
+             '1-worker cluster / in process:               {:.3f} (target >= 0.9)'),
+            ('ratio_2_vs_1_workers', ('cluster_2_workers', 'cluster_1_worker'),
+             '2 workers / 1 worker (numba on all cores):   {:.3f} (they share 2 cores)'),
+            ('ratio_2_vs_1_workers_1_core_each',
+             ('cluster_2_workers_1_core', 'cluster_1_worker_1_core'),
+             '2 workers / 1 worker (numba 1 core each):    {:.3f} (2 idle cores: up to 2)')):
+        if a in rate and b in rate:
+            ratios[key] = rate[a] / rate[b]
+            print(text.format(ratios[key]))
     print(f'same tables bit for bit: {same}')
     out = {'load_average': os.getloadavg()[0], 'cores': os.cpu_count(), 'runs': runs,
            'repeat': args.repeat,
-           'duration_s': duration, **rows, 'ratio_cluster_1_vs_in_process': one,
-           'ratio_2_vs_1_workers': two, 'ratio_2_vs_1_workers_1_core_each': two_cores,
-           'same_tables': same}
+           'duration_s': duration, **rows, **ratios, 'same_tables': same}
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     return 0 if same else 1
