@@ -25,6 +25,7 @@ import sys
 import time
 from typing import Any, Iterator, Sequence
 
+import numpy as np
 import pytest
 
 from rov_control.analysis.robustness import (base_scales, load_robustness, RobustnessConfig,
@@ -284,3 +285,29 @@ def test_an_unreachable_scheduler_is_a_one_line_error_within_10_s(tmp_path) -> N
     assert time.monotonic() - started < 5.0
     with pytest.raises(ClusterError, match='not the address of a Dask scheduler'):
         DaskRunner('localhost')                            # no scheme, no port: no wait
+
+
+def test_rov_tune_on_the_cluster_finds_the_in_process_gains(cluster) -> None:
+    """``rov tune --scheduler``: every generation goes to the cluster in pieces; the same seed
+    gives the same candidates, costs and gains as in process, bit for bit."""
+    import copy
+
+    from rov_control.analysis.tune import build_problem, resolve_scenario, tune, \
+        tune_from_mapping
+    from rov_control.core.paths import config_dir
+    from rov_control.core.yaml_io import load_yaml_file
+
+    cluster.ensure_workers(2)
+    doc = copy.deepcopy(load_yaml_file(config_dir() / 'tune.yaml'))
+    doc['duration'] = 10.0
+    doc['conditions'].update(runs=2, held_out=2, cases=[{'noise': 0.003}])
+    doc['search'].update(population=4, generations=2)
+    problem = build_problem(tune_from_mapping(doc), resolve_scenario('section4'), 'pd',
+                            ['surge', 'heave'])
+    local = tune(problem, LocalRunner())
+    with DaskRunner(cluster.address) as runner:
+        remote = tune(problem, runner, chunk_runs=4)
+    assert [k.evaluation.cost for k in remote.candidates] == [
+        k.evaluation.cost for k in local.candidates]
+    np.testing.assert_array_equal(remote.best.z, local.best.z)
+    assert len(remote.candidates) == 1 + 4 * 2           # the start, then the generations
