@@ -151,11 +151,20 @@ def main(argv: list[str] | None = None) -> int:
     bringup.cleanup_shm(set())
     median = {c: statistics.median(r['steps_per_s'] for r in runs[c]) for c in CASES}
     ratios = {c: median[c] / median['without'] for c in CASES}
+    # each round's ratio to that round's run without the viewer: the load of the moment
+    # cancels (the rounds ran minutes apart on a shared machine)
+    paired = {c: [r['steps_per_s'] / w['steps_per_s'] for r, w in zip(runs[c], runs['without'])]
+              for c in CASES}
     report = {'duration_s': args.duration, 'rounds': args.rounds, 'runs': runs,
-              'median_steps_per_s': median, 'ratio_to_without': ratios}
-    print(f'\nlockstep steps/s, median of {args.rounds} (ratio to without; target >= 0.9)')
+              'median_steps_per_s': median, 'ratio_to_without': ratios,
+              'paired_ratios': paired, 'load_average': os.getloadavg()[0]}
+    print(f'\nlockstep steps/s, median of {args.rounds} (ratio of the medians; per round, to '
+          'the same round without the viewer: median [min-max]; target >= 0.9)')
     for case in CASES:
-        print(f'  {case:<12} {median[case]:8.0f}  ({ratios[case]:.2f})')
+        pr = paired[case]
+        print(f'  {case:<12} {median[case]:8.0f}  ({ratios[case]:.2f}; per round '
+              f'{statistics.median(pr):.2f} [{min(pr):.2f}-{max(pr):.2f}])')
+    print(f'load average at the end: {report["load_average"]:.2f}')
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
     return 0
