@@ -28,8 +28,9 @@ steps a second, costs the viewer one take per topic and period, and is decimated
 watching (the bag has every step); a realtime run (100 Hz) is served whole. ``max_rate:=0``
 forwards every message, from callbacks.
 
-The process runs at a lower priority (``nice``, default +10): on a busy machine the control
-loop gets the CPU and the viewer, a best-effort observer, loses messages instead.
+The process runs at a lower priority (``nice``, default +10, every thread: the DDS threads
+too): on a busy machine the control loop gets the CPU and the viewer, a best-effort observer,
+loses messages instead.
 
 The callbacks never wait on a socket: ``Channel.log`` hands the bytes to the SDK, which
 queues them per client (``backlog`` messages, the oldest dropped when full) and writes them
@@ -49,6 +50,7 @@ if __name__ == '__main__':      # first, before rclpy: SIGINT/SIGTERM request a 
 
 import logging
 import os
+from pathlib import Path
 import struct
 import sys
 import threading
@@ -121,6 +123,21 @@ def clock_ns(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nanosec
 
 
+def renice(increment: int) -> None:
+    """Lower every thread of this process by ``increment`` (Linux niceness is per thread:
+    ``os.nice`` alone would leave the DDS threads rclpy started before this node, which take
+    every sample of a watched topic, at the graph's priority); threads started later inherit
+    it."""
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    tasks = Path('/proc/self/task')
+    tids = [int(t.name) for t in tasks.iterdir()] if tasks.is_dir() else [0]
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, own + increment))
+        except (ProcessLookupError, PermissionError):
+            pass                                # a thread that ended meanwhile
+
+
 def stamped(msgtype: str) -> bool:
     """Whether messages of ``msgtype`` begin with a ``std_msgs/Header``."""
     cls: Any = message_class(msgtype)
@@ -184,7 +201,7 @@ class ViewNode(Node):
         self.forwarded = 0
         self.idle = 0
         if values['nice']:
-            os.nice(int(values['nice']))        # the SDK's threads are started after this
+            renice(int(values['nice']))         # the SDK's threads are started after this
         rate = float(values['max_rate'])
         self._min_gap_ns = int(1e9 / rate) if rate > 0 else 0
         self._log_handler = _ToRosLog(self)

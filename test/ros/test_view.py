@@ -24,6 +24,7 @@ import re
 import shutil
 import signal
 import socket
+import os
 import subprocess
 import sys
 from typing import Any, Iterator
@@ -317,3 +318,27 @@ def test_the_view_parameter_file_lists_every_parameter_with_its_type():
         if not isinstance(value, list):
             assert value == specs[name].default, name
     assert values['topic_types'] == list(TOPIC_TYPES)
+
+
+def test_the_viewer_lowers_every_thread_of_its_process():
+    """Niceness is per thread on Linux: ``renice`` lowers the threads that already run (as
+    rclpy's DDS threads do when the node starts) and those started after it."""
+    code = '''
+import threading
+from pathlib import Path
+from rov_control.ros.view_node import renice
+stop = threading.Event()
+before = [threading.Thread(target=stop.wait) for _ in range(3)]
+for t in before:
+    t.start()
+renice(5)
+after = threading.Thread(target=stop.wait)
+after.start()
+print(sorted({int(p.joinpath('stat').read_text().rsplit(')', 1)[1].split()[16])
+              for p in Path('/proc/self/task').iterdir()}))
+stop.set()
+'''
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert out.strip() == f'[{min(19, base + 5)}]', out
