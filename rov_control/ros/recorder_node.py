@@ -311,11 +311,35 @@ class RecorderNode(Node):
             lambda f: self._on_get(node, names, f))
 
     def _on_get(self, node: str, names: list[str], future: Any) -> None:
-        self._pending_nodes.discard(node)
         response = future.result()
         if response is None:
+            self._pending_nodes.discard(node)
             return
-        values = {name: _value(value) for name, value in zip(names, response.values)}
+        if names and not response.values:
+            # rclpy answers a request naming one declared but unset parameter (an empty array:
+            # rclpy declares those by type only) with no values at all: ask name by name
+            self._get_each(node, names, {})
+            return
+        self._pending_nodes.discard(node)
+        self._stored(node, {name: _value(value) for name, value in zip(names, response.values)})
+
+    def _get_each(self, node: str, names: list[str], values: dict[str, Any]) -> None:
+        """The parameters of ``node`` one request each (the unset ones left out)."""
+        if not names:
+            self._pending_nodes.discard(node)
+            self._stored(node, values)
+            return
+        name, rest = names[0], names[1:]
+
+        def done(future: Any) -> None:
+            response = future.result()
+            if response is not None and response.values:
+                values[name] = _value(response.values[0])
+            self._get_each(node, rest, values)
+        getter = self._param_clients[node][1]
+        getter.call_async(GetParameters.Request(names=[name])).add_done_callback(done)
+
+    def _stored(self, node: str, values: dict[str, Any]) -> None:
         self._params.replace(node, values)
         self.get_logger().info(f'parameters of {node}: {len(values)} stored')
         self._store_parameters()

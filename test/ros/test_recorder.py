@@ -154,6 +154,10 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
     ctl = stored[f'/{ns}/controller'][f'/{ns}/controller']['ros__parameters']
     assert ctl['kp'] == [321.0] and ctl['law'] == 'el'
     assert stored[f'/{ns}/plant'][f'/{ns}/plant']['ros__parameters']['mode'] == 'realtime'
+    # the reference node has unset (empty-array) parameters, which make rclpy answer a request
+    # for all of them with nothing: the others are stored all the same
+    ref = stored[f'/{ns}/reference'][f'/{ns}/reference']['ros__parameters']
+    assert ref['type'] == params['reference']['type'] and 'dof_names' in ref, ref
     assert info['custom_data']['rov_control.source'] == 'recorder'
 
 
