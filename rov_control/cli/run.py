@@ -37,7 +37,12 @@ from typing import Any, Mapping
 
 from rov_control.ros import bringup
 from rov_control.ros import recording
-from rov_control.cli import view
+from rov_control.cli import fleet, view
+from rov_control.cli.run_support import (alive as _alive, bag_bytes as _bag_bytes,
+                                         check_steps as _check_steps, ChildDied as _ChildDied,
+                                         DRAIN_TIMEOUT, lockstep_steps, plant_mode as _mode,
+                                         plant_rate as _plant_rate, SETTLED, STEPPED,
+                                         watch_graph as _watch)
 from rov_control.cli.errors import CliError
 from rov_control.ros.graph_watch import DiscoveryTimeout
 from rov_control.core.paths import config_file
@@ -50,7 +55,8 @@ def register(subparsers: Any) -> None:
                                    description=__doc__.split('\n\n')[0])
     parser.add_argument('--mode', choices=('realtime', 'lockstep'), default=None,
                         help='plant mode (default: the one in the plant parameters)')
-    parser.add_argument('--namespace', default='', help='namespace of the vehicle')
+    parser.add_argument('--namespace', default='', help='namespace of the vehicle (with '
+                        '--vehicles: the prefix of the vehicles\' namespaces, default rov)')
     parser.add_argument('--duration', type=float, default=None,
                         help='simulated seconds to run (default: until Ctrl-C)')
     parser.add_argument('--plant-params', type=Path, default=None)
@@ -66,13 +72,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--discovery-timeout', type=float, default=DISCOVERY_TIMEOUT,
                         metavar='S', help='longest wait for the nodes to discover each other '
                         f'before the plant starts [s] (default {DISCOVERY_TIMEOUT:g})')
+    fleet.add_arguments(parser)
     parser.set_defaults(func=run)
 
 
 DISCOVERY_TIMEOUT = 60.0   # [s] wall: a cold numba cache on a loaded machine takes ~30 s
-SETTLED = 3.0              # [s] without the bag growing / of unchanged recorder status
-DRAIN_TIMEOUT = 120.0      # [s] wall, at most, for the recorder to write the last steps
-STEPPED = ('odom', 'cmd_wrench', 'controller/error', 'controller/estimates', '/clock')
 
 
 def _recorder_topics(path: Path, namespace: str) -> tuple[list[str], set[str]]:
@@ -89,28 +93,10 @@ def _recorder_topics(path: Path, namespace: str) -> tuple[list[str], set[str]]:
     return topics, early & set(topics)
 
 
-def lockstep_steps(duration: float, rate: float) -> int:
-    """Steps of a lockstep run: the plant advances one period per step until t >= duration."""
-    period_ns = int(round(1e9 / rate))
-    return -(-int(round(duration * 1e9)) // period_ns)
-
-
-def _plant_rate(path: Path) -> float:
-    params = ros_parameters(load_yaml_file(path))
-    rate = params.get('rate', 100.0) if isinstance(params, dict) else 100.0
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
-        raise CliError(f'{path}: rate must be a positive number')
-    return float(rate)
-
-
-def _mode(path: Path, override: str | None) -> str:
-    if override:
-        return override
-    params = ros_parameters(load_yaml_file(path))
-    return str(params.get('mode', 'realtime')) if isinstance(params, dict) else 'realtime'
-
-
 def run(args: argparse.Namespace) -> int:
+    fleet.check_arguments(args)
+    if args.vehicles is not None:       # rov_control.cli.fleet: N vehicles, one recorder
+        return fleet.run(args)
     files = {
         'plant': args.plant_params or config_file('jhu_rov.yaml'),
         'controller': args.controller_params or config_file('controller.yaml'),
@@ -235,32 +221,6 @@ def run(args: argparse.Namespace) -> int:
     return status
 
 
-class _ChildDied(RuntimeError):
-    pass
-
-
-def _alive(graph: bringup.NodeGraph) -> None:
-    for child in graph.children:
-        code = child.returncode()
-        if code is not None:
-            raise _ChildDied(f'{child.name} exited with status {code} while the graph was '
-                             'starting')
-
-
-def _watch(env: Mapping[str, str], ns: str) -> Any:
-    from rov_control.ros.graph_watch import GraphWatch
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)           # the watcher joins the children's domain and profile
-    try:
-        return GraphWatch(ns, int(env.get('ROS_DOMAIN_ID', '0') or 0))
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-
-
 def _start(graph: bringup.NodeGraph, name: str, module: str, ns: str, file: Path | None,
            parameters: Mapping[str, object]) -> None:
     argv = bringup.node_argv(module, name=name, namespace=ns or None,
@@ -307,32 +267,4 @@ def _finish_recording(graph: bringup.NodeGraph, bag: Path, watch: Any, counted: 
     if code not in (0, None):
         print(f'rov run: recorder exited with status {code}', file=sys.stderr)
         return 1
-    return 0
-
-
-def _bag_bytes(bag: Path) -> int:
-    try:
-        return sum(f.stat().st_size for f in bag.glob('*.mcap'))
-    except OSError:
-        return 0
-
-
-def _check_steps(bag: Path, expected: Mapping[str, int]) -> int:
-    """Exit status 0 if the closed bag holds every step of every topic, else 1 (and why)."""
-    from rov_control.bag import BagError
-    from rov_control.bag.steps import missing_steps, steps_per_topic
-    try:
-        counts = steps_per_topic(bag, expected)
-    except (BagError, OSError) as error:
-        print(f'rov run: cannot read the bag {bag}: {error}', file=sys.stderr)
-        return 1
-    missing = missing_steps(counts, expected)
-    n = max(expected.values())
-    if missing:
-        print(f'rov run: the bag {bag} is incomplete: ' + ', '.join(
-            f'{t} {counts.get(t, 0)} of {expected[t]} steps ({k} missing)'
-            for t, k in missing.items()), file=sys.stderr)
-        return 1
-    print(f'rov run: recorded every step ({n}) of {", ".join(expected)} in {bag}',
-          file=sys.stderr)
     return 0

@@ -34,7 +34,8 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # STOP_SIGNALS, so NodeGraph may start them with those signals blocked
 NODE_MODULES = frozenset({'rov_control.ros.plant_node', 'rov_control.ros.controller_node',
                           'rov_control.ros.reference_node', 'rov_control.ros.recorder_node',
-                          'rov_control.ros.replay_node', 'rov_control.ros.view_node'})
+                          'rov_control.ros.replay_node', 'rov_control.ros.view_node',
+                          'rov_control.ros.fleet_host'})
 
 
 def ros_environment(*, domain_id: int | None = None, base: Mapping[str, str] | None = None,

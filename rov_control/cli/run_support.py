@@ -1,0 +1,93 @@
+"""What ``rov run`` for one vehicle and for a fleet (:mod:`rov_control.cli.fleet`) share: the
+plant's mode and rate from its file, the lockstep step count, the watcher, the bag check."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import sys
+from typing import Any, Mapping
+
+from rov_control.cli.errors import CliError
+from rov_control.ros import bringup
+from rov_control.sim.scenario import ros_parameters
+from rov_control.core.yaml_io import load_yaml_file
+
+SETTLED = 3.0              # [s] without the bag growing / of unchanged recorder status
+DRAIN_TIMEOUT = 120.0      # [s] wall, at most, for the recorder to write the last steps
+STEPPED = ('odom', 'cmd_wrench', 'controller/error', 'controller/estimates', '/clock')
+
+
+def lockstep_steps(duration: float, rate: float) -> int:
+    """Steps of a lockstep run: the plant advances one period per step until t >= duration."""
+    period_ns = int(round(1e9 / rate))
+    return -(-int(round(duration * 1e9)) // period_ns)
+
+
+def plant_rate(path: Path) -> float:
+    params = ros_parameters(load_yaml_file(path))
+    rate = params.get('rate', 100.0) if isinstance(params, dict) else 100.0
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
+        raise CliError(f'{path}: rate must be a positive number')
+    return float(rate)
+
+
+def plant_mode(path: Path, override: str | None) -> str:
+    if override:
+        return override
+    params = ros_parameters(load_yaml_file(path))
+    return str(params.get('mode', 'realtime')) if isinstance(params, dict) else 'realtime'
+
+
+class ChildDied(RuntimeError):
+    """A child exited while the graph was still coming up (the message names it)."""
+
+
+def alive(graph: bringup.NodeGraph) -> None:
+    for child in graph.children:
+        code = child.returncode()
+        if code is not None:
+            raise ChildDied(f'{child.name} exited with status {code} while the graph was '
+                            'starting')
+
+
+def watch_graph(env: Mapping[str, str], ns: str) -> Any:
+    from rov_control.ros.graph_watch import GraphWatch
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)           # the watcher joins the children's domain and profile
+    try:
+        return GraphWatch(ns, int(env.get('ROS_DOMAIN_ID', '0') or 0))
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def bag_bytes(bag: Path) -> int:
+    try:
+        return sum(f.stat().st_size for f in bag.glob('*.mcap'))
+    except OSError:
+        return 0
+
+
+def check_steps(bag: Path, expected: Mapping[str, int]) -> int:
+    """Exit status 0 if the closed bag holds every step of every topic, else 1 (and why)."""
+    from rov_control.bag import BagError
+    from rov_control.bag.steps import missing_steps, steps_per_topic
+    try:
+        counts = steps_per_topic(bag, expected)
+    except (BagError, OSError) as error:
+        print(f'rov run: cannot read the bag {bag}: {error}', file=sys.stderr)
+        return 1
+    missing = missing_steps(counts, expected)
+    n = max(expected.values())
+    if missing:
+        print(f'rov run: the bag {bag} is incomplete: ' + ', '.join(
+            f'{t} {counts.get(t, 0)} of {expected[t]} steps ({k} missing)'
+            for t, k in missing.items()), file=sys.stderr)
+        return 1
+    print(f'rov run: recorded every step ({n}) of {", ".join(expected)} in {bag}',
+          file=sys.stderr)
+    return 0
