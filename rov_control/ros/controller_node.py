@@ -293,6 +293,13 @@ class ControllerNode(Node):
             return
         self._loop.warm_up()
 
+    @property
+    def has_reference(self) -> bool:
+        """A reference has been received (active, or waiting for its first odometry): a host
+        of several nodes (:mod:`rov_control.ros.fleet_host`) starts the plants after that, so
+        that decoding a long reference does not hold up another vehicle's control loop."""
+        return self._sampler is not None or self._pending is not None
+
     def _on_reference(self, data: bytes) -> None:
         """A valid new reference (raw CDR: decoded in one pass) replaces the current one."""
         try:

@@ -14,10 +14,12 @@ intra-process), so the nodes behave exactly as they do in processes of their own
 ``JSON``: ``{"nodes": [{"kind": "plant" | "controller" | "reference", "name": ..., "namespace":
 ..., "args": [ROS arguments of this node only: --params-file, -p, -r]}], "wait_matched": {TOPIC:
 COUNT}, "wait_timeout": S}``. The plants are built last, and only once every publisher of the
-other nodes on a ``wait_matched`` topic has COUNT matched subscriptions (a recorder's): a
-lockstep plant's first step starts the run, so nothing the controllers publish may be lost
-before the recorder listens (``rov run`` starts the recorder first). A wait longer than
-``wait_timeout`` names what is missing and exits 1.
+other nodes on a ``wait_matched`` topic has COUNT matched subscriptions (a recorder's) and every
+controller has its reference: a lockstep plant's first step starts the run, so nothing the
+controllers publish may be lost before the recorder listens (``rov run`` starts the recorder
+first), and a realtime plant's first tick starts its clock, so no other vehicle's start-up
+(building a node, decoding a long reference) may hold up the executor after it. A wait longer
+than ``wait_timeout`` names what is missing and exits 1.
 
 The process ends, exit 0, once every plant is ``done`` (``duration``), after every publisher's
 messages have been acknowledged by their reliable readers (so a recorder has every message of
@@ -142,12 +144,14 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
     plants: list[Any] = []
     status = 0
     try:
-        # the plants last: a lockstep plant's first step starts its vehicle's run
-        for entry in sorted(nodes, key=lambda e: e['kind'] == 'plant'):
-            if entry['kind'] == 'plant' and not stopped[0]:
-                missing = _wait_matched(built, wait, timeout, executor, stopped)
+        # the plants last, added to the executor together once all are built: a plant's first
+        # step or tick starts its vehicle's run, and nothing else may then hold up the executor
+        others = [e for e in nodes if e['kind'] != 'plant']
+        for entry in others + [e for e in nodes if e['kind'] == 'plant']:
+            if entry['kind'] == 'plant' and not plants:
+                missing = _wait_ready(built, wait, timeout, executor, stopped)
                 if missing:
-                    print(f'fleet_host: not matched within {timeout:g} s: {"; ".join(missing)}',
+                    print(f'fleet_host: not ready within {timeout:g} s: {"; ".join(missing)}',
                           file=sys.stderr)
                     return EXIT_FAILED
             if stopped[0]:
@@ -161,9 +165,12 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
                       file=sys.stderr)
                 return EXIT_CONFIG
             built.append(node)
-            executor.add_node(node)
             if entry['kind'] == 'plant':
                 plants.append(node)
+            else:
+                executor.add_node(node)
+        for node in plants:
+            executor.add_node(node)
         while rclpy.ok(context=context) and not stopped[0]:
             if plants and all(p.done for p in plants):
                 _wait_acked(built)
@@ -181,16 +188,19 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
     return status
 
 
-def _wait_matched(built: Sequence[Any], wait: Mapping[str, int], timeout: float,
-                  executor: Any, stopped: list[bool]) -> list[str]:
+def _wait_ready(built: Sequence[Any], wait: Mapping[str, int], timeout: float,
+                executor: Any, stopped: list[bool]) -> list[str]:
     """Spin until each publisher of ``built`` on a ``wait`` topic has its count of matched
-    subscriptions (or a stop); what is still missing after ``timeout`` [s]."""
+    subscriptions and each controller has its reference (or a stop); what is still missing
+    after ``timeout`` [s]."""
     deadline = time.monotonic() + timeout
     while True:
         missing = [f'{pub.topic_name} has {pub.get_subscription_count()} of {wait[pub.topic_name]}'
                    ' subscriber(s)' for node in built for pub in node.publishers
                    if pub.topic_name in wait
                    and pub.get_subscription_count() < wait[pub.topic_name]]
+        missing += [f'{node.get_fully_qualified_name()} has no reference' for node in built
+                    if getattr(node, 'has_reference', True) is False]
         if not missing or stopped[0] or time.monotonic() > deadline:
             return missing if not stopped[0] else []
         executor.spin_once(timeout_sec=0.05)
