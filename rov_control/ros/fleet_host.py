@@ -169,8 +169,7 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
                 plants.append(node)
             else:
                 executor.add_node(node)
-        for node in plants:
-            executor.add_node(node)
+        _start_plants(plants, executor, stopped)
         while rclpy.ok(context=context) and not stopped[0]:
             if plants and all(p.done for p in plants):
                 _wait_acked(built)
@@ -204,6 +203,29 @@ def _wait_ready(built: Sequence[Any], wait: Mapping[str, int], timeout: float,
         if not missing or stopped[0] or time.monotonic() > deadline:
             return missing if not stopped[0] else []
         executor.spin_once(timeout_sec=0.05)
+
+
+def _start_plants(plants: Sequence[Any], executor: Any, stopped: list[bool]) -> None:
+    """Add the plants to the executor; realtime ones a fraction of their period apart, each
+    with its timers restarted then, so that their ticks (and their controllers' answers) are
+    spread over the period instead of all falling due at once: the executor works through
+    one vehicle's cycle at a time, and the first cycles (each controller's first step starts
+    its reference) do not pile up."""
+    realtime = [p for p in plants if p.get_parameter('mode').value == 'realtime']
+    for plant in plants:
+        if plant not in realtime:
+            executor.add_node(plant)
+    if not realtime:
+        return
+    slot = 1.0 / float(realtime[0].get_parameter('rate').value) / len(realtime)
+    start = time.monotonic()
+    for k, plant in enumerate(realtime):
+        due = start + k * slot
+        while not stopped[0] and time.monotonic() < due:
+            executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
+        for timer in plant.timers:
+            timer.reset()
+        executor.add_node(plant)
 
 
 def _wait_acked(built: Sequence[Any]) -> None:
