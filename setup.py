@@ -37,6 +37,7 @@ setup(
             'recorder = rov_control.ros.entry:recorder',
             'replay = rov_control.ros.entry:replay',
             'view = rov_control.ros.entry:view',
+            'fleet_host = rov_control.ros.entry:fleet_host',
             'rov = rov_control.cli.main:main',
         ],
     },

@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('plant', 'controller', 'reference', 'recorder', 'replay', 'rov')
+EXECUTABLES = ('plant', 'controller', 'reference', 'recorder', 'replay', 'fleet_host', 'rov')
 IGNORE = shutil.ignore_patterns('.git', '.venv', 'build', 'install', 'log', 'study',
                                 '__pycache__', '*.egg-info', '_build', '.pytest_cache')
 
@@ -46,7 +46,7 @@ def test_installed_layout(install: Path) -> None:
             'rov_control').is_file()
     for relative in ('package.xml', 'config/jhu_rov.yaml', 'config/controller.yaml',
                      'config/fastdds_localhost.xml', 'config/scenarios/section4.yaml',
-                     'launch/sim.launch.py'):
+                     'launch/sim.launch.py', 'launch/fleet.launch.py'):
         assert (share / relative).is_file(), relative
     site = next((install / 'lib').glob('python3*/site-packages'))
     assert (site / 'rov_sim' / 'dynamics.py').is_file()

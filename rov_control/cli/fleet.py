@@ -189,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
     check_parameter_file('plant', files['plant'], plant)        # one line and status 2
     check_parameter_file('controller', files['controller'], controller)
     check_parameter_file('reference', files['reference'], {})
-    per_vehicle = {ns: _vehicle_parameters(ns, plant, recorded, mode) for ns in names}
+    per_vehicle = {ns: vehicle_parameters(ns, plant, recorded, mode) for ns in names}
     env = bringup.ros_environment(domain_id=args.domain_id)
     graph = bringup.NodeGraph(env=env, cwd=Path.cwd())
     graph.forward_signals()
@@ -210,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
                 watch.wait_for({}, {t: 1 for t in early}, args.discovery_timeout,
                                alive=lambda: single.alive(graph))
             for k, group in enumerate(groups(names, layout, args.processes)):
-                spec = _host_spec(group, files, controller, per_vehicle, recorded,
+                spec = host_spec(group, files, controller, per_vehicle, recorded,
                                   args.discovery_timeout)
                 drivers.append(_start(graph, f'host{k + 1}' if layout == 'fleet'
                                       else group[0].strip('/'),
@@ -242,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
     return status
 
 
-def _vehicle_parameters(ns: str, plant: Mapping[str, object], recorded: Sequence[str],
+def vehicle_parameters(ns: str, plant: Mapping[str, object], recorded: Sequence[str],
                         mode: str) -> dict[str, object]:
     """The plant overrides of vehicle ``ns``: lockstep step 0 waits for the controller's (and
     the recorder's) odom subscription and the recorder's clock subscription."""
@@ -261,7 +261,7 @@ def _ros_args(file: Path, parameters: Mapping[str, object], ns: str) -> list[str
     return argv
 
 
-def _host_spec(group: Sequence[str], files: Mapping[str, Path], controller: Mapping[str, object],
+def host_spec(group: Sequence[str], files: Mapping[str, Path], controller: Mapping[str, object],
                per_vehicle: Mapping[str, Mapping[str, object]], recorded: Sequence[str],
                timeout: float) -> str:
     """The ``--spec`` of a fleet_host with the vehicles ``group``; its plants wait for the

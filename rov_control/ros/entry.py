@@ -41,3 +41,7 @@ def replay() -> NoReturn:
 
 def view() -> NoReturn:
     _main('rov_control.ros.view_node')
+
+
+def fleet_host() -> NoReturn:
+    _main('rov_control.ros.fleet_host')
