@@ -18,6 +18,7 @@ numbers are only as good as the idle cores they had).
     python -m bench.bench_fleet [--quick] [--json FILE] [--realtime N ...] [--lockstep N ...]
                                 [--realtime-duration 60] [--lockstep-duration 60]
                                 [--layout fleet] [--processes K] [--layouts N]
+                                [--layouts-duration 30]
 """
 
 from __future__ import annotations
@@ -138,7 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--layout', default=None, help='rov run --layout (default: its own)')
     parser.add_argument('--processes', type=int, default=None, help='rov run --processes')
     parser.add_argument('--layouts', type=int, default=None, metavar='N',
-                        help='also compare the process layouts at N vehicles')
+                        help='also compare the process layouts at N vehicles (default 4; 0: no)')
+    parser.add_argument('--layouts-duration', type=float, default=30.0, metavar='S',
+                        help='realtime and lockstep duration of the layout runs [s]')
     args = parser.parse_args(argv)
     quick = args.quick
     realtime = args.realtime if args.realtime is not None else (
@@ -170,8 +173,8 @@ def main(argv: list[str] | None = None) -> int:
                 for layout, processes in LAYOUT_CASES:
                     if processes and processes > compare:
                         continue
-                    for mode, duration in (('lockstep', ls_duration), ('realtime', rt_duration)):
-                        row = fleet_run(compare, mode, duration, domain, Path(tmp),
+                    for mode in ('lockstep', 'realtime'):
+                        row = fleet_run(compare, mode, args.layouts_duration, domain, Path(tmp),
                                         layout=layout, processes=processes)
                         report['layouts'].append(row)
                         print(f'{mode} N={compare} {_layout(row)} done', flush=True)

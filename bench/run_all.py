@@ -26,6 +26,7 @@ ARGUMENTS: dict[str, tuple[list[str], list[str]]] = {
     'bench_recorder': ([], ['--duration', '10']),
     'bench_robustness': (['--json', JSON], ['--quick', '--json', JSON]),
     'bench_view': (['--json', JSON], ['--duration', '20', '--rounds', '1', '--json', JSON]),
+    'bench_fleet': (['--json', JSON], ['--quick', '--json', JSON]),
 }
 
 

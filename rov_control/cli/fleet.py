@@ -211,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
                                alive=lambda: single.alive(graph))
             for k, group in enumerate(groups(names, layout, args.processes)):
                 spec = host_spec(group, files, controller, per_vehicle, recorded,
-                                  args.discovery_timeout)
+                                 args.discovery_timeout)
                 drivers.append(_start(graph, f'host{k + 1}' if layout == 'fleet'
                                       else group[0].strip('/'),
                                       [sys.executable, '-m', HOST_MODULE, '--spec', spec]))
@@ -243,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def vehicle_parameters(ns: str, plant: Mapping[str, object], recorded: Sequence[str],
-                        mode: str) -> dict[str, object]:
+                       mode: str) -> dict[str, object]:
     """The plant overrides of vehicle ``ns``: lockstep step 0 waits for the controller's (and
     the recorder's) odom subscription and the recorder's clock subscription."""
     params = dict(plant)
@@ -262,8 +262,8 @@ def _ros_args(file: Path, parameters: Mapping[str, object], ns: str) -> list[str
 
 
 def host_spec(group: Sequence[str], files: Mapping[str, Path], controller: Mapping[str, object],
-               per_vehicle: Mapping[str, Mapping[str, object]], recorded: Sequence[str],
-               timeout: float) -> str:
+              per_vehicle: Mapping[str, Mapping[str, object]], recorded: Sequence[str],
+              timeout: float) -> str:
     """The ``--spec`` of a fleet_host with the vehicles ``group``; its plants wait for the
     recorder to be matched with the controllers' outputs (and each controller with its
     reference)."""
