@@ -69,11 +69,15 @@ def fleet_run(n: int, mode: str, duration: float, domain: int, tmp: Path, *,
     done = subprocess.run(argv, env=env, cwd=tmp, capture_output=True, text=True,
                           timeout=600 + 4 * duration)
     plants = plant_results(done.stderr)
-    if done.returncode != 0 or len(plants) != n:
-        raise SystemExit(f'bench_fleet: {mode} N={n} failed (exit {done.returncode}, '
-                         f'{len(plants)} plants done):\n{done.stderr[-3000:]}')
     report: dict[str, Any] = {'vehicles': n, 'mode': mode, 'layout': layout or 'fleet',
                               'processes': processes, 'duration_s': duration}
+    if done.returncode != 0 or len(plants) != n:
+        # reported in the table, and the other runs go on
+        lines = [line for line in done.stderr.splitlines() if line.startswith('rov run: ')]
+        report['failed'] = f'exit {done.returncode}: ' + (lines[-1] if lines else '?')[:300]
+        print(f'bench_fleet: {mode} N={n} {_layout(report)} failed:\n'
+              + '\n'.join(lines[-3:]), flush=True)
+        return report
     steps = [int(p['steps']) for p in plants.values()]
     if mode == 'realtime':
         report.update(
@@ -98,10 +102,13 @@ def print_realtime(rows: Sequence[dict[str, Any]]) -> None:
     print(f'\nrealtime at 100 Hz: {"N":>3} {"layout":>9} {"dropped":>8} {"max/veh":>8} '
           f'{"overruns":>9} {"p50 [us]":>9} {"p99 [us]":>9}')
     for r in rows:
+        if 'failed' in r:
+            print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} failed: {r["failed"]}')
+            continue
         print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} {r["dropped"]:>8} '
               f'{r["dropped_max"]:>8} {r["overruns"]:>9} {r["latency_p50_us"]:>9.0f} '
               f'{r["latency_p99_us"]:>9.0f}')
-    clean = [r['vehicles'] for r in rows if r['dropped'] == 0]
+    clean = [r['vehicles'] for r in rows if r.get('dropped') == 0]
     print(f'largest N with 0 dropped cycles: {max(clean) if clean else "none"}')
 
 
@@ -109,6 +116,9 @@ def print_lockstep(rows: Sequence[dict[str, Any]]) -> None:
     print(f'\nlockstep, recorded: {"N":>3} {"layout":>9} {"aggregate":>10} {"per vehicle":>12} '
           f'{"min/veh":>8} {"all steps":>10}')
     for r in rows:
+        if 'failed' in r:
+            print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} failed: {r["failed"]}')
+            continue
         per = r['vehicle_steps_per_s']
         print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} {r["aggregate_steps_per_s"]:>10.0f} '
               f'{sum(per) / len(per):>12.0f} {min(per):>8.0f} '
@@ -117,6 +127,7 @@ def print_lockstep(rows: Sequence[dict[str, Any]]) -> None:
 
 
 def _layout(row: dict[str, Any]) -> str:
+    """``node``, ``vehicle`` or ``fleet/K`` (K processes)."""
     if row['layout'] == 'fleet':
         return f'fleet/{row["processes"] or 1}'
     return str(row['layout'])
@@ -161,13 +172,14 @@ def main(argv: list[str] | None = None) -> int:
                 row = fleet_run(n, 'lockstep', ls_duration, domain, Path(tmp),
                                 layout=args.layout, processes=args.processes)
                 report['lockstep'].append(row)
-                print(f'lockstep N={n}: {row["aggregate_steps_per_s"]:.0f} steps/s', flush=True)
+                print(f'lockstep N={n}: {row.get("aggregate_steps_per_s", 0):.0f} steps/s',
+                      flush=True)
             for n in realtime:
                 row = fleet_run(n, 'realtime', rt_duration, domain, Path(tmp),
                                 layout=args.layout, processes=args.processes)
                 report['realtime'].append(row)
-                print(f'realtime N={n}: {row["dropped"]} dropped', flush=True)
-                if n >= 8 and row['dropped']:
+                print(f'realtime N={n}: {row.get("dropped", "failed")} dropped', flush=True)
+                if n >= 8 and row.get('dropped', 1):
                     break
             if compare:
                 for layout, processes in LAYOUT_CASES:

@@ -65,7 +65,8 @@ def fleet_nodes(context: LaunchContext, *args: object, **kwargs: object) -> list
                           output='screen', parameters=[
                               recorder_file, {'output': value('bag'), 'topics': recorded,
                                               'topic_types': types, 'nodes': watched,
-                                              'use_sim_time': False}]))
+                                              'use_sim_time': False,
+                                              'qos_depth': fleet.RECORDED_DEPTH}]))
     plant: dict[str, object] = {'mode': mode, 'duration': duration}
     controller: dict[str, object] = {'wait_for_reference': mode == 'lockstep'}
     if mode == 'lockstep':

@@ -136,7 +136,8 @@ def test_fleet_launch_one_process_per_node(launch_api: None) -> None:
         assert Path(node.parameters[0]).is_file()
     plant = vehicles[2].parameters[1]
     assert plant == {'mode': 'lockstep', 'duration': 5.0, 'lockstep_wait_odom': 2,
-                     'lockstep_wait_clock': 1}
+                     'lockstep_wait_clock': 1, 'history_depth': 10000}
+    assert params['qos_depth'] == 10000
     assert vehicles[1].parameters[1]['wait_for_reference'] is True
 
 

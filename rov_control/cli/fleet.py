@@ -57,6 +57,11 @@ HOST_MODULE = 'rov_control.ros.fleet_host'
 NODE_MODULES = {'plant': 'rov_control.ros.plant_node',
                 'controller': 'rov_control.ros.controller_node',
                 'reference': 'rov_control.ros.reference_node'}
+# history of odom / clock for a fleet's recorder, and the recorder's own: as deep as the
+# controller's outputs (rov_control.ros.qos.CONTROLLER_OUTPUT_DEPTH). One recorder serves N
+# lockstep loops that run as fast as the CPU allows; behind by more than the plant's default
+# 10, it lost odom and clock messages (--layout vehicle, N = 4, on two busy cores).
+RECORDED_DEPTH = 10000
 _TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
 
 
@@ -175,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
         recorded, types, nodes = recorder_plan(Path(files['recorder']), names)
         early = [entry.partition('=')[0] for entry in types]
         recorder = {'output': str(bag), 'topics': recorded, 'topic_types': types,
-                    'nodes': nodes, 'use_sim_time': False}
+                    'nodes': nodes, 'use_sim_time': False, 'qos_depth': RECORDED_DEPTH}
         if mode == 'lockstep' and args.duration is not None:
             n = single.lockstep_steps(args.duration, rate)
             expected = {t: n for ns in names for t in (vehicle_topic(x, ns)
@@ -245,8 +250,11 @@ def run(args: argparse.Namespace) -> int:
 def vehicle_parameters(ns: str, plant: Mapping[str, object], recorded: Sequence[str],
                        mode: str) -> dict[str, object]:
     """The plant overrides of vehicle ``ns``: lockstep step 0 waits for the controller's (and
-    the recorder's) odom subscription and the recorder's clock subscription."""
+    the recorder's) odom subscription and the recorder's clock subscription; with a recorder,
+    odom and the clock keep RECORDED_DEPTH messages for it, as the controller's outputs do."""
     params = dict(plant)
+    if recorded:                # the recorder may lag N vehicles' loops: keep what it has not
+        params['history_depth'] = RECORDED_DEPTH
     if mode == 'lockstep':
         params['lockstep_wait_odom'] = 1 + (f'{ns}/odom' in recorded)
         params['lockstep_wait_clock'] = int(f'{ns}/clock' in recorded)

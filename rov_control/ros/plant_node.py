@@ -100,6 +100,7 @@ class PlantConfig:
     lockstep_wait_odom: int = 0
     lockstep_wait_clock: int = 0
     kinematics: str = BODY
+    history_depth: int = LOOP_DEPTH
 
     @property
     def period_ns(self) -> int:
@@ -140,6 +141,10 @@ def parameter_specs(n: int) -> list[Spec]:
              maximum=1000, read_only=True),
         Spec('lockstep_wait_clock', 0, 'lockstep: likewise for /clock (a recorder of /clock)',
              minimum=0, maximum=1000, read_only=True),
+        Spec('history_depth', LOOP_DEPTH, 'history of the odom and /clock publishers (reliable, '
+             'keep last): a reader this many messages behind loses the oldest (a recorder of '
+             'a lockstep fleet lags: rov run --vehicles sets 10000)', minimum=1,
+             maximum=100000, read_only=True),
         Spec('duration', 0.0, 'simulated time after which the node exits [s]; 0: run forever',
              minimum=0.0, maximum=1e9),
         Spec('max_thrust', [1.0e5] * n, 'cmd_wrench beyond +-max_thrust per DOF is rejected '
@@ -176,7 +181,8 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
         float_list(tree['max_thrust'], 'max_thrust', n, strictly_positive=True),
         as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0),
         as_int(tree['lockstep_wait_odom'], 'lockstep_wait_odom', minimum=0),
-        as_int(tree['lockstep_wait_clock'], 'lockstep_wait_clock', minimum=0), kinematics)
+        as_int(tree['lockstep_wait_clock'], 'lockstep_wait_clock', minimum=0), kinematics,
+        as_int(tree['history_depth'], 'history_depth', minimum=1))
 
 
 class PlantNode(Node):
@@ -239,7 +245,7 @@ class PlantNode(Node):
         self._odom_cdr = views.OdometryCdr(cfg.world_frame, cfg.body_frame)
         self._clock_cdr = views.ClockCdr()
         self._odom_bytes = b''
-        self._odom_pub = self.create_publisher(Odometry, odom_topic, LOOP_DEPTH)
+        self._odom_pub = self.create_publisher(Odometry, odom_topic, cfg.history_depth)
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
         self._cmd_topic = cmd_topic
         self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr, LOOP_DEPTH,
@@ -249,7 +255,7 @@ class PlantNode(Node):
         self.create_timer(1.0, self._publish_status)
         self.publish_diagnostics = diag.attach(self, self._status, before=self._status_values)
         if self._lockstep:
-            self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+            self._clock_pub = self.create_publisher(Clock, '/clock', max(10, cfg.history_depth))
             self._started = False
             self._first_sent = False
             self._matched_since: float | None = None   # when the waited-for readers matched
