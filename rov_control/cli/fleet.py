@@ -62,6 +62,10 @@ NODE_MODULES = {'plant': 'rov_control.ros.plant_node',
 # lockstep loops that run as fast as the CPU allows; behind by more than the plant's default
 # 10, it lost odom and clock messages (--layout vehicle, N = 4, on two busy cores).
 RECORDED_DEPTH = 10000
+# [s] quiet before the recorder closes a counted bag: longer than Fast DDS's heartbeat period
+# (3 s), after which a reliable writer resends what a reader missed (a recorder starved of CPU
+# overflows its shared-memory port: 68 of 6000 clock messages came only with that repair)
+STOP_SETTLE = 3.5
 _TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
 
 
@@ -186,10 +190,12 @@ def run(args: argparse.Namespace) -> int:
             expected = {t: n for ns in names for t in (vehicle_topic(x, ns)
                                                        for x in single.STEPPED)
                         if t in recorded}
+            # one message per step (odom and cmd_wrench may repeat one: a retransmission)
             exact = [t for t in expected if t.endswith(('/controller/error',
-                                                       '/controller/estimates'))]
+                                                       '/controller/estimates', '/clock'))]
             if exact:
                 recorder['stop_after'] = [f'{t}={n}' for t in exact]
+                recorder['stop_settle'] = STOP_SETTLE
     from rov_control.ros.param_files import check_parameter_file
     check_parameter_file('plant', files['plant'], plant)        # one line and status 2
     check_parameter_file('controller', files['controller'], controller)
@@ -344,9 +350,9 @@ def _wait_drivers(graph: bringup.NodeGraph, drivers: Sequence[bringup.Child],
 
 def _finish_recording(graph: bringup.NodeGraph, bag: Path, watch: Any, counted: bool) -> int:
     """After the plants (:func:`rov_control.cli.run._finish_recording`, for a fleet): counted,
-    the recorder stops by itself (stopped if its counts stay the same for SETTLED s, or after
-    DRAIN_TIMEOUT); realtime, every other process is stopped first, then the recorder once the
-    bag has stopped growing."""
+    the recorder stops by itself (stopped if its counts stay the same for SETTLED + STOP_SETTLE
+    s, or after DRAIN_TIMEOUT); realtime, every other process is stopped first, then the
+    recorder once the bag has stopped growing."""
     recorder = next(c for c in graph.children if c.name == 'recorder')
     if not counted:
         others = [c for c in graph.children if c is not recorder]
@@ -362,7 +368,7 @@ def _finish_recording(graph: bringup.NodeGraph, bag: Path, watch: Any, counted: 
         if counted:
             if watch.recorded != counts:
                 counts, reports = dict(watch.recorded), watch.reports
-            elif counts and watch.reports - reports > single.SETTLED:
+            elif counts and watch.reports - reports > single.SETTLED + STOP_SETTLE:
                 break
         else:
             now_size = single.bag_bytes(bag)
