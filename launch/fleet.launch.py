@@ -12,8 +12,9 @@ vehicle, its clock instead of /clock) into ``bag`` and logs receipt (wall-clock)
 
 Arguments: ``vehicles`` (N >= 1), ``namespace`` (the prefix), ``mode`` (realtime | lockstep),
 ``duration`` (simulated s; 0: until stopped), ``layout`` (``fleet``: every vehicle in one
-``fleet_host`` process, one executor, the default; ``node``: one process per node, as
-sim.launch.py starts them), ``plant_params``, ``controller_params``, ``reference_params``
+``fleet_host`` process, one executor, the default in realtime; ``vehicle``: one ``fleet_host``
+per vehicle, the default in lockstep; ``node``: one process per node, as sim.launch.py starts
+them), ``plant_params``, ``controller_params``, ``reference_params``
 (default: the package's config files), ``record`` and ``bag``. In lockstep each controller waits
 for its reference and each plant's step 0 for its controller's and the recorder's
 subscriptions; the ``fleet_host`` also starts its plants only once the recorder is matched with
@@ -72,10 +73,12 @@ def fleet_nodes(context: LaunchContext, *args: object, **kwargs: object) -> list
     if mode == 'lockstep':
         controller['odom_timeout'] = 0.0          # the plant waits: odometry is never stale
     per_vehicle = {ns: fleet.vehicle_parameters(ns, plant, recorded, mode) for ns in names}
-    if layout == 'fleet':
-        spec = fleet.host_spec(names, files, controller, per_vehicle, recorded, 120.0)
-        nodes.append(Node(package='rov_control', executable='fleet_host', output='screen',
-                          arguments=['--spec', spec]))
+    layout = layout or fleet.default_layout(mode)
+    if layout != 'node':
+        for group in fleet.groups(names, layout, None):
+            spec = fleet.host_spec(group, files, controller, per_vehicle, recorded, 120.0)
+            nodes.append(Node(package='rov_control', executable='fleet_host', output='screen',
+                              arguments=['--spec', spec]))
         return nodes
     for ns in names:
         for name, overrides in (('reference', {}), ('controller', controller),
@@ -96,8 +99,9 @@ def generate_launch_description() -> LaunchDescription:
                               choices=['realtime', 'lockstep'], description='plant mode'),
         DeclareLaunchArgument('duration', default_value='0',
                               description='simulated seconds to run (0: until stopped)'),
-        DeclareLaunchArgument('layout', default_value='fleet', choices=['fleet', 'node'],
-                              description='one process for the fleet, or one per node'),
+        DeclareLaunchArgument('layout', default_value='', choices=['', 'fleet', 'vehicle', 'node'],
+                              description='one process for the fleet, one per vehicle or one '
+                              'per node (default: fleet in realtime, vehicle in lockstep)'),
         DeclareLaunchArgument('plant_params', default_value=os.path.join(config, 'jhu_rov.yaml')),
         DeclareLaunchArgument('controller_params',
                               default_value=os.path.join(config, 'controller.yaml')),

@@ -152,6 +152,14 @@ def test_fleet_launch_one_fleet_host(launch_api: None) -> None:
     assert wait == {f'/auv{k}/reference': 1 for k in range(1, 5)}     # no recorder
 
 
+def test_fleet_launch_lockstep_one_process_per_vehicle(launch_api: None) -> None:
+    nodes = fleet_launch(vehicles='3', mode='lockstep')
+    assert [n.executable for n in nodes] == ['fleet_host'] * 3
+    for k, node in enumerate(nodes, 1):
+        hosted, _, _ = parse_spec(node.arguments[1])
+        assert {e['namespace'] for e in hosted} == {f'/rov{k}'}
+
+
 @pytest.mark.parametrize('vehicles', ['0', 'two'])
 def test_fleet_launch_refuses_a_bad_count(launch_api: None, vehicles: str) -> None:
     with pytest.raises(RuntimeError, match='vehicles must be'):

@@ -6,12 +6,18 @@ fleet of identical vehicles, so that each vehicle's run is the single vehicle's 
 vehicle's topics in the bag can be checked against one offline simulation. (Vehicles that
 differ are a matter of per-vehicle parameter files; nothing here depends on them being equal.)
 
-Process layout (``--layout``):
+Process layout (``--layout``), measured on two cores (``bench/bench_fleet.py``):
 
-- ``fleet`` (default): every vehicle's nodes in one process (:mod:`rov_control.ros.fleet_host`,
-  one executor); ``--processes K`` spreads the vehicles over K such processes.
-- ``vehicle``: one such process per vehicle.
-- ``node``: one process per node, as ``rov run`` without ``--vehicles`` starts them.
+- ``fleet``: every vehicle's nodes in one process (:mod:`rov_control.ros.fleet_host`, one
+  executor); ``--processes K`` spreads the vehicles over K such processes. The default in
+  realtime: the loops need little CPU each but answers within the period, and one executor
+  (no context switches between the nodes of a cycle) gave the fewest dropped cycles and the
+  lowest latency.
+- ``vehicle``: one such process per vehicle. The default in lockstep: the loops run as fast as
+  the CPU allows, and one process per vehicle uses every core (twice the aggregate steps/s of
+  one process for four vehicles).
+- ``node``: one process per node, as ``rov run`` without ``--vehicles`` starts them (3 N
+  interpreters importing numpy, numba and rclpy: the slowest start and the most CPU).
 
 Simulated time: a lockstep plant owns its vehicle's time and advances it when its controller
 answers, so N lockstep plants have N unrelated clocks, and one shared ``/clock`` would jump
@@ -74,8 +80,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='run a fleet of N identical vehicles in the namespaces PREFIX1 .. '
                         'PREFIXN (--namespace PREFIX, default rov), one recorder for all')
     parser.add_argument('--layout', choices=LAYOUTS, default=None,
-                        help='with --vehicles: all nodes in one process (fleet, default), one '
-                        'process per vehicle, or one per node')
+                        help='with --vehicles: all nodes in one process (fleet, the default in '
+                        'realtime), one process per vehicle (vehicle, the default in '
+                        'lockstep), or one per node')
     parser.add_argument('--processes', type=int, default=None, metavar='K',
                         help='with --layout fleet: spread the vehicles over K processes '
                         '(default 1)')
@@ -94,8 +101,8 @@ def check_arguments(args: argparse.Namespace) -> None:
     if args.view:
         raise CliError('--view cannot be combined with --vehicles: the viewer serves one '
                        'vehicle (start `rov view --namespace PREFIXk` for the one to watch)')
-    layout = args.layout or 'fleet'
     if args.processes is not None:
+        layout = args.layout or 'fleet'
         if layout != 'fleet':
             raise CliError(f'--processes applies to --layout fleet only (not {layout})')
         if not 1 <= args.processes <= args.vehicles:
@@ -104,6 +111,12 @@ def check_arguments(args: argparse.Namespace) -> None:
     if not all(_TOKEN.fullmatch(token) for token in prefix.split('/')):
         raise CliError(f'--namespace {args.namespace!r}: with --vehicles, a namespace prefix of '
                        'letters, digits and _ (not starting with a digit), e.g. rov')
+
+
+def default_layout(mode: str) -> str:
+    """``vehicle`` in lockstep (CPU-bound: every core), ``fleet`` in realtime (one executor:
+    the fewest late answers); see the module docstring."""
+    return 'vehicle' if mode == 'lockstep' else 'fleet'
 
 
 def namespaces(prefix: str, count: int) -> list[str]:
@@ -163,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
     rate = single.plant_rate(files['plant'])
     if args.duration is not None and not args.duration > 0:
         raise CliError('--duration must be > 0')
-    layout = args.layout or 'fleet'
+    layout = args.layout or ('fleet' if args.processes else default_layout(mode))
     names = namespaces(args.namespace, args.vehicles)
     plant: dict[str, object] = {'mode': mode}
     if args.duration is not None:

@@ -52,20 +52,24 @@ def _scenario_files(tmp: Path, law: str, duration: float) -> tuple[object, list[
     return scenario, argv
 
 
-@pytest.mark.parametrize('layout', ['fleet', 'node'])
+@pytest.mark.parametrize('layout', [None, 'fleet', 'node'])
 def test_fleet_lockstep_bag_equals_each_offline_run(ros_session, tmp_path, layout):
-    """Two vehicles, one process (``fleet``) or one per node (``node``), one recorder: the run
-    ends 0 with every step of both vehicles, and each vehicle's dx, dv, tau and Psi^ in the bag
-    equal the offline run of the scenario to 1e-9."""
-    duration = 4.0
+    """Two vehicles, one process each (the lockstep default), both in one process (``fleet``)
+    or one process per node (``node``), one recorder: the run ends 0 with every step of both
+    vehicles, and each vehicle's dx, dv, tau and Psi^ in the bag equal the offline run of the
+    scenario to 1e-9."""
+    duration = 3.0
     scenario, files = _scenario_files(tmp_path, 'anl', duration)
     offline = simulate(scenario)
     n = scenario.n_steps
     bag = tmp_path / 'bag'
-    done = _rov(['run', '--vehicles', '2', '--layout', layout, '--mode', 'lockstep',
-                 '--duration', str(duration), '--record', str(bag), *files], ros_session,
-                tmp_path, 240)
+    done = _rov(['run', '--vehicles', '2', *(['--layout', layout] if layout else []),
+                 '--mode', 'lockstep', '--duration', str(duration), '--record', str(bag),
+                 *files], ros_session, tmp_path, 240)
     assert done.returncode == 0, done.stderr[-4000:]
+    processes = {None: 'recorder=0, rov1=0, rov2=0', 'fleet': 'recorder=0, host1=0',
+                 'node': 'recorder=0, rov1/reference=0, rov1/controller=0'}[layout]
+    assert f'exit status {processes}' in done.stderr, done.stderr[-4000:]
     assert f'recorded every step ({n})' in done.stderr, done.stderr[-4000:]
     plants = {m[0]: m for m in DONE.findall(done.stderr)}
     assert sorted(plants) == ['rov1', 'rov2'], done.stderr[-4000:]
