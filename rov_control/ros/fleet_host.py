@@ -45,7 +45,11 @@ from rov_control.ros import process
 EXIT_CONFIG = 2
 EXIT_FAILED = 1
 KINDS = ('plant', 'controller', 'reference')
-ACK_TIMEOUT = 5.0      # [s] at the end, for the readers to acknowledge the last messages
+# [s] at most, at the end, for the readers (a recorder) to acknowledge every message: a
+# publisher destroyed before that loses what a lagging reader has not taken yet (5 s lost
+# thousands of steps of 8 vehicles' loops to a recorder starved of CPU). A reader that goes
+# away counts as done, and without reliable readers there is nothing to wait for.
+ACK_TIMEOUT = 120.0
 
 
 class SpecError(ValueError):
@@ -172,7 +176,7 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
         _start_plants(plants, executor, stopped)
         while rclpy.ok(context=context) and not stopped[0]:
             if plants and all(p.done for p in plants):
-                _wait_acked(built)
+                _wait_acked(built, stopped)
                 break
             executor.spin_once(timeout_sec=0.1)
         status = max([int(p.exit_status) for p in plants] or [0])
@@ -228,8 +232,9 @@ def _start_plants(plants: Sequence[Any], executor: Any, stopped: list[bool]) -> 
         executor.add_node(plant)
 
 
-def _wait_acked(built: Sequence[Any]) -> None:
-    """Every message published so far acknowledged by the reliable readers (bounded)."""
+def _wait_acked(built: Sequence[Any], stopped: list[bool]) -> None:
+    """Every message published so far acknowledged by the reliable readers (ACK_TIMEOUT at
+    most; waited for in slices, so that a stop request ends the wait)."""
     from rclpy.duration import Duration
     from rclpy.qos import ReliabilityPolicy
     deadline = time.monotonic() + ACK_TIMEOUT
@@ -237,9 +242,10 @@ def _wait_acked(built: Sequence[Any]) -> None:
         for pub in node.publishers:
             if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
                 continue
-            left = max(0.0, deadline - time.monotonic())
             try:
-                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+                while not stopped[0] and time.monotonic() < deadline:
+                    if pub.wait_for_all_acked(Duration(nanoseconds=500_000_000)):
+                        break
             except Exception:  # noqa: BLE001 - a publisher already gone: nothing to wait for
                 pass
 
