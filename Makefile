@@ -1,7 +1,7 @@
 # make demo   - create .venv if needed, then run the paper's Section 4 study over ROS (study/)
 # make test   - create .venv if needed, then run the test suite
 # make lint   - flake8 (ament style) and mypy (setup.cfg: strict for rov_sim and rov_control.core)
-# make bench  - benchmarks (simulator vs C, nodes vs bare rclpy, bags, a fleet); numbers, not pass/fail
+# make bench  - benchmarks (simulator vs C, nodes vs bare rclpy, bags, fleet): numbers only
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin

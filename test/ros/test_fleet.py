@@ -10,10 +10,13 @@ from __future__ import annotations
 
 from dataclasses import replace
 import json
+import os
 from pathlib import Path
 import re
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -135,3 +138,31 @@ def test_fleet_host_names_the_node_with_a_bad_parameter(ros_session, tmp_path):
                               text=True, timeout=120)
         assert done.returncode == 2, done.stderr
         assert expected in done.stderr, done.stderr
+
+
+def test_fleet_ctrl_c_stops_every_process(ros_session, tmp_path):
+    """Ctrl-C on a fleet without ``--duration`` (two realtime vehicles, one process, and a
+    recorder): exit 130 once every process has stopped cleanly (status 0 each), the bag
+    closed."""
+    log = tmp_path / 'run.log'
+    bag = tmp_path / 'bag'
+    with open(log, 'wb') as out:
+        run = subprocess.Popen(
+            [sys.executable, '-m', 'rov_control.cli.main', 'run', '--vehicles', '2', '--mode',
+             'realtime', '--record', str(bag), '--domain-id', str(ros_session.domain_id)],
+            env=ros_session.env, cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT)
+        try:
+            deadline = time.monotonic() + 90.0
+            while log.read_text().count('first cmd_wrench received') < 2:
+                assert run.poll() is None and time.monotonic() < deadline, log.read_text()
+                time.sleep(0.1)            # polling the log file, bounded by the deadline
+            run.send_signal(signal.SIGINT)
+            assert run.wait(60.0) == 130, log.read_text()[-3000:]
+        finally:
+            if run.poll() is None:
+                os.kill(run.pid, signal.SIGKILL)
+                run.wait(5.0)
+    text = log.read_text()
+    assert 'exit status recorder=0, host1=0' in text, text[-3000:]
+    with BagReader(bag) as reader:
+        assert reader.topics['/rov2/controller/error'].count > 0
