@@ -84,6 +84,8 @@ def test_fleet_lockstep_bag_equals_each_offline_run(ros_session, tmp_path, layou
     for ns in ('rov1', 'rov2'):
         run = load_run(bag, namespace=ns)
         check_complete(run, scenario)
+        # the law from the stored parameters of this vehicle's controller (of several)
+        assert run.laws == ('anl',) * len(run.dof_names), run.laws
         np.testing.assert_array_equal(np.round(run.t / scenario.control_period),
                                       np.arange(n))
         for name in ('dx', 'dv', 'tau', 'psi_hat'):

@@ -158,12 +158,16 @@ def _scenario_document(metadata: Mapping[str, Mapping[str, str]]) -> Any:
         return None
 
 
-def controller_node_parameters(metadata: Mapping[str, Mapping[str, str]]
-                               ) -> Mapping[str, Any] | None:
-    """The ``ros__parameters`` of the one controller node whose parameters the recorder stored
-    (``parameters`` record, key ``/controller`` or ``/NS/controller``); None if none or several."""
+def controller_node_parameters(metadata: Mapping[str, Mapping[str, str]],
+                               namespace: str | None = None) -> Mapping[str, Any] | None:
+    """The ``ros__parameters`` of the controller node whose parameters the recorder stored
+    (``parameters`` record, key ``/controller`` or ``/NS/controller``): the only one, or among
+    several (a fleet's bag) the one in ``namespace``; None if none or not one."""
     stored = metadata.get('parameters') or {}
     keys = [k for k in stored if k.rstrip('/').rsplit('/', 1)[-1] == 'controller']
+    if len(keys) > 1 and namespace is not None:
+        want = '/' + '/'.join(p for p in (namespace.strip('/'), 'controller') if p)
+        keys = [k for k in keys if k.rstrip('/') == want]
     if len(keys) != 1:
         return None
     try:
@@ -176,7 +180,7 @@ def controller_node_parameters(metadata: Mapping[str, Mapping[str, str]]
 
 
 def laws_from_metadata(metadata: Mapping[str, Mapping[str, str]], n: int,
-                       label: str) -> tuple[str, ...]:
+                       label: str, namespace: str | None = None) -> tuple[str, ...]:
     """Law key per DOF: ``rov_control.core.laws``, the stored scenario, the stored parameters
     of the controller node (``rov run --record``), or the bag's name."""
     text = (metadata.get('rov_control') or {}).get('laws', '')
@@ -188,7 +192,7 @@ def laws_from_metadata(metadata: Mapping[str, Mapping[str, str]], n: int,
     scenario = _scenario_document(metadata)
     controller = scenario.get('controller') if isinstance(scenario, Mapping) else None
     if not isinstance(controller, Mapping):
-        controller = controller_node_parameters(metadata)
+        controller = controller_node_parameters(metadata, namespace)
     if isinstance(controller, Mapping):
         law = str(controller.get('law', '')).lower()
         per_dof = controller.get('law_per_dof')
@@ -239,12 +243,13 @@ def knots_from_points(points: Any, dof_names: Sequence[str]) -> Knots:
     return Knots(times, pos, np.nan_to_num(vel), np.nan_to_num(acc))
 
 
-def kinematics_from_metadata(metadata: Mapping[str, Mapping[str, str]]) -> str:
+def kinematics_from_metadata(metadata: Mapping[str, Mapping[str, str]],
+                             namespace: str | None = None) -> str:
     """The frame the controller formed its errors in (:data:`rov_sim.kinematics.KINEMATICS`):
     the stored scenario's ``controller.kinematics``, else its ``kinematics``, else
     ``rov_control.kinematics``; body (the default of scenarios and nodes) when none is stored."""
     scenario = _scenario_document(metadata)
-    node = controller_node_parameters(metadata)
+    node = controller_node_parameters(metadata, namespace)
     if isinstance(scenario, Mapping):
         controller = scenario.get('controller')
         chosen = controller.get('kinematics') if isinstance(controller, Mapping) else None
@@ -413,7 +418,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
             # bag has (the rotation mixes surge and sway by yaw), then the DOFs asked for
             every_dof = tuple(dict.fromkeys((*bag_names, *names)))
             try:
-                axes = body_axes(kinematics_from_metadata(metadata), every_dof)
+                axes = body_axes(kinematics_from_metadata(metadata, found_ns), every_dof)
             except ValueError:
                 axes = NO_AXES
             x = join_dofs(odom.position, yaw, every_dof)
@@ -474,7 +479,7 @@ def load_run(path: str | os.PathLike[str], *, topics: TopicNames = TopicNames(),
                 # estimates carry no stamp: align by log time with the error samples
                 t_est = _log_to_time(elog, log, stamp, start_ns)
     label = label or path.name
-    all_laws = laws_from_metadata(metadata, len(bag_names), label)
+    all_laws = laws_from_metadata(metadata, len(bag_names), label, found_ns)
     laws = tuple(all_laws[bag_names.index(n)] if n in bag_names else all_laws[0]
                  for n in names)
     return RunData(path, label, laws, tuple(names), t, dx, dv, tau, t_est, psi_hat,
