@@ -54,7 +54,6 @@ from rov_control.core.paths import config_file
 from rov_control.core.yaml_io import load_yaml_file
 from rov_control.ros import bringup
 from rov_control.ros import recording
-from rov_control.ros.graph_watch import DiscoveryTimeout
 from rov_control.sim.scenario import ros_parameters
 
 LAYOUTS = ('fleet', 'vehicle', 'node')
@@ -217,11 +216,11 @@ def run(args: argparse.Namespace) -> int:
     env = bringup.ros_environment(domain_id=args.domain_id)
     graph = bringup.NodeGraph(env=env, cwd=Path.cwd())
     graph.forward_signals()
-    status = 0
-    watch = None
-    drivers: list[bringup.Child] = []
-    try:
+
+    def body(closing: list[Any]) -> int:
+        drivers: list[bringup.Child] = []
         watch = single.watch_graph(env, '')
+        closing.append(watch)
         if recorder is not None:
             _start(graph, 'recorder', bringup.node_argv(
                 'rov_control.ros.recorder_node', name='recorder',
@@ -245,25 +244,9 @@ def run(args: argparse.Namespace) -> int:
                   'others', file=sys.stderr)
             if recorder is not None:
                 status = _finish_recording(graph, bag, watch, bool(expected))
-    except KeyboardInterrupt:
-        print('rov run: interrupted; stopping every node', file=sys.stderr)
-        status = 130
-    except single.ChildDied as error:
-        print(f'rov run: {error}', file=sys.stderr)
-        status = 1
-    except DiscoveryTimeout as error:
-        print(f'rov run: the graph did not come up: {error}', file=sys.stderr)
-        status = 1
-    finally:
-        if watch is not None:
-            watch.close()
-        graph.restore_signals()
-        codes = graph.shutdown(first=graph.received_signal or 2)
-        print('rov run: exit status ' + ', '.join(f'{k}={v}' for k, v in codes.items()),
-              file=sys.stderr)
-    if status == 0 and expected:
-        status = single.check_steps(bag, expected)
-    return status
+        return status
+
+    return single.supervise(graph, body, bag, expected)
 
 
 def vehicle_parameters(ns: str, plant: Mapping[str, object], recorded: Sequence[str],

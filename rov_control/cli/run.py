@@ -39,12 +39,11 @@ from rov_control.ros import bringup
 from rov_control.ros import recording
 from rov_control.cli import fleet, view
 from rov_control.cli.run_support import (alive as _alive, bag_bytes as _bag_bytes,
-                                         check_steps as _check_steps, ChildDied as _ChildDied,
+                                         supervise as _supervise,
                                          DRAIN_TIMEOUT, lockstep_steps, plant_mode as _mode,
                                          plant_rate as _plant_rate, SETTLED, STEPPED,
                                          watch_graph as _watch)
 from rov_control.cli.errors import CliError
-from rov_control.ros.graph_watch import DiscoveryTimeout
 from rov_control.core.paths import config_file
 from rov_control.sim.scenario import ros_parameters
 from rov_control.core.yaml_io import load_yaml_file
@@ -167,13 +166,13 @@ def run(args: argparse.Namespace) -> int:
     env = bringup.ros_environment(domain_id=args.domain_id)
     graph = bringup.NodeGraph(env=env, cwd=Path.cwd())
     graph.forward_signals()
-    status = 0
-    watch = None
-    try:
+
+    def body(closing: list[Any]) -> int:
         for name in ('reference', 'controller', 'recorder', 'view'):
             if name in modules:
                 _start(graph, name, modules[name], ns, files.get(name), overrides[name])
         watch = _watch(env, ns)
+        closing.append(watch)
         pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
                 'controller/estimates': 1}
         subs = {'odom': 1, 'reference': 1}
@@ -195,30 +194,14 @@ def run(args: argparse.Namespace) -> int:
         if ended is plant and code == 0:
             print('rov run: the plant finished; stopping the others', file=sys.stderr)
             if 'recorder' in modules:
-                status = _finish_recording(graph, bag, watch, bool(expected))
+                return _finish_recording(graph, bag, watch, bool(expected))
         else:
             print(f'rov run: {ended.name if ended else "?"} exited with status {code}',
                   file=sys.stderr)
-            status = 1
-    except KeyboardInterrupt:
-        print('rov run: interrupted; stopping every node', file=sys.stderr)
-        status = 130
-    except _ChildDied as error:
-        print(f'rov run: {error}', file=sys.stderr)
-        status = 1
-    except DiscoveryTimeout as error:
-        print(f'rov run: the graph did not come up: {error}', file=sys.stderr)
-        status = 1
-    finally:
-        if watch is not None:
-            watch.close()
-        graph.restore_signals()
-        codes = graph.shutdown(first=graph.received_signal or 2)
-        print('rov run: exit status ' + ', '.join(f'{k}={v}' for k, v in codes.items()),
-              file=sys.stderr)
-    if status == 0 and expected:
-        status = _check_steps(bag, expected)
-    return status
+            return 1
+        return 0
+
+    return _supervise(graph, body, bag, expected)
 
 
 def _start(graph: bringup.NodeGraph, name: str, module: str, ns: str, file: Path | None,

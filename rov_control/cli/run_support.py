@@ -6,10 +6,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import sys
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from rov_control.cli.errors import CliError
 from rov_control.ros import bringup
+from rov_control.ros.graph_watch import DiscoveryTimeout
 from rov_control.sim.scenario import ros_parameters
 from rov_control.core.yaml_io import load_yaml_file
 
@@ -91,3 +92,35 @@ def check_steps(bag: Path, expected: Mapping[str, int]) -> int:
     print(f'rov run: recorded every step ({n}) of {", ".join(expected)} in {bag}',
           file=sys.stderr)
     return 0
+
+
+def supervise(graph: bringup.NodeGraph, body: Callable[[list[Any]], int], bag: Path | None,
+              expected: Mapping[str, int]) -> int:
+    """The exit status of ``rov run``: ``body(closing)`` starts and waits for the graph (it
+    appends what must be closed at the end, such as its graph watch, to ``closing``); Ctrl-C
+    is 130, a node that died or a graph that did not come up 1. Whatever happened every node
+    is stopped and their statuses printed; then, with a counted recording, the bag is checked
+    for every step."""
+    status = 0
+    closing: list[Any] = []
+    try:
+        status = body(closing)
+    except KeyboardInterrupt:
+        print('rov run: interrupted; stopping every node', file=sys.stderr)
+        status = 130
+    except ChildDied as error:
+        print(f'rov run: {error}', file=sys.stderr)
+        status = 1
+    except DiscoveryTimeout as error:
+        print(f'rov run: the graph did not come up: {error}', file=sys.stderr)
+        status = 1
+    finally:
+        for item in closing:
+            item.close()
+        graph.restore_signals()
+        codes = graph.shutdown(first=graph.received_signal or 2)
+        print('rov run: exit status ' + ', '.join(f'{k}={v}' for k, v in codes.items()),
+              file=sys.stderr)
+    if status == 0 and expected and bag is not None:
+        status = check_steps(bag, expected)
+    return status
