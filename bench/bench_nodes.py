@@ -14,8 +14,13 @@
 ``--profile``: only plant + controller at 1 kHz realtime, each under ``python -m cProfile``;
 a table per node of where the time goes in its callback path (slow-ish: not in ``make bench``).
 
+Realtime rows are measured ``--rounds`` times, interleaved, each with the hypervisor's steal
+meanwhile (this is a VM: a vCPU the host does not run is a late cycle no program avoids); the
+ratio of ours to the bare pair is taken within each round. Then the machine's own floor:
+``cyclictest`` (rt-tests, C, SCHED_FIFO), when installed.
+
 Usage: ``python bench/bench_nodes.py [--quick] [--json out.json] [--seconds 10]
-[--steps 10000] [--sweep | --profile]``.
+[--rounds 3] [--steps 10000] [--sweep | --profile]``.
 """
 
 from __future__ import annotations
@@ -38,11 +43,14 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 import harness  # noqa: E402
+from rov_control.cli.run_support import controller_parameters, plant_parameters  # noqa: E402
 from rov_control.ros import bringup  # noqa: E402
 
 CONFIG = REPO / 'config'
 BARE = [sys.executable, str(REPO / 'bench' / 'bare_nodes.py')]
 CLK_TCK = os.sysconf('SC_CLK_TCK')
+# the controller of a 1 kHz realtime loop, as rov run starts it (best effort, T = 1 ms)
+REALTIME_CONTROLLER = controller_parameters('realtime', 1000.0)
 
 
 def cpu_seconds(pid: int) -> float:
@@ -126,21 +134,23 @@ BARE_WHY = ('Chosen from --sweep (p50/p99 us, dropped, 10 s each): raw CDR bytes
             'best effort depth 1 takes another ~50 us off p50 and ~70 us off p99 (184/296-298, '
             'lowest CPU); a deadline loop instead of the timer is no better (183/332). Dropped '
             'cycles (0-9 in 10 s for every raw configuration) come with overruns, i.e. '
-            'scheduling stalls of the 2-CPU machine, not losses. Our plant subscribes '
-            'reliably, so the plant+bare responder row uses reliable depth 10.')
+            'scheduling stalls of the 2-CPU machine, not losses. Our realtime loop is best '
+            'effort too (rov_control.ros.qos); in lockstep our writers are reliable, and so is '
+            'the bare pair there (depth 10).')
 
 
 def bare_flags(config: dict[str, str]) -> list[str]:
     return [a for key, value in config.items() for a in (f'--{key}', value)]
 
 
+LOCKSTEP_BARE = {**BARE_CONFIGS[BEST_BARE], 'qos': 'reliable', 'depth': '10'}
+
+
 def bare_responder(graph: bringup.NodeGraph, ns: str, config: dict[str, str] | None = None
                    ) -> bringup.Child:
-    """The bare responder; by default in the best configuration's executor and callback
-    structure, with our nodes' loop QoS (reliable, depth 10), so that our plant and the
-    lockstep bare plant match it."""
+    """The bare responder; by default in the best configuration (realtime)."""
     if config is None:
-        config = {**BARE_CONFIGS[BEST_BARE], 'qos': 'reliable', 'depth': '10'}
+        config = BARE_CONFIGS[BEST_BARE]
     return graph.start(f'{ns}-bare', BARE + ['responder'] + bare_flags(config) + [
         '--ros-args', '-r', f'__ns:=/{ns}'])
 
@@ -180,13 +190,13 @@ def realtime_run(session: harness.Session, probe: harness.Probe, ns: str, bare: 
             answer = [harness.node(graph, 'rov_control.ros.controller_node',
                                    name='controller', namespace=ns,
                                    params_files=[CONFIG / 'controller.yaml'],
-                                   parameters={'control_period': 0.001})]
+                                   parameters=REALTIME_CONTROLLER)]
             harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                          namespace=ns, params_files=[CONFIG / 'reference.yaml'])
         probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
         plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                              params_files=[CONFIG / 'jhu_rov.yaml'],
-                             parameters={'mode': 'realtime', 'rate': 1000.0})
+                             parameters={**plant_parameters('realtime'), 'rate': 1000.0})
         probe.wait_for(lambda: bool(statuses) and int(status_values(statuses[-1])['commands'])
                        > 2000, 60.0, 'a warmed-up loop')
         probe.call(Trigger, f'/{ns}/plant/reset_stats', Trigger.Request())
@@ -222,10 +232,9 @@ def lockstep_run(session: harness.Session, probe: harness.Probe, ns: str, kind: 
         if source is not None:
             graph.cwd = source                   # python -m finds the modules there first
         if kind == 'bare-pair':
-            answer = bare_responder(graph, ns)
-            plant = graph.start(f'{ns}-bare-plant', BARE + [   # as bare_responder's default
-                'plant', '--steps', str(steps)] + bare_flags(
-                    {**BARE_CONFIGS[BEST_BARE], 'qos': 'reliable', 'depth': '10'}) + [
+            answer = bare_responder(graph, ns, LOCKSTEP_BARE)
+            plant = graph.start(f'{ns}-bare-plant', BARE + [
+                'plant', '--steps', str(steps)] + bare_flags(LOCKSTEP_BARE) + [
                 '--ros-args', '-r', f'__ns:=/{ns}'])
             poller.watch('plant', plant.pid)
             poller.watch('answer', answer.pid)
@@ -248,7 +257,7 @@ def lockstep_run(session: harness.Session, probe: harness.Probe, ns: str, kind: 
                 harness.node(graph, 'rov_control.ros.reference_node', name='reference',
                              namespace=ns, params_files=[CONFIG / 'reference.yaml'])
             else:
-                answer = bare_responder(graph, ns)
+                answer = bare_responder(graph, ns, LOCKSTEP_BARE)
             plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace=ns,
                                  params_files=[CONFIG / 'jhu_rov.yaml'],
                                  parameters={'mode': 'lockstep', 'duration': steps * period})
@@ -385,13 +394,13 @@ def profile_run(session: harness.Session, probe: harness.Probe, seconds: float,
     statuses = probe.collect(DiagnosticArray, f'/{ns}/plant/status', 100)
     with session.graph(ns) as graph:
         profiled(graph, 'rov_control.ros.controller_node', 'controller',
-                 params_files=[CONFIG / 'controller.yaml'], parameters={'control_period': 0.001})
+                 params_files=[CONFIG / 'controller.yaml'], parameters=REALTIME_CONTROLLER)
         harness.node(graph, 'rov_control.ros.reference_node', name='reference', namespace=ns,
                      params_files=[CONFIG / 'reference.yaml'])
         probe.wait_for_publishers(f'/{ns}/cmd_wrench', timeout=60.0)
         plant = profiled(graph, 'rov_control.ros.plant_node', 'plant',
                          params_files=[CONFIG / 'jhu_rov.yaml'],
-                         parameters={'mode': 'realtime', 'rate': 1000.0})
+                         parameters={**plant_parameters('realtime'), 'rate': 1000.0})
         probe.wait_for(lambda: bool(statuses) and int(status_values(statuses[-1])['commands'])
                        > 2000, 60.0, 'a warmed-up loop')
         probe.call(Trigger, f'/{ns}/plant/reset_stats', Trigger.Request())
@@ -421,6 +430,108 @@ def profile_run(session: harness.Session, probe: harness.Probe, seconds: float,
     return result
 
 
+REALTIME_ROWS = (('realtime_controller', 'plant+controller'),
+                 ('realtime_plant_bare', 'plant+bare responder'),
+                 ('realtime_bare', 'bare plant+bare resp.'),
+                 ('realtime_baseline', 'baseline plant+ctrl'))
+
+
+def cpu_times() -> list[int]:
+    """The machine's CPU times (/proc/stat, jiffies): user nice system idle iowait irq softirq
+    steal ..."""
+    with open('/proc/stat') as f:
+        return [int(x) for x in f.readline().split()[1:]]
+
+
+def steal_pct(before: list[int], after: list[int]) -> float:
+    """The share of the machine's CPU time the hypervisor gave to others [%]: a vCPU that was
+    runnable but not run. Every late cycle of a VM whose host is busy shows here."""
+    delta = [b - a for a, b in zip(before, after)]
+    return 100.0 * delta[7] / max(sum(delta[:8]), 1)
+
+
+def realtime_rounds(session: harness.Session, probe: harness.Probe, seconds: float,
+                    rounds: int, baseline: Path | None) -> dict[str, Any]:
+    """The realtime rows, ``rounds`` times interleaved (ours, our plant + the bare responder,
+    the bare pair, and the baseline source if given), each with the steal during it; each
+    row's median round by p99, and every round kept (the ratios are taken within a round)."""
+    runs: dict[str, list[dict[str, Any]]] = {key: [] for key, _ in REALTIME_ROWS}
+    for i in range(rounds):
+        plan = [('realtime_controller',
+                 lambda ns: realtime_run(session, probe, ns, False, seconds)),
+                ('realtime_plant_bare',
+                 lambda ns: realtime_run(session, probe, ns, True, seconds)),
+                ('realtime_bare', lambda ns: realtime_bare_pair(
+                    session, probe, ns, BARE_CONFIGS[BEST_BARE], seconds))]
+        if baseline is not None:
+            plan.append(('realtime_baseline', lambda ns: realtime_run(
+                session, probe, ns, False, seconds, baseline)))
+        for key, run in plan:
+            before = cpu_times()
+            row = run(f'rt{i}_{key.split("_", 1)[1]}')
+            row['steal_pct'] = steal_pct(before, cpu_times())
+            runs[key].append(row)
+    out: dict[str, Any] = {}
+    for key, rows in runs.items():
+        if rows:
+            out[key] = dict(sorted(rows, key=lambda r: r['latency_p99_us'])[len(rows) // 2])
+            out[key]['rounds'] = rows
+    out['realtime_bare']['config'] = BEST_BARE
+    return out
+
+
+def print_realtime(results: dict[str, Any]) -> dict[str, float]:
+    """The realtime table, round by round; the ratios of ours to the bare pair (median over
+    the rounds of the ratio within each round)."""
+    print('realtime 1 kHz        round rate[Hz] dropped overrun  p50[us]  p99[us]  max[us] '
+          'cpu plant% cpu answer% steal%')
+    for key, label in REALTIME_ROWS:
+        for i, r in enumerate(results.get(key, {}).get('rounds', [])):
+            print(f'{label:<22} {i:4d} {r["rate_hz"]:8.1f} {r["dropped"]:7d} {r["overruns"]:7d} '
+                  f'{r["latency_p50_us"]:8.0f} {r["latency_p99_us"]:8.0f} '
+                  f'{r["latency_max_us"]:8.0f} {r["cpu_plant_pct"]:10.1f} '
+                  f'{r["cpu_answer_pct"]:11.1f} {r["steal_pct"]:6.1f}')
+    ours, bare = (results[k]['rounds'] for k in ('realtime_controller', 'realtime_bare'))
+    p99 = sorted(o['latency_p99_us'] / b['latency_p99_us'] for o, b in zip(ours, bare))
+    dropped = [(o['dropped'], b['dropped']) for o, b in zip(ours, bare)]
+    print(f'p99 ours / bare pair, round by round: {", ".join(f"{x:.2f}" for x in p99)}; '
+          f'dropped (ours, bare) per round: {dropped}')
+    return {'realtime_p99_latency_controller_over_bare': p99[len(p99) // 2]}
+
+
+def machine_floor(seconds: float) -> dict[str, Any]:
+    """What this machine allows any realtime loop: ``cyclictest`` (Debian's rt-tests, C,
+    SCHED_FIFO 80, memory locked, a 1 ms interval on each CPU) for ``seconds``, with the steal
+    meanwhile. Its wake-ups later than 1 ms are deadlines no program here can keep."""
+    import shutil
+    import subprocess
+    if shutil.which('cyclictest') is None:
+        return {'skipped': 'cyclictest not installed (Debian package rt-tests)'}
+    before = cpu_times()
+    done = subprocess.run(['cyclictest', '-m', '-p', '80', '-i', '1000', '-t', '-a', '-q',
+                           '-h', '100000', '-D', f'{max(int(seconds), 1)}'],
+                          capture_output=True, text=True)
+    steal = steal_pct(before, cpu_times())
+    if done.returncode != 0:
+        return {'skipped': f'cyclictest failed: {done.stderr.strip()[:200]}'}
+    rows = [[int(x) for x in line.split()] for line in done.stdout.splitlines()
+            if line[:1].isdigit()]
+    threads = len(rows[0]) - 1 if rows else 0
+    late = [sum(r[t + 1] for r in rows if r[0] > 1000) for t in range(threads)]
+    worst = [max((r[0] for r in rows if r[t + 1]), default=0) for t in range(threads)]
+    return {'seconds': seconds, 'threads': threads, 'wakeups_later_than_1ms': late,
+            'max_us': worst, 'steal_pct': steal}
+
+
+def print_floor(floor: dict[str, Any]) -> None:
+    if 'skipped' in floor:
+        print(f'machine floor: {floor["skipped"]}')
+        return
+    print(f'machine floor (cyclictest, C, SCHED_FIFO 80, 1 ms, {floor["seconds"]:g} s, one '
+          f'thread per CPU): wake-ups later than 1 ms {floor["wakeups_later_than_1ms"]}, max '
+          f'{floor["max_us"]} us, steal {floor["steal_pct"]:.1f}%')
+
+
 def child_started(child: bringup.Child) -> float:
     """Monotonic time ``child`` started (from its /proc start time)."""
     with open(f'/proc/{child.pid}/stat') as f:
@@ -443,6 +554,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--profile', action='store_true', help='only profile the callback '
                         'paths of plant and controller at 1 kHz realtime (cProfile, --seconds)')
     parser.add_argument('--repeat', type=int, default=1, help='lockstep rounds (interleaved)')
+    parser.add_argument('--rounds', type=int, default=3, help='realtime rounds (interleaved)')
     args = parser.parse_args(argv)
     if args.quick:
         args.seconds, args.steps = 3.0, 3000
@@ -466,16 +578,9 @@ def main(argv: list[str] | None = None) -> int:
                     args.json.write_text(json.dumps(results, indent=2) + '\n')
                 return 0
             if not args.lockstep_only:
-                results['realtime_controller'] = realtime_run(session, probe, 'rt_ours', False,
-                                                              args.seconds)
-                results['realtime_plant_bare'] = realtime_run(session, probe, 'rt_bare', True,
-                                                              args.seconds)
-                results['realtime_bare'] = realtime_bare_pair(
-                    session, probe, 'rt_pair', BARE_CONFIGS[BEST_BARE], args.seconds)
-                results['realtime_bare']['config'] = BEST_BARE
-                if args.baseline is not None:
-                    results['realtime_baseline'] = realtime_run(
-                        session, probe, 'rt_base', False, args.seconds, args.baseline)
+                results.update(realtime_rounds(session, probe, args.seconds, args.rounds,
+                                               args.baseline))
+                results['machine_floor'] = machine_floor(args.seconds)
             rounds: dict[str, list[dict[str, Any]]] = {}
             plan = [('lockstep_controller', 'ours', None), ('lockstep_plant_bare', 'plant', None),
                     ('lockstep_bare_pair', 'bare-pair', None)]
@@ -500,22 +605,10 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(f'machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}')
     if not args.lockstep_only:
-        rc, rb = results['realtime_controller'], results['realtime_bare']
         print(f'bare baseline: bare plant + bare responder, {BEST_BARE} '
               '(executor/QoS/callback/drive, both sides). ' + BARE_WHY)
-        results['ratios']['realtime_p99_latency_controller_over_bare'] = (
-            rc['latency_p99_us'] / rb['latency_p99_us'])
-        print('realtime 1 kHz          rate[Hz] dropped overrun  p50[us]  p99[us]  max[us] '
-              'cpu plant% cpu answer%')
-        rows = [('plant+controller', rc), ('plant+bare responder', results[
-            'realtime_plant_bare']), ('bare plant+bare resp.', rb)]
-        if 'realtime_baseline' in results:
-            rows.append(('baseline plant+ctrl', results['realtime_baseline']))
-        for label, r in rows:
-            print(f'{label:<22} {r["rate_hz"]:9.1f} {r["dropped"]:7d} {r["overruns"]:7d} '
-                  f'{r["latency_p50_us"]:8.0f} {r["latency_p99_us"]:8.0f} '
-                  f'{r["latency_max_us"]:8.0f} {r["cpu_plant_pct"]:10.1f} '
-                  f'{r["cpu_answer_pct"]:11.1f}')
+        results['ratios'].update(print_realtime(results))
+        print_floor(results['machine_floor'])
     print('lockstep 10 ms step        steps/s   real-time factor   CPU us/step: plant  answer')
     rows = [('plant+controller', lc), ('plant+bare responder', lp),
             ('bare plant+bare resp.', lb)]

@@ -36,6 +36,9 @@
     # pose per path_spacing [s] of stamp time (0: off), the newest path_length poses.
     path_spacing: 0.5
     path_length: 2000
+    # QoS of cmd_wrench and controller/* (read-only): reliable, or best_effort for a realtime
+    # loop (rov run --mode realtime sets it; a late command is of no use there)
+    reliability: reliable
     # What the paper leaves open (nodes.controller_options), all off here.
     velocity_from_position_cutoff_hz: 0.0   # > 0: v from filtered position differences [Hz]
     safeguards:

@@ -25,6 +25,7 @@
     lockstep_wait_odom: 0   # lockstep: first step once odom has this many subscribers (0: at once)
     lockstep_wait_clock: 0  # lockstep: likewise for /clock
     history_depth: 10       # odom and /clock history: a reader this far behind loses the oldest
+    reliability: reliable   # odom QoS; best_effort for a realtime loop (rov run --mode realtime)
     duration: 0.0           # [s] simulated time after which the node exits; 0: run forever
     # Input checks and watchdogs (nodes.validation): a command beyond max_thrust, or stamped
     # farther than max_clock_skew [s] from the node clock (realtime; 0: off), is rejected.

@@ -15,6 +15,9 @@
       - controller/error=sensor_msgs/msg/JointState
       - controller/estimates=std_msgs/msg/Float64MultiArray
       - /clock=rosgraph_msgs/msg/Clock
+    # their QoS: reliable (a lockstep loop), or best_effort for a realtime loop's publishers
+    # (rov run --mode realtime sets it; a reliable reader would not match them)
+    topic_types_reliability: reliable
     nodes: [plant, controller, reference]   # their parameters are stored in the bag
     scenario: ''                 # scenario YAML file stored in the bag ('' -> none)
     chunk_size: 1048576          # [bytes] uncompressed chunk target

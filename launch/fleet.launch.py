@@ -40,7 +40,7 @@ def _flag(text: str) -> bool:
 
 def fleet_nodes(context: LaunchContext, *args: object, **kwargs: object) -> list[Node]:
     """The nodes of ``vehicles:=N`` (the launch arguments' values are known here)."""
-    from rov_control.cli import fleet
+    from rov_control.cli import fleet, run_support
 
     def value(name: str) -> str:
         return LaunchConfiguration(name).perform(context)
@@ -67,11 +67,11 @@ def fleet_nodes(context: LaunchContext, *args: object, **kwargs: object) -> list
                               recorder_file, {'output': value('bag'), 'topics': recorded,
                                               'topic_types': types, 'nodes': watched,
                                               'use_sim_time': False,
-                                              'qos_depth': fleet.RECORDED_DEPTH}]))
-    plant: dict[str, object] = {'mode': mode, 'duration': duration}
-    controller: dict[str, object] = {'wait_for_reference': mode == 'lockstep'}
-    if mode == 'lockstep':
-        controller['odom_timeout'] = 0.0          # the plant waits: odometry is never stale
+                                              'qos_depth': fleet.RECORDED_DEPTH,
+                                              'topic_types_reliability':
+                                                  run_support.loop_reliability(mode)}]))
+    plant = {**run_support.plant_parameters(mode), 'duration': duration}
+    controller = run_support.controller_parameters(mode)
     per_vehicle = {ns: fleet.vehicle_parameters(ns, plant, recorded, mode) for ns in names}
     layout = layout or fleet.default_layout(mode)
     if layout != 'node':

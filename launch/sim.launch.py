@@ -35,6 +35,8 @@ def generate_launch_description() -> LaunchDescription:
     mode = LaunchConfiguration('mode')
     lockstep = PythonExpression(["'", mode, "' == 'lockstep'"])
     record = LaunchConfiguration('record')
+    # the loop's publishers: reliable in lockstep, best effort in realtime (run_support)
+    reliability = PythonExpression(["'reliable' if ", lockstep, " else 'best_effort'"])
     recording = PythonExpression(["'", record, "'.lower() in ('true', '1', 'yes')"])
     viewing = PythonExpression(["'", LaunchConfiguration('view'),
                                 "'.lower() in ('true', '1', 'yes')"])
@@ -69,11 +71,12 @@ def generate_launch_description() -> LaunchDescription:
         Node(package='rov_control', executable='controller', name='controller',
              namespace=namespace, output='screen',
              parameters=[LaunchConfiguration('controller_params'),
-                         {'wait_for_reference': lockstep}]),
+                         {'wait_for_reference': lockstep, 'reliability': reliability}]),
         Node(package='rov_control', executable='recorder', name='recorder',
              namespace=namespace, output='screen', condition=IfCondition(record),
              parameters=[os.path.join(config, 'recorder.yaml'),
-                         {'output': LaunchConfiguration('bag'), 'use_sim_time': lockstep}]),
+                         {'output': LaunchConfiguration('bag'), 'use_sim_time': lockstep,
+                          'topic_types_reliability': reliability}]),
         Node(package='rov_control', executable='view', name='view', namespace=namespace,
              output='screen', condition=IfCondition(LaunchConfiguration('view')),
              parameters=[os.path.join(config, 'foxglove', 'view.yaml'),
@@ -84,7 +87,8 @@ def generate_launch_description() -> LaunchDescription:
         Node(package='rov_control', executable='plant', name='plant', namespace=namespace,
              output='screen',
              parameters=[LaunchConfiguration('plant_params'),
-                         {'mode': mode, 'lockstep_wait_odom': odom_subscribers,
+                         {'mode': mode, 'reliability': reliability,
+                          'lockstep_wait_odom': odom_subscribers,
                           'lockstep_wait_clock': clock_subscribers}]),
     ]
     return LaunchDescription(arguments + nodes)

@@ -136,9 +136,11 @@ def test_fleet_launch_one_process_per_node(launch_api: None) -> None:
         assert Path(node.parameters[0]).is_file()
     plant = vehicles[2].parameters[1]
     assert plant == {'mode': 'lockstep', 'duration': 5.0, 'lockstep_wait_odom': 2,
-                     'lockstep_wait_clock': 1, 'history_depth': 10000}
+                     'lockstep_wait_clock': 1, 'history_depth': 10000,
+                     'reliability': 'reliable'}
     assert params['qos_depth'] == 10000
     assert vehicles[1].parameters[1]['wait_for_reference'] is True
+    assert vehicles[1].parameters[1]['reliability'] == 'reliable'
 
 
 def test_fleet_launch_one_fleet_host(launch_api: None) -> None:

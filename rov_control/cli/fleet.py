@@ -177,12 +177,10 @@ def run(args: argparse.Namespace) -> int:
         raise CliError('--duration must be > 0')
     layout = args.layout or ('fleet' if args.processes else default_layout(mode))
     names = namespaces(args.namespace, args.vehicles)
-    plant: dict[str, object] = {'mode': mode}
+    plant = single.plant_parameters(mode)
     if args.duration is not None:
         plant['duration'] = float(args.duration)
-    controller: dict[str, object] = {
-        'control_period': 1.0 / rate, 'wait_for_reference': mode == 'lockstep',
-        **({'odom_timeout': 0.0} if mode == 'lockstep' else {})}
+    controller = single.controller_parameters(mode, rate)
     recorder: dict[str, object] | None = None
     recorded: list[str] = []
     bag = Path()
@@ -196,7 +194,8 @@ def run(args: argparse.Namespace) -> int:
         recorded, types, nodes = recorder_plan(Path(files['recorder']), names)
         early = [entry.partition('=')[0] for entry in types]
         recorder = {'output': str(bag), 'topics': recorded, 'topic_types': types,
-                    'nodes': nodes, 'use_sim_time': False, 'qos_depth': RECORDED_DEPTH}
+                    'nodes': nodes, 'use_sim_time': False, 'qos_depth': RECORDED_DEPTH,
+                    'topic_types_reliability': single.loop_reliability(mode)}
         if mode == 'lockstep' and args.duration is not None:
             n = single.lockstep_steps(args.duration, rate)
             expected = {t: n for ns in names for t in (vehicle_topic(x, ns)

@@ -39,6 +39,8 @@ from rov_control.ros import bringup
 from rov_control.ros import recording
 from rov_control.cli import fleet, view
 from rov_control.cli.run_support import (alive as _alive, bag_bytes as _bag_bytes,
+                                         controller_parameters, loop_reliability,
+                                         plant_parameters,
                                          supervise as _supervise,
                                          DRAIN_TIMEOUT, lockstep_steps, plant_mode as _mode,
                                          plant_rate as _plant_rate, SETTLED, STEPPED,
@@ -108,14 +110,12 @@ def run(args: argparse.Namespace) -> int:
     rate = _plant_rate(files['plant'])
     if args.duration is not None and not args.duration > 0:
         raise CliError('--duration must be > 0')
-    plant_params: dict[str, object] = {'mode': mode}
+    plant_params = plant_parameters(mode)
     if args.duration is not None:
         plant_params['duration'] = float(args.duration)
     overrides: dict[str, dict[str, Any]] = {
         'plant': plant_params,
-        'controller': {'control_period': 1.0 / rate, 'wait_for_reference': mode == 'lockstep',
-                       # lockstep: the plant waits for the controller, odometry is never stale
-                       **({'odom_timeout': 0.0} if mode == 'lockstep' else {})},
+        'controller': controller_parameters(mode, rate),
         'reference': {},
     }
     modules = {'plant': 'rov_control.ros.plant_node',
@@ -127,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
             raise CliError('--record: the recorder node is not available in this version')
         modules['recorder'] = 'rov_control.ros.recorder_node'
         bag = Path(args.record or recording.default_output()).resolve()
-        overrides['recorder'] = {'output': str(bag)}
+        overrides['recorder'] = {'output': str(bag),
+                                 'topic_types_reliability': loop_reliability(mode)}
     ns = args.namespace or ''
     recorded: list[str] = []
     expected: dict[str, int] = {}

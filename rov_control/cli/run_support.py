@@ -33,6 +33,32 @@ def plant_rate(path: Path) -> float:
     return float(rate)
 
 
+def loop_reliability(mode: str) -> str:
+    """The QoS reliability of the loop's publishers (the plant's and the controller's
+    ``reliability``) for a plant ``mode``: reliable in lockstep, where every message counts
+    and a recorder must get each; best effort in realtime, where a late sample is of no use
+    and a reliable writer costs CPU in every cycle (rov_control.ros.qos)."""
+    return 'reliable' if mode == 'lockstep' else 'best_effort'
+
+
+def plant_parameters(mode: str) -> dict[str, object]:
+    """What ``rov run`` and the launch files give every plant in ``mode``."""
+    return {'mode': mode, 'reliability': loop_reliability(mode)}
+
+
+def controller_parameters(mode: str, rate: float | None = None) -> dict[str, object]:
+    """What the plant's ``mode`` asks of its controller (and ``rate`` [Hz], if given, its
+    control period): lockstep, answer no odometry before the reference (the run starts on
+    it), and odometry is never stale (the plant waits); the loop's reliability
+    (:func:`loop_reliability`)."""
+    params: dict[str, object] = {} if rate is None else {'control_period': 1.0 / rate}
+    params['wait_for_reference'] = mode == 'lockstep'
+    if mode == 'lockstep':
+        params['odom_timeout'] = 0.0
+    params['reliability'] = loop_reliability(mode)
+    return params
+
+
 def plant_mode(path: Path, override: str | None) -> str:
     if override:
         return override

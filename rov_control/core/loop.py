@@ -38,7 +38,7 @@ import numpy as np
 
 from rov_control.core.config import ControllerConfig
 from rov_control.core.reference import ReferenceSampler
-from rov_control.core.sampled_data import control_batch, integral_batch
+from rov_control.core.sampled_data import control_batch, integral_batch, PID, settle_sample
 from rov_sim.kinematics import NO_AXES
 
 
@@ -95,6 +95,7 @@ class ControlLoop:
         self.options: LoopOptions | None = None
         self.hold: np.ndarray | None = None
         self._x, self._v = np.zeros((1, n)), np.zeros((1, n))
+        self._over = np.zeros((1, n), dtype=np.bool_)
         self.configure(controller, period, max_thrust)
 
     def configure(self, controller: ControllerConfig, period: float, max_thrust: np.ndarray,
@@ -105,6 +106,7 @@ class ControlLoop:
         c = controller
         law = c.law_codes[None]
         self.integral[law != self.law] = 0.0
+        self._pid = bool((law == PID).any())       # no PID DOF: I is 0 and stays 0
         self.controller = c
         self.law, self.kp, self.kd, self.ki = law, c.kp[None], c.kd[None], c.ki[None]
         self.eps, self.gamma, self.model = c.epsilon[None], c.gamma[None], c.model[None]
@@ -131,6 +133,8 @@ class ControlLoop:
             self.is_angle, self.axes, self.kp, self.kd, self.ki, self.integral, self.eps,
             self.gamma, self.model, self.psi_hat, 0.01)
         integral_batch(self.law, self.integral, dx, tau, np.zeros(tau.shape, np.bool_), 0.01)
+        settle_sample(tau, np.zeros(self.psi_hat.shape), self.psi_hat, dx, self.max_tau,
+                      self._over)
         ReferenceSampler.warm_up(self._x.shape[1])
 
     def step(self, x: np.ndarray, v: np.ndarray, ref: np.ndarray | None) -> Sample:
@@ -153,14 +157,9 @@ class ControlLoop:
             self.law, xb, vb, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
             self.is_angle, self.axes, self.kp, self.kd, self.ki, self.integral, self.eps,
             self.gamma, self.model, psi_hat, self.period)
-        non_finite = not (np.isfinite(tau).all() and np.isfinite(psi_next).all())
-        if non_finite:
-            tau[:] = 0.0
-            psi_next = psi_hat
-        over = np.abs(tau) > self.max_tau
-        clipped = bool(over.any())
-        if clipped:
-            tau = np.clip(tau, -self.max_tau, self.max_tau)
+        over = self._over
+        non_finite, clipped, dx_finite = settle_sample(tau, psi_next, psi_hat, dx, self.max_tau,
+                                                       over)
         saturated = over
         if options is not None:          # safeguards of the adaptive update
             psi_next = options.guard(self.law, psi_hat, psi_next,
@@ -169,7 +168,7 @@ class ControlLoop:
             if thrusters is not None:
                 saturated = saturated | thrusters
         self.psi_hat = psi_next
-        if not non_finite and np.isfinite(dx).all():
+        if self._pid and not non_finite and dx_finite:   # else I stays 0 (configure)
             self.integral = integral_batch(self.law, self.integral, dx, tau, saturated,
                                            self.period)
         return Sample(tau[0], dx[0], dv[0], psi_hat[0], clipped, non_finite)

@@ -97,6 +97,38 @@ def control_batch(law: IntArray, x: FloatArray, v: FloatArray, x_d: FloatArray, 
 
 
 @jit
+def settle_sample(tau: FloatArray, psi_next: FloatArray, psi_hat: FloatArray, dx: FloatArray,
+                  max_tau: FloatArray, over: BoolArray) -> tuple[bool, bool, bool]:
+    """What follows :func:`control_batch` in a control cycle, in place, in one pass: a
+    non-finite τ_k or Ψ̂_{k+1} anywhere gives τ_k = 0 and Ψ̂ held (``psi_next`` = ``psi_hat``);
+    then τ_k is clipped to ±``max_tau`` [N | N m] and ``over`` marks where it was beyond.
+    Arrays (B, D) (Ψ (B, D, 4)). Returns (non_finite, clipped, Δx all finite)."""
+    non_finite = False
+    for i in range(tau.shape[0]):
+        for j in range(tau.shape[1]):
+            if not np.isfinite(tau[i, j]):
+                non_finite = True
+            for p in range(psi_next.shape[2]):
+                if not np.isfinite(psi_next[i, j, p]):
+                    non_finite = True
+    if non_finite:
+        tau[:] = 0.0
+        psi_next[:] = psi_hat
+    clipped = False
+    dx_finite = True
+    for i in range(tau.shape[0]):
+        for j in range(tau.shape[1]):
+            limit = max_tau[i, j]
+            over[i, j] = abs(tau[i, j]) > limit
+            if over[i, j]:
+                clipped = True
+                tau[i, j] = limit if tau[i, j] > 0.0 else -limit
+            if not np.isfinite(dx[i, j]):
+                dx_finite = False
+    return non_finite, clipped, dx_finite
+
+
+@jit
 def integral_batch(law: IntArray, integral: FloatArray, dx: FloatArray, tau: FloatArray,
                    saturated: BoolArray, period: float) -> FloatArray:
     """PID's I_{k+1} (B, D) from I_k, dx_k and the saturation of tau_k

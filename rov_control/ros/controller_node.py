@@ -81,7 +81,8 @@ from rov_control.ros import process
 from rov_control.ros import validation as val
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
 from rov_control.ros.vehicle_path import VehiclePath
-from rov_control.ros.qos import CONTROLLER_OUTPUT_DEPTH as OUTPUT_DEPTH, LOOP_DEPTH, REFERENCE_QOS
+from rov_control.ros.qos import (CONTROLLER_OUTPUT_DEPTH as OUTPUT_DEPTH, loop_publisher_qos,
+                                 LOOP_SUBSCRIPTION_QOS, REFERENCE_QOS, RELIABILITIES)
 from rov_sim.kinematics import BODY, body_axes, KINEMATICS
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, TABLE3
 from rov_sim.validation import as_float, ConfigError, float_list
@@ -102,6 +103,7 @@ class ControllerNodeConfig:
     odom_timeout: float
     max_thrust: np.ndarray
     limits: val.Limits
+    reliability: str = 'reliable'
 
     @property
     def slots(self) -> np.ndarray:
@@ -151,6 +153,10 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
              minimum=0.0, maximum=3600.0, read_only=True),
         Spec('path_length', 2000, 'poses the vehicle path keeps (the newest)', minimum=1,
              maximum=1_000_000, read_only=True),
+        Spec('reliability', 'reliable', f'QoS of cmd_wrench and controller/*, one of '
+             f'{list(RELIABILITIES)}: reliable (every message reaches a recorder: lockstep) or '
+             'best_effort (a realtime loop, where a late command is of no use and a reliable '
+             'writer costs CPU every cycle; rov run --mode realtime sets it)', read_only=True),
     ]
     for name in PARAM_NAMES:
         specs.append(Spec(f'model.{name}', defaults.per_dof(TABLE3[name], dof_names),
@@ -176,6 +182,10 @@ def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> Control
     except ValueError as error:
         raise ConfigError('kinematics', str(error)) from None
     period = as_float(tree['control_period'], 'control_period', strictly_positive=True)
+    reliability = str(tree['reliability'])
+    if reliability not in RELIABILITIES:
+        raise ConfigError('reliability', f'must be one of {list(RELIABILITIES)} '
+                          f'(got {reliability!r})')
     limits = val.Limits(
         max_position=as_float(tree['max_position'], 'max_position', strictly_positive=True),
         max_velocity=as_float(tree['max_velocity'], 'max_velocity', strictly_positive=True),
@@ -185,7 +195,7 @@ def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> Control
         str(tree['body_frame']), str(tree['world_frame']),
         as_float(tree['odom_timeout'], 'odom_timeout', minimum=0.0),
         float_list(tree['max_thrust'], 'max_thrust', len(dof_names), strictly_positive=True),
-        limits)
+        limits, reliability)
 
 
 class ControllerNode(Node):
@@ -222,6 +232,8 @@ class ControllerNode(Node):
         self._last_odom_wall: float | None = None
         self._first_cmd_s: float | None = None   # process start -> first command [s]
         self._status = diag.NodeStatus(self.get_fully_qualified_name())
+        self._log_slow = diag.Throttled(self, REFERENCE_GRACE)
+        self._log_5s = diag.Throttled(self, 5.0)
         self._apply(cfg, ())
         self._opts: controller_options.ControllerOptionState | None = None
         self._options = Validated(
@@ -240,13 +252,14 @@ class ControllerNode(Node):
         self._cmd_cdr = views.WrenchCdr(cfg.body_frame)
         self._error_cdr = views.ErrorCdr(names)
         self._estimates_cdr = views.EstimatesCdr(n)
-        self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, OUTPUT_DEPTH)
-        self._error_pub = self.create_publisher(JointState, error_topic, OUTPUT_DEPTH)
-        self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic,
-                                                    OUTPUT_DEPTH)
+        outputs = loop_publisher_qos(cfg.reliability, OUTPUT_DEPTH)
+        self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, outputs)
+        self._error_pub = self.create_publisher(JointState, error_topic, outputs)
+        self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic, outputs)
         self.create_subscription(MultiDOFJointTrajectory, reference_topic, self._on_reference,
                                  REFERENCE_QOS, raw=True)
-        self.create_subscription(Odometry, odom_topic, self._on_odom_cdr, LOOP_DEPTH, raw=True)
+        self.create_subscription(Odometry, odom_topic, self._on_odom_cdr, LOOP_SUBSCRIPTION_QOS,
+                                 raw=True)
         self._odom_topic, self._reference_topic = odom_topic, reference_topic
         self._reference_wait_since: float | None = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -345,10 +358,10 @@ class ControllerNode(Node):
             self.get_logger().info(f'odometry arriving; waiting for a reference on '
                                    f'{self.resolve_topic_name(self._reference_topic)}')
         elif now - self._reference_wait_since > REFERENCE_GRACE:
-            self.get_logger().warn(
+            self._log_slow.warn('reference', (
                 f'no reference on {self.resolve_topic_name(self._reference_topic)} after '
                 f'{now - self._reference_wait_since:.0f} s of odometry: no command is sent '
-                '(wait_for_reference is set)', throttle_duration_sec=REFERENCE_GRACE)
+                '(wait_for_reference is set)'))
 
     def _on_odom(self, msg: Odometry | views.OdometryView) -> None:
         ns = conv.stamp_to_ns(msg.header.stamp)
@@ -382,8 +395,8 @@ class ControllerNode(Node):
         step = self._loop.step(self._x, self._v,
                                self._sampler.at(ns) if self._sampler is not None else None)
         if step.non_finite:
-            self.get_logger().warn('non-finite state, reference or thrust: publishing zero '
-                                   'wrench', throttle_duration_sec=5.0)
+            self._log_5s.warn('non-finite', 'non-finite state, reference or thrust: '
+                              'publishing zero wrench')
         if step.clipped:
             self._status.count('tau_clipped')
         tau = step.tau

@@ -9,7 +9,8 @@ report, OK otherwise; values ``rate.<stream>`` [Hz] over the last report period,
 ``count.<stream>``, ``rejected.<topic>.<reason>`` (totals), one per flag (``true``/``false``) and
 any extra values the node sets. :func:`attach` publishes it on ``/diagnostics`` every
 ``period`` [s] of the steady clock (so it keeps reporting when a simulated clock stops).
-:func:`reject` counts a rejection and warns, throttled per (topic, reason).
+:func:`reject` counts a rejection and warns, throttled per (topic, reason); :class:`Throttled`
+logs any other repeated message at most once per period.
 """
 
 from __future__ import annotations
@@ -102,6 +103,33 @@ def reject(node: Node, status: NodeStatus, topic: str, rejection: Rejection) -> 
     if status.throttle.due(topic, rejection.reason, time.monotonic()):
         node.get_logger().warn(f'{topic}: message rejected ({rejection}); keeping the last '
                                f'good state ({total} rejected for {rejection.reason})')
+
+
+class Throttled:
+    """A node's repeated log messages, each ``key`` at most once per ``period`` [s] of the steady
+    clock, decided *before* the node's logger is called.
+
+    rclpy's own ``throttle_duration_sec`` is no throttle for a hot path: every call first
+    finds the caller's source file (``inspect``, ``os.stat``, ``realpath``), about 0.27 ms
+    measured here even when the message is then dropped. That is a quarter of a 1 kHz period,
+    spent on each late cycle, so that the next cycle came late too (bench/bench_nodes.py
+    --log-cost measures both).
+    """
+
+    def __init__(self, node: Node, period: float) -> None:
+        self._node = node
+        self._throttle = WarnThrottle(period)
+
+    def due(self, key: str) -> bool:
+        return self._throttle.due(key, '', time.monotonic())
+
+    def warn(self, key: str, message: str) -> None:
+        if self.due(key):
+            self._node.get_logger().warn(message)
+
+    def info(self, key: str, message: str) -> None:
+        if self.due(key):
+            self._node.get_logger().info(message)
 
 
 def attach(node: Node, status: NodeStatus, *, period: float = 1.0,

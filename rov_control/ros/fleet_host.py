@@ -127,6 +127,7 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
     from rclpy.exceptions import ParameterException
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
+    from rov_control.ros.params import freeze_startup_objects
     from rov_sim.validation import ConfigError
 
     context = Context()
@@ -173,6 +174,7 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
                 plants.append(node)
             else:
                 executor.add_node(node)
+        freeze_startup_objects()
         _start_plants(plants, executor, stopped)
         while rclpy.ok(context=context) and not stopped[0]:
             if plants and all(p.done for p in plants):

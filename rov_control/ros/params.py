@@ -11,6 +11,7 @@ is reported by :func:`run_node` as a one-line message and a non-zero exit.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import gc
 import sys
 from typing import (Any, Callable, Generic, Iterable, Mapping, Protocol, runtime_checkable,
                     Sequence, TYPE_CHECKING, TypeVar)
@@ -248,6 +249,7 @@ def _run(name: str, build: Callable[[Context], N], args: Sequence[str] | None,
     forget: Callable[[], None] | None = None
     try:
         node = build(context)   # may load or compile numba kernels: takes a while
+        freeze_startup_objects()
         loop = Loop(node)
         forget = process.on_stop(loop.stop)     # called now if already requested
         (spin or spin_events)(node, loop)
@@ -268,6 +270,19 @@ def _run(name: str, build: Callable[[Context], N], args: Sequence[str] | None,
             node.destroy_node()
         rclpy.try_shutdown(context=context)
     return loop.exit_status if loop is not None else 0
+
+
+def freeze_startup_objects() -> None:
+    """Exempt everything that exists once the node is built from the garbage collector.
+
+    A full collection walks every object that is tracked: after numba, numpy and rclpy have
+    loaded, and the node was built, that took about 40 ms here, i.e. 40 cycles of a 1 kHz loop,
+    every few seconds. What the loop allocates afterwards is still collected (and those
+    collections are short); only the startup objects, which live for the whole process, are
+    no longer walked (:func:`gc.freeze`).
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def spin_events(node: Node, loop: Loop) -> None:

@@ -62,10 +62,12 @@ from std_srvs.srv import Trigger
 from rov_control.codec import views
 from rov_control.ros import conversions as conv
 from rov_control.ros import diagnostics as diag
+from rov_control.ros.latency import LatencyHistogram
 from rov_control.ros import process
 from rov_control.ros import validation as val
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
-from rov_control.ros.qos import LOOP_DEPTH
+from rov_control.ros.qos import (LOOP_DEPTH, loop_publisher_qos, LOOP_SUBSCRIPTION_QOS,
+                                 RELIABILITIES)
 from rov_sim import plant_options
 from rov_sim.dynamics import advance_batch
 from rov_sim.kinematics import advance_body, BODY, body_axes, KINEMATICS
@@ -73,7 +75,6 @@ from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
 from rov_sim.validation import as_float, as_int, ConfigError, float_list
 
 MODES = ('realtime', 'lockstep')
-LATENCY_CAPACITY = 1 << 20
 START_GRACE = 5.0   # [s] lockstep: how often the wait for the first command is reported
 START_SETTLE = 0.2  # [s] lockstep: step 0 once the waited-for readers stayed matched this long
 
@@ -101,6 +102,7 @@ class PlantConfig:
     lockstep_wait_clock: int = 0
     kinematics: str = BODY
     history_depth: int = LOOP_DEPTH
+    reliability: str = 'reliable'
 
     @property
     def period_ns(self) -> int:
@@ -141,9 +143,14 @@ def parameter_specs(n: int) -> list[Spec]:
              maximum=1000, read_only=True),
         Spec('lockstep_wait_clock', 0, 'lockstep: likewise for /clock (a recorder of /clock)',
              minimum=0, maximum=1000, read_only=True),
-        Spec('history_depth', LOOP_DEPTH, 'history of the odom and /clock publishers (reliable, '
-             'keep last): a reader this many messages behind loses the oldest (a recorder of '
-             'a lockstep fleet lags: rov run --vehicles sets 10000)', minimum=1,
+        Spec('reliability', 'reliable', f'QoS of odom, one of {list(RELIABILITIES)}: reliable '
+             '(every message reaches a recorder: what lockstep needs) or best_effort (a '
+             'realtime loop, where a late sample is of no use and a reliable writer costs CPU '
+             'every cycle; rov run --mode realtime sets it)', read_only=True),
+        Spec('history_depth', LOOP_DEPTH, 'history of the odom and /clock publishers (keep '
+             'last; a best-effort odom keeps 1): a reader this many messages behind loses the '
+             'oldest (a recorder of a lockstep fleet lags: rov run --vehicles sets 10000)',
+             minimum=1,
              maximum=100000, read_only=True),
         Spec('duration', 0.0, 'simulated time after which the node exits [s]; 0: run forever',
              minimum=0.0, maximum=1e9),
@@ -166,6 +173,10 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
         body_axes(kinematics, names)
     except ValueError as error:
         raise ConfigError('kinematics', str(error)) from None
+    reliability = str(tree['reliability'])
+    if reliability not in RELIABILITIES:
+        raise ConfigError('reliability', f'must be one of {list(RELIABILITIES)} '
+                          f'(got {reliability!r})')
     on_timeout = str(tree['lockstep_on_timeout'])
     if on_timeout not in ('wait', 'hold'):
         raise ConfigError('lockstep_on_timeout', f"must be 'wait' or 'hold' (got {on_timeout!r})")
@@ -182,7 +193,7 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
         as_float(tree['max_clock_skew'], 'max_clock_skew', minimum=0.0),
         as_int(tree['lockstep_wait_odom'], 'lockstep_wait_odom', minimum=0),
         as_int(tree['lockstep_wait_clock'], 'lockstep_wait_clock', minimum=0), kinematics,
-        as_int(tree['history_depth'], 'history_depth', minimum=1))
+        as_int(tree['history_depth'], 'history_depth', minimum=1), reliability)
 
 
 class PlantNode(Node):
@@ -232,24 +243,26 @@ class PlantNode(Node):
         self.done = False
         self.exit_status = 0
         # statistics
-        self._latency = np.zeros(LATENCY_CAPACITY)
-        self._n_latency = 0
+        self._latency = LatencyHistogram()
         self._misses = self._dropped = self._overruns = self._commands = 0
         self._last_cmd_ns = -1
         self._cmd_wall_ns: int | None = None    # monotonic [ns] of the last valid command
         self._first_cmd_s: float | None = None   # process start -> first command [s]
         self._status = diag.NodeStatus(self.get_fully_qualified_name())
+        self._log_1s, self._log_5s = diag.Throttled(self, 1.0), diag.Throttled(self, 5.0)
         # hot path in CDR: commands taken raw into a reused view, odometry and /clock published
         # as bytes (rclpy's message conversions cost more than the whole step otherwise)
         self._cmd_view = views.WrenchView()
         self._odom_cdr = views.OdometryCdr(cfg.world_frame, cfg.body_frame)
         self._clock_cdr = views.ClockCdr()
         self._odom_bytes = b''
-        self._odom_pub = self.create_publisher(Odometry, odom_topic, cfg.history_depth)
+        # cmd_wrench taken best effort, whatever the controller offers (rov_control.ros.qos)
+        self._odom_pub = self.create_publisher(Odometry, odom_topic, loop_publisher_qos(
+            cfg.reliability, cfg.history_depth))
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
         self._cmd_topic = cmd_topic
-        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr, LOOP_DEPTH,
-                                 raw=True)
+        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr,
+                                 LOOP_SUBSCRIPTION_QOS, raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/reset_stats', self._on_reset_stats)
         self.create_timer(1.0, self._publish_status)
@@ -299,7 +312,7 @@ class PlantNode(Node):
 
     def _advance(self) -> None:
         if not np.isfinite(self._tau).all():
-            self.get_logger().warn('non-finite cmd_wrench: zero thrust', throttle_duration_sec=5)
+            self._log_5s.warn('non-finite', 'non-finite cmd_wrench: zero thrust')
             self._tau[:] = 0.0
         if (np.abs(self._tau) > self._max_tau).any():    # a limit lowered after acceptance
             self._tau = np.clip(self._tau, -self._max_tau, self._max_tau)
@@ -344,8 +357,8 @@ class PlantNode(Node):
         now = time.monotonic()
         if waiting:
             self._matched_since = None
-            self.get_logger().info(f'lockstep: waiting for subscribers ({", ".join(waiting)})',
-                                   throttle_duration_sec=5.0)
+            self._log_5s.info('subscribers', 'lockstep: waiting for subscribers '
+                              f'({", ".join(waiting)})')
             return
         if self._matched_since is None:
             self._matched_since = now
@@ -431,7 +444,7 @@ class PlantNode(Node):
         if not self._accept(msg, self._last_cmd_ns, now_ns):
             return
         self._last_cmd_ns = ns
-        self._record_latency(now_ns - ns)
+        self._latency.add((now_ns - ns) * 1e-3)
         if ns == self._sent_ns:
             self._answered_ns = ns
         conv.read_wrench(msg, self._slots, self._tau[0])
@@ -458,17 +471,16 @@ class PlantNode(Node):
         steps = int(min(max(behind, 1), 100))
         if steps > 1:
             self._overruns += steps - 1
-            self.get_logger().warn(
+            self._log_1s.warn('overrun', (
                 f'tick {steps - 1} period(s) late: the plant was not scheduled in time (an '
                 f'overloaded machine); {self._overruns} overruns so far, the periods advanced '
-                'with the held command', throttle_duration_sec=1.0)
+                'with the held command'))
         if self._sent_ns >= 0 and self._answered_ns != self._sent_ns:
             self._dropped += 1
-            self.get_logger().warn(
+            self._log_1s.warn('dropped', (
                 f'cycle dropped: no command for the odometry stamped {self._sent_ns} ns by the '
                 f'next tick ({(now - self._tick_ns) / 1e3:.0f} us later: the controller or DDS '
-                f'was late); {self._dropped} dropped so far, the previous command held',
-                throttle_duration_sec=1.0)
+                f'was late); {self._dropped} dropped so far, the previous command held'))
         self._tick_ns = now
         timeout = self._cfg.command_timeout
         # before the first command the graph is still starting: zero thrust, but no fault
@@ -522,10 +534,6 @@ class PlantNode(Node):
                 f'{dropped} dropped (command not back by the next tick), {overruns} overruns '
                 '(ticks late by whole periods) since the previous report'))
 
-    def _record_latency(self, ns: int) -> None:
-        self._latency[self._n_latency % LATENCY_CAPACITY] = ns * 1e-3
-        self._n_latency += 1
-
     # --- services and status ------------------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
@@ -539,16 +547,16 @@ class PlantNode(Node):
 
     def _on_reset_stats(self, request: Trigger.Request, response: Trigger.Response
                         ) -> Trigger.Response:
-        self._n_latency = self._misses = self._dropped = self._overruns = self._commands = 0
+        self._latency.reset()
+        self._misses = self._dropped = self._overruns = self._commands = 0
         self._late_seen = (0, 0)
         self._stats_k0 = self._k
         response.success, response.message = True, 'statistics reset'
         return response
 
     def _stats(self) -> list[KeyValue]:
-        n = min(self._n_latency, LATENCY_CAPACITY)
-        lat = self._latency[:n]
-        p50, p99, top = (np.percentile(lat, 50), np.percentile(lat, 99), lat.max()) if n else (
+        lat = self._latency
+        p50, p99, top = (lat.percentile(50), lat.percentile(99), lat.max) if lat.count else (
             float('nan'),) * 3
         values = {'mode': self._cfg.mode, 'steps': self._k,
                   'steps_since_reset': self._k - getattr(self, '_stats_k0', 0),

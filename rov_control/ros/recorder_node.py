@@ -51,6 +51,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from rov_control.ros import recording as rec
 from rov_control.bag import BagError, BagExistsError, BagWriter
+from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
 from rov_control.ros.messages import message_class
 from rov_control.ros.params import declare, Loop, plain, run_node, spin_executor, Spec
@@ -81,6 +82,7 @@ class RecorderConfig:
     reserve_bytes: int
     stop_after: Mapping[str, int] = field(default_factory=dict)  # absolute name -> count
     stop_settle: float = 0.2
+    advance_reliable: bool = True           # the QoS of the topic_types subscriptions
 
 
 def parameter_specs() -> list[Spec]:
@@ -91,6 +93,10 @@ def parameter_specs() -> list[Spec]:
              'the namespace)', read_only=True),
         Spec('topic_types', [], 'NAME=pkg/msg/Type: subscribe before a publisher appears',
              read_only=True, element=str),
+        Spec('topic_types_reliability', 'reliable', 'QoS of the topic_types subscriptions, '
+             "one of ['reliable', 'best_effort'] (a latched topic is always reliable): a "
+             'reliable reader does not match a best-effort writer, as in a realtime loop '
+             '(rov run --mode realtime sets best_effort)', read_only=True),
         Spec('compression', 'zstd', f'chunk compression, one of {list(rec.COMPRESSIONS)}',
              read_only=True),
         Spec('overwrite', False, 'replace an existing output directory', read_only=True),
@@ -142,6 +148,10 @@ def parse_config(values: Mapping[str, Any], namespace: str) -> RecorderConfig:
         raise ConfigError('compression', f'must be one of {list(rec.COMPRESSIONS)}')
     if values['executor'] not in rec.EXECUTORS:
         raise ConfigError('executor', f'must be one of {list(rec.EXECUTORS)}')
+    reliability = values['topic_types_reliability']
+    if reliability not in ('reliable', 'best_effort'):
+        raise ConfigError('topic_types_reliability',
+                          f"must be 'reliable' or 'best_effort' (got {reliability!r})")
     scenario = values['scenario']
     if scenario:
         load_yaml_file(scenario)                 # a readable, well-formed YAML file (safe load)
@@ -150,7 +160,8 @@ def parse_config(values: Mapping[str, Any], namespace: str) -> RecorderConfig:
                           int(values['chunk_size']), float(values['flush_period']),
                           float(values['discovery_period']), int(values['qos_depth']), nodes,
                           scenario, values['executor'], float(values['status_period']),
-                          int(values['reserve_bytes']), stop_after, float(values['stop_settle']))
+                          int(values['reserve_bytes']), stop_after, float(values['stop_settle']),
+                          reliability == 'reliable')
 
 
 class RecorderNode(Node):
@@ -159,6 +170,7 @@ class RecorderNode(Node):
     def __init__(self, *, context: Context | None = None, node_name: str = 'recorder',
                  writer_factory: Callable[..., BagWriter] = BagWriter, **kwargs: Any) -> None:
         super().__init__(node_name, context=context, **kwargs)
+        self._log_30s = diag.Throttled(self, 30.0)
         self.cfg = parse_config(declare(self, parameter_specs()), self.get_namespace())
         self.done = False
         self.exit_status = 0
@@ -208,7 +220,7 @@ class RecorderNode(Node):
         new, warnings = rec.topics_to_subscribe(self.cfg.topics,
                                                 self.get_topic_names_and_types(), self._subs)
         for warning in warnings:
-            self.get_logger().warn(warning, throttle_duration_sec=30.0)
+            self._log_30s.warn(warning, warning)
         for topic, msgtype in new:
             self._subscribe(topic, msgtype, offered(self.get_publishers_info_by_topic(topic)))
         self._fetch_parameters()
@@ -217,7 +229,8 @@ class RecorderNode(Node):
         try:
             msg_class = message_class(msgtype)
             choice = rec.subscription_qos(offered, depth=self.cfg.qos_depth,
-                                          latched=topic.endswith('/reference'))
+                                          latched=topic.endswith('/reference'),
+                                          reliable=self.cfg.advance_reliable)
             self._writer.add_topic(topic, msgtype, qos_profiles=choice.profile_yaml())
         except (BagError, ImportError, AttributeError, ValueError) as error:
             self.get_logger().error(f'{topic}: cannot record type {msgtype}: {error}')

@@ -126,14 +126,15 @@ class QosChoice:
 
 
 def subscription_qos(offered: Sequence[tuple[bool, bool]], *, depth: int,
-                     latched: bool = False) -> QosChoice:
+                     latched: bool = False, reliable: bool = True) -> QosChoice:
     """QoS matching all publishers; ``offered`` is (reliable, transient_local) per publisher.
 
-    With no publisher known (a topic declared in advance) the design's QoS is used: reliable,
-    and transient-local when ``latched`` (the ``reference`` topic).
+    With no publisher known (a topic declared in advance) the design's QoS is used:
+    ``reliable`` (a lockstep loop's; best effort for a realtime loop's, which a reliable reader
+    would not match), and reliable and transient-local when ``latched`` (the ``reference``).
     """
     if not offered:
-        return QosChoice(True, latched, depth)
+        return QosChoice(reliable or latched, latched, depth)
     return QosChoice(all(r for r, _ in offered), all(t for _, t in offered), depth)
 
 

@@ -97,6 +97,11 @@ def check_frame(actual: str, expected: str, what: str) -> Rejection | None:
 
 def _finite_bounded(values: Sequence[float], names: str, bound: float,
                     unit: str) -> Rejection | None:
+    for value in values:            # the usual case in one comparison each (NaN fails it)
+        if not -bound <= value <= bound:
+            break
+    else:
+        return None
     for name, value in zip(names.split(), values):
         if not math.isfinite(value):
             return Rejection(NON_FINITE, f'{name} = {value}')
@@ -108,6 +113,8 @@ def _finite_bounded(values: Sequence[float], names: str, bound: float,
 
 def check_quaternion(x: float, y: float, z: float, w: float,
                      tolerance: float) -> Rejection | None:
+    if abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) <= tolerance:
+        return None                 # the usual case (NaN fails it)
     values = (x, y, z, w)
     if not all(math.isfinite(v) for v in values):
         return Rejection(NON_FINITE, f'orientation = {values}')

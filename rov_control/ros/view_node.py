@@ -66,6 +66,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from rov_control.codec.errors import MsgdefError
 from rov_control.codec.msgdefs import msgdef
+from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
 from rov_control.ros import recording as rec
 from rov_control.ros.messages import message_class
@@ -187,6 +188,7 @@ class ViewNode(Node):
     def __init__(self, *, context: Context | None = None, node_name: str = 'view',
                  **kwargs: Any) -> None:
         super().__init__(node_name, context=context, **kwargs)
+        self._log_30s = diag.Throttled(self, 30.0)
         values = declare(self, parameter_specs())
         ns = self.get_namespace()
         try:
@@ -277,8 +279,8 @@ class ViewNode(Node):
             if topic in self._channels or not served(topic, ns, self._wanted):
                 continue
             if len(types) != 1:
-                self.get_logger().warn(f'{topic} has {len(types)} types {list(types)}: not '
-                                       'served', throttle_duration_sec=30.0)
+                self._log_30s.warn(topic, f'{topic} has {len(types)} types {list(types)}: '
+                                   'not served')
                 continue
             self._advertise(topic, types[0])
         self._sync()

@@ -25,12 +25,15 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from rov_control.ros import bringup
 
 REPO = Path(__file__).resolve().parents[2]
 T = TypeVar('T')
+# what a reader of a realtime loop needs: rov run --mode realtime publishes best effort
+# (rov_control.ros.qos), which a reliable reader does not match
+BEST_EFFORT = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 @contextmanager

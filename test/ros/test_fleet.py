@@ -166,5 +166,7 @@ def test_fleet_ctrl_c_stops_every_process(ros_session, tmp_path):
                 run.wait(5.0)
     text = log.read_text()
     assert 'exit status recorder=0, host1=0' in text, text[-3000:]
-    with BagReader(bag) as reader:
-        assert reader.topics['/rov2/controller/error'].count > 0
+    with BagReader(bag) as reader:      # the realtime loop's best-effort topics too
+        for topic in ('odom', 'cmd_wrench', 'controller/error', 'controller/estimates'):
+            for ns in ('rov1', 'rov2'):
+                assert reader.topics[f'/{ns}/{topic}'].count > 0, (ns, topic)

@@ -150,3 +150,20 @@ def test_only_rejected_commands_time_out_after_the_first_arrival(context):
     assert len(logs.at('warn', 'no cmd_wrench for 0.5 s')) == 1
     assert plant._status.flag('command_timeout')
     plant.destroy_node()
+
+
+def test_late_cycles_are_warned_once_per_second_not_per_cycle(context):
+    """Each late cycle is counted, but warned at most once a second, decided before the logger
+    is called (rclpy's own throttle costs ~0.27 ms per call: on every late cycle it made the
+    next one late too). 300 ticks two periods apart, all within a fraction of a second: every
+    one an overrun and a dropped cycle, one warning of each."""
+    plant, logs = _watched_plant(context, 'late')
+    start = time.monotonic_ns()
+    began = time.monotonic()
+    for k in range(300):
+        plant.tick(start + 2 * k * PERIOD_NS)
+    assert time.monotonic() - began < 1.0, 'too slow a machine for a one-second window'
+    assert plant._overruns == 299 and plant._dropped == 299
+    assert len(logs.at('warn', 'period(s) late')) == 1
+    assert len(logs.at('warn', 'cycle dropped')) == 1
+    plant.destroy_node()

@@ -13,6 +13,7 @@ from sensor_msgs.msg import JointState
 
 import harness
 import pytest
+from rclpy.qos import ReliabilityPolicy
 
 
 def _alive(pid: int) -> bool:
@@ -25,20 +26,23 @@ def _alive(pid: int) -> bool:
 
 def test_rov_run_forwards_ctrl_c_and_stops_every_child(ros_session, probe, tmp_path):
     ns = 'run_cli'
-    odom = probe.collect(Odometry, f'/{ns}/odom', 100)
-    errors = probe.collect(JointState, f'/{ns}/controller/error', 100)
+    odom = probe.collect(Odometry, f'/{ns}/odom', harness.BEST_EFFORT)
+    errors = probe.collect(JointState, f'/{ns}/controller/error', harness.BEST_EFFORT)
     log = tmp_path / 'rov_run.log'
     with open(log, 'wb') as out:
         run = subprocess.Popen(
             [sys.executable, '-c', 'import sys; from rov_control.cli.main import main; '
              'sys.exit(main())', 'run', '--mode', 'realtime', '--namespace', ns,
-             '--domain-id', str(ros_session.domain_id)],
+             '--record', str(tmp_path / 'bag'), '--domain-id', str(ros_session.domain_id)],
             env=ros_session.env, cwd=harness.REPO, stdout=out, stderr=subprocess.STDOUT)
         try:
             probe.wait_for_messages(errors, 50, 30.0, 'control cycles from rov run')
             assert odom
+            for topic in ('odom', 'cmd_wrench', 'controller/error'):   # the realtime loop
+                [offered] = probe.node.get_publishers_info_by_topic(f'/{ns}/{topic}')
+                assert offered.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT, topic
             pids = [int(p) for p in re.findall(r'\(pid (\d+)\)', log.read_text())]
-            assert len(pids) == 3 and all(_alive(p) for p in pids)
+            assert len(pids) == 4 and all(_alive(p) for p in pids)
             run.send_signal(signal.SIGINT)                      # Ctrl-C
             assert run.wait(20.0) == 130, log.read_text()
         finally:
@@ -46,8 +50,11 @@ def test_rov_run_forwards_ctrl_c_and_stops_every_child(ros_session, probe, tmp_p
                 os.kill(run.pid, signal.SIGKILL)
                 run.wait(5.0)
     text = log.read_text()
-    assert 'exit status reference=0, controller=0, plant=0' in text, text
+    assert 'exit status reference=0, controller=0, recorder=0, plant=0' in text, text
     assert not any(_alive(p) for p in pids)
+    counts = _distinct_stamps(tmp_path / 'bag')     # best effort recorded, read by rosbags
+    for topic in ('odom', 'cmd_wrench', 'controller/error', 'controller/estimates'):
+        assert counts[f'/{ns}/{topic}'] > 0, (topic, counts)
 
 
 def _distinct_stamps(bag):
