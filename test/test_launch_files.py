@@ -154,6 +154,18 @@ def test_fleet_launch_one_fleet_host(launch_api: None) -> None:
     assert wait == {f'/auv{k}/reference': 1 for k in range(1, 5)}     # no recorder
 
 
+def test_a_realtime_fleet_of_eight_is_split_over_two_hosts(launch_api: None) -> None:
+    """One fleet_host per four vehicles (at most one per CPU), each vehicle in one of them."""
+    import os
+
+    nodes = fleet_launch(vehicles='8')
+    hosts = min(2, os.cpu_count() or 1)
+    assert [n.executable for n in nodes] == ['fleet_host'] * hosts
+    hosted = [e['namespace'] for n in nodes for e in parse_spec(n.arguments[1])[0]
+              if e['kind'] == 'plant']
+    assert sorted(hosted) == sorted(f'/rov{k}' for k in range(1, 9))
+
+
 def test_fleet_launch_lockstep_one_process_per_vehicle(launch_api: None) -> None:
     nodes = fleet_launch(vehicles='3', mode='lockstep')
     assert [n.executable for n in nodes] == ['fleet_host'] * 3

@@ -9,10 +9,11 @@ differ are a matter of per-vehicle parameter files; nothing here depends on them
 Process layout (``--layout``), measured on two cores (``bench/bench_fleet.py``):
 
 - ``fleet``: every vehicle's nodes in one process (:mod:`rov_control.ros.fleet_host`, one
-  executor); ``--processes K`` spreads the vehicles over K such processes. The default in
-  realtime: the loops need little CPU each but answers within the period, and one executor
-  (no context switches between the nodes of a cycle) gave the fewest dropped cycles and the
-  lowest latency.
+  executor); ``--processes K`` spreads the vehicles over K such processes (default: one per
+  four vehicles, at most one per CPU: :func:`default_processes`). The default in realtime:
+  the loops need little CPU each but answers within the period, and one executor (no context
+  switches between the nodes of a cycle) gave the fewest dropped cycles up to four vehicles;
+  eight dropped fewer in two processes (21 against 123 in 60 s).
 - ``vehicle``: one such process per vehicle. The default in lockstep: the loops run as fast as
   the CPU allows, and one process per vehicle uses every core (twice the aggregate steps/s of
   one process for four vehicles).
@@ -84,7 +85,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'lockstep), or one per node')
     parser.add_argument('--processes', type=int, default=None, metavar='K',
                         help='with --layout fleet: spread the vehicles over K processes '
-                        '(default 1)')
+                        '(default: one per 4 vehicles, at most one per CPU)')
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -112,6 +113,9 @@ def check_arguments(args: argparse.Namespace) -> None:
                        'letters, digits and _ (not starting with a digit), e.g. rov')
 
 
+VEHICLES_PER_HOST = 4
+
+
 def default_layout(mode: str) -> str:
     """``vehicle`` in lockstep (CPU-bound: every core), ``fleet`` in realtime (one executor:
     the fewest late answers); see the module docstring."""
@@ -124,12 +128,19 @@ def namespaces(prefix: str, count: int) -> list[str]:
     return [f'{base}{k}' for k in range(1, count + 1)]
 
 
+def default_processes(vehicles: int) -> int:
+    """Processes of the ``fleet`` layout unless ``--processes`` says: one per
+    VEHICLES_PER_HOST vehicles, at most one per CPU. Measured here at 100 Hz realtime over
+    60 s: 4 vehicles in one process dropped no cycle; 8 dropped 123 in one, 21 in two."""
+    return max(1, min(os.cpu_count() or 1, -(-vehicles // VEHICLES_PER_HOST)))
+
+
 def groups(names: Sequence[str], layout: str, processes: int | None) -> list[list[str]]:
     """The vehicles of each process: one group per process (``node``: one per vehicle, each
     node a process of its own)."""
     if layout != 'fleet':
         return [[ns] for ns in names]
-    k = processes or 1
+    k = processes or default_processes(len(names))
     return [list(names[i::k]) for i in range(k)]
 
 
