@@ -33,6 +33,9 @@ message stamps only, never from the wall clock, so a lockstep run is determinist
   throttled warning, a counter per reason on ``/diagnostics``, and the state (Psi^, reference,
   held pose) stays as it was; a rejected odometry is answered with zero wrench.
 - tau is clipped to +-``max_thrust`` per DOF (counted), so no out-of-limit command leaves.
+- QoS: the outputs are reliable, or best effort keep-last 1 with ``reliability: best_effort``
+  (``rov run --mode realtime``); ``odom`` is taken best effort, which matches either kind of
+  plant (:mod:`rov_control.ros.qos`).
 - Beyond the paper, off by default (:mod:`rov_control.ros.controller_options`): the
   safeguards of the adaptive update (``safeguards.*``) and position-only sensing
   (``velocity_from_position_cutoff_hz``).

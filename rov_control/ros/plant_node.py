@@ -25,6 +25,10 @@ The state advances with tau held, ``substeps`` RK4 per period.
   same command). A wait longer than ``lockstep_timeout`` is a miss: counted, warned, and then
   either waited on (``lockstep_on_timeout: wait``, deterministic) or the step advances with the
   held command (``hold``). Waiting for the very first command is not a miss.
+- QoS: ``odom`` is reliable, or best effort with ``reliability: best_effort`` (what ``rov run
+  --mode realtime`` sets: a late sample is of no use to a realtime loop, and a reliable writer
+  costs CPU every cycle); ``cmd_wrench`` is taken best effort, which matches either kind of
+  controller (:mod:`rov_control.ros.qos`).
 - ``duration`` [s] > 0 ends the run after that much simulated time (the process exits 0).
 - The time from process start to the first command received is logged once (info).
 - ``~/reset`` (std_srvs/Trigger) puts the vehicle back to its initial state (time goes on).
@@ -150,8 +154,7 @@ def parameter_specs(n: int) -> list[Spec]:
         Spec('history_depth', LOOP_DEPTH, 'history of the odom and /clock publishers (keep '
              'last; a best-effort odom keeps 1): a reader this many messages behind loses the '
              'oldest (a recorder of a lockstep fleet lags: rov run --vehicles sets 10000)',
-             minimum=1,
-             maximum=100000, read_only=True),
+             minimum=1, maximum=100000, read_only=True),
         Spec('duration', 0.0, 'simulated time after which the node exits [s]; 0: run forever',
              minimum=0.0, maximum=1e9),
         Spec('max_thrust', [1.0e5] * n, 'cmd_wrench beyond +-max_thrust per DOF is rejected '

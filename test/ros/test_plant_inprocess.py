@@ -167,3 +167,11 @@ def test_late_cycles_are_warned_once_per_second_not_per_cycle(context):
     assert len(logs.at('warn', 'period(s) late')) == 1
     assert len(logs.at('warn', 'cycle dropped')) == 1
     plant.destroy_node()
+
+
+def test_an_unknown_reliability_is_refused_with_its_name(context):
+    from rov_sim.validation import ConfigError
+
+    with pytest.raises(ConfigError, match="reliability.*'reliable', 'best_effort'.*'sometimes'"):
+        PlantNode(context=context, node_name='bad_qos', parameter_overrides=[
+            Parameter('dof_names', value=['surge']), Parameter('reliability', value='sometimes')])
