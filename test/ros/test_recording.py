@@ -56,6 +56,11 @@ def test_topics_to_subscribe_new_known_and_ambiguous() -> None:
 def test_subscription_qos_matches_publishers() -> None:
     assert rec.subscription_qos([], depth=5, latched=True) == rec.QosChoice(True, True, 5)
     assert rec.subscription_qos([], depth=5) == rec.QosChoice(True, False, 5)
+    # in advance for a realtime loop: best effort (a reliable reader would not match), but
+    # the latched reference stays reliable and transient local
+    assert rec.subscription_qos([], depth=5, reliable=False) == rec.QosChoice(False, False, 5)
+    assert rec.subscription_qos([], depth=5, latched=True, reliable=False) == rec.QosChoice(
+        True, True, 5)
     assert rec.subscription_qos([(True, True)], depth=5) == rec.QosChoice(True, True, 5)
     # one best-effort or volatile publisher: a reliable / transient-local reader would not match
     assert rec.subscription_qos([(True, True), (False, False)], depth=5) == rec.QosChoice(
