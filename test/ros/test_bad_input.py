@@ -162,11 +162,17 @@ def test_plant_never_integrates_a_bad_command(ros_session, probe):
         kinds = [('force.x', math.nan), ('torque.z', math.inf), ('force.x', 2e5),
                  ('frame', ''), ('frame', W), ('stamp', 30.0), ('stamp', -30.0)]
         answered = 0
+        reasons = ('non_finite', 'out_of_bounds', 'frame_id', 'stamp_skew')
+
+        def counted() -> dict[str, str]:
+            return values(latest_status(diagnostics, name))
 
         def answer_badly() -> bool:
-            """Answer each new odometry with the next kind of bad command."""
+            """Answer each new odometry with the next kind of bad command, until every reason
+            was counted 5 times: the plant keeps only the newest command (best effort, depth
+            1: a realtime loop), so under load two commands that arrive together count once."""
             nonlocal answered
-            while answered < len(odometry) and answered < 5 * len(kinds):
+            while answered < len(odometry):
                 msg = odometry[answered]
                 kind, value = kinds[answered % len(kinds)]
                 cmd = conv.wrench_message(B)
@@ -185,14 +191,10 @@ def test_plant_never_integrates_a_bad_command(ros_session, probe):
                     cmd.wrench.force.x = 1e4
                 cmd_pub.publish(cmd)
                 answered += 1
-            return answered >= 5 * len(kinds)
-        probe.wait_for(answer_badly, 30.0, 'bad commands sent')
-        status = wait_status(probe, diagnostics, name, lambda s: int(values(s).get(
-            'rejected', 0)) >= 5 * len(kinds), 20.0, 'the rejections on /diagnostics')
-        counted = values(status)
-        for reason in ('non_finite', 'out_of_bounds', 'frame_id', 'stamp_skew'):
-            assert int(counted.get(f'rejected.cmd_wrench.{reason}', 0)) >= 5, counted
-        assert int(counted.get('count.cmd_wrench', 0)) == 0
+            now = counted()
+            return all(int(now.get(f'rejected.cmd_wrench.{r}', 0)) >= 5 for r in reasons)
+        probe.wait_for(answer_badly, 60.0, 'every kind of rejection counted on /diagnostics')
+        assert int(counted().get('count.cmd_wrench', 0)) == 0
         seen = len(odometry)
         probe.wait_for(lambda: len(odometry) > seen + 5, 10.0, 'more odometry')
         moved = [(m.pose.pose.position.x, m.twist.twist.linear.x, m.twist.twist.angular.z)
