@@ -85,7 +85,8 @@ from rov_control.ros import validation as val
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
 from rov_control.ros.vehicle_path import VehiclePath
 from rov_control.ros.qos import (CONTROLLER_OUTPUT_DEPTH as OUTPUT_DEPTH, loop_publisher_qos,
-                                 LOOP_SUBSCRIPTION_QOS, REFERENCE_QOS, RELIABILITIES)
+                                 LOOP_SUBSCRIPTION_QOS, parse_reliability, REFERENCE_QOS,
+                                 RELIABILITIES)
 from rov_sim.kinematics import BODY, body_axes, KINEMATICS
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, TABLE3
 from rov_sim.validation import as_float, ConfigError, float_list
@@ -185,10 +186,7 @@ def parse_config(values: Mapping[str, Any], dof_names: Sequence[str]) -> Control
     except ValueError as error:
         raise ConfigError('kinematics', str(error)) from None
     period = as_float(tree['control_period'], 'control_period', strictly_positive=True)
-    reliability = str(tree['reliability'])
-    if reliability not in RELIABILITIES:
-        raise ConfigError('reliability', f'must be one of {list(RELIABILITIES)} '
-                          f'(got {reliability!r})')
+    reliability = parse_reliability(tree['reliability'], 'reliability')
     limits = val.Limits(
         max_position=as_float(tree['max_position'], 'max_position', strictly_positive=True),
         max_velocity=as_float(tree['max_velocity'], 'max_velocity', strictly_positive=True),

@@ -71,7 +71,7 @@ from rov_control.ros import process
 from rov_control.ros import validation as val
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
 from rov_control.ros.qos import (LOOP_DEPTH, loop_publisher_qos, LOOP_SUBSCRIPTION_QOS,
-                                 RELIABILITIES)
+                                 parse_reliability, RELIABILITIES)
 from rov_sim import plant_options
 from rov_sim.dynamics import advance_batch
 from rov_sim.kinematics import advance_body, BODY, body_axes, KINEMATICS
@@ -176,10 +176,7 @@ def parse_config(values: Mapping[str, Any], names: Sequence[str]) -> PlantConfig
         body_axes(kinematics, names)
     except ValueError as error:
         raise ConfigError('kinematics', str(error)) from None
-    reliability = str(tree['reliability'])
-    if reliability not in RELIABILITIES:
-        raise ConfigError('reliability', f'must be one of {list(RELIABILITIES)} '
-                          f'(got {reliability!r})')
+    reliability = parse_reliability(tree['reliability'], 'reliability')
     on_timeout = str(tree['lockstep_on_timeout'])
     if on_timeout not in ('wait', 'hold'):
         raise ConfigError('lockstep_on_timeout', f"must be 'wait' or 'hold' (got {on_timeout!r})")

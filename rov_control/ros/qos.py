@@ -33,6 +33,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from rov_control.ros.recording import QosChoice
+from rov_sim.validation import ConfigError
 
 REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -41,6 +42,15 @@ LOOP_SUBSCRIPTION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                                    reliability=ReliabilityPolicy.BEST_EFFORT)
 LOOP_DEPTH = 10
 CONTROLLER_OUTPUT_DEPTH = 10000
+
+
+def parse_reliability(value: object, key: str) -> str:
+    """A ``reliability`` parameter's value, one of :data:`RELIABILITIES`; else a ConfigError
+    naming ``key``."""
+    text = str(value)
+    if text not in RELIABILITIES:
+        raise ConfigError(key, f'must be one of {list(RELIABILITIES)} (got {text!r})')
+    return text
 
 
 def loop_publisher_qos(reliability: str, depth: int) -> QoSProfile:

@@ -55,7 +55,7 @@ from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
 from rov_control.ros.messages import message_class
 from rov_control.ros.params import declare, Loop, plain, run_node, spin_executor, Spec
-from rov_control.ros.qos import offered, qos_profile
+from rov_control.ros.qos import offered, parse_reliability, qos_profile, RELIABILITIES
 from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.validation import ConfigError
 
@@ -94,9 +94,9 @@ def parameter_specs() -> list[Spec]:
         Spec('topic_types', [], 'NAME=pkg/msg/Type: subscribe before a publisher appears',
              read_only=True, element=str),
         Spec('topic_types_reliability', 'reliable', 'QoS of the topic_types subscriptions, '
-             "one of ['reliable', 'best_effort'] (a latched topic is always reliable): a "
-             'reliable reader does not match a best-effort writer, as in a realtime loop '
-             '(rov run --mode realtime sets best_effort)', read_only=True),
+             f'one of {list(RELIABILITIES)} (a latched topic is always reliable): a reliable '
+             'reader does not match a best-effort writer, as in a realtime loop (rov run '
+             '--mode realtime sets best_effort)', read_only=True),
         Spec('compression', 'zstd', f'chunk compression, one of {list(rec.COMPRESSIONS)}',
              read_only=True),
         Spec('overwrite', False, 'replace an existing output directory', read_only=True),
@@ -148,10 +148,8 @@ def parse_config(values: Mapping[str, Any], namespace: str) -> RecorderConfig:
         raise ConfigError('compression', f'must be one of {list(rec.COMPRESSIONS)}')
     if values['executor'] not in rec.EXECUTORS:
         raise ConfigError('executor', f'must be one of {list(rec.EXECUTORS)}')
-    reliability = values['topic_types_reliability']
-    if reliability not in ('reliable', 'best_effort'):
-        raise ConfigError('topic_types_reliability',
-                          f"must be 'reliable' or 'best_effort' (got {reliability!r})")
+    reliability = parse_reliability(values['topic_types_reliability'],
+                                    'topic_types_reliability')
     scenario = values['scenario']
     if scenario:
         load_yaml_file(scenario)                 # a readable, well-formed YAML file (safe load)
