@@ -36,10 +36,13 @@ The callbacks never wait on a socket: ``Channel.log`` hands the bytes to the SDK
 queues them per client (``backlog`` messages, the oldest dropped when full) and writes them
 from its own threads, so a slow or stalled client loses messages and never slows the graph.
 What the SDK reports (a client connected or gone, an invalid message, a subscription to an
-unknown channel) goes to this node's log. The server binds to ``host`` (default
-``127.0.0.1``: this machine only) and ``port`` (default 8765; 0 picks a free one; the port
-is logged as ``serving ws://HOST:PORT``). Every parameter, with its default and unit, is in
-``config/foxglove/view.yaml``.
+unknown channel) goes to this node's log. A client that sent an invalid message or subscribed
+to an unknown channel is answered with an error status by the SDK and then dropped by this
+node (:mod:`rov_control.ros.connections`: the SDK has no call for it); an unsubscription of an
+id it never had is ignored by the SDK without a word, and so the client stays. The server
+binds to ``host`` (default ``127.0.0.1``: this machine only) and ``port`` (default 8765; 0
+picks a free one; the port is logged as ``serving ws://HOST:PORT``). Every parameter, with
+its default and unit, is in ``config/foxglove/view.yaml``.
 """
 
 from __future__ import annotations
@@ -48,9 +51,11 @@ if __name__ == '__main__':      # first, before rclpy: SIGINT/SIGTERM request a 
     from rov_control.ros import process
     process.install()
 
+from collections import deque
 import logging
 import os
 from pathlib import Path
+import re
 import struct
 import sys
 import threading
@@ -67,6 +72,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rov_control.codec.errors import MsgdefError
 from rov_control.codec.msgdefs import msgdef
 from rov_control.ros import diagnostics as diag
+from rov_control.ros.connections import shutdown_connection
 from rov_control.ros import process
 from rov_control.ros import recording as rec
 from rov_control.ros.messages import message_class
@@ -80,6 +86,9 @@ CLOCK_CHECK_NS = 100_000_000   # the graph asked for a /clock publisher at most 
 RESTART_NS = 1_000_000_000     # a stamp this much older than the time: the time starts over
 SYNC_PERIOD = 0.05              # [s] between applying client (un)subscriptions
 BEST_EFFORT_DEPTH = 100
+# foxglove-sdk 0.30.3's errors that name a client breaking the protocol: (peer, reason)
+BROKE_PROTOCOL = (re.compile(r'Invalid message from (\S+): (.*)', re.DOTALL),
+                  re.compile(r'Client (\S+) attempted to (subscribe to unknown channel.*)'))
 
 
 def parameter_specs() -> list[Spec]:
@@ -146,17 +155,34 @@ def stamped(msgtype: str) -> bool:
     return bool(fields) and fields[0] == ('header', 'std_msgs/Header')
 
 
-class _ToRosLog(logging.Handler):
-    """The SDK's log records (Python logging, ``foxglove.*``) in the node's log."""
+def broke_protocol(record: logging.LogRecord) -> tuple[str, str] | None:
+    """(peer ``HOST:PORT``, reason) if ``record`` is the SDK's error about a client that sent
+    an invalid message or subscribed to an unknown channel."""
+    if record.levelno < logging.ERROR or not record.name.startswith('foxglove.websocket'):
+        return None
+    for pattern in BROKE_PROTOCOL:
+        match = pattern.match(record.getMessage())
+        if match:
+            return match.group(1), match.group(2)
+    return None
 
-    def __init__(self, node: Node) -> None:
+
+class _ToRosLog(logging.Handler):
+    """The SDK's log records (Python logging, ``foxglove.*``) in the node's log; a client
+    that broke the protocol is handed to ``broke`` (from the SDK's threads)."""
+
+    def __init__(self, node: Node, broke: Callable[[str, str], None]) -> None:
         super().__init__(logging.INFO)
         self._logger = node.get_logger()
+        self._broke = broke
 
     def emit(self, record: logging.LogRecord) -> None:
         text = f'foxglove: {record.getMessage()}'
         if record.levelno >= logging.ERROR:
             self._logger.error(text)
+            culprit = broke_protocol(record)
+            if culprit is not None:
+                self._broke(*culprit)
         elif record.levelno >= logging.WARNING:
             self._logger.warn(text)
         else:
@@ -206,7 +232,8 @@ class ViewNode(Node):
             renice(int(values['nice']))         # the SDK's threads are started after this
         rate = float(values['max_rate'])
         self._min_gap_ns = int(1e9 / rate) if rate > 0 else 0
-        self._log_handler = _ToRosLog(self)
+        self._culprits: deque[tuple[str, str]] = deque()
+        self._log_handler = _ToRosLog(self, lambda *culprit: self._culprits.append(culprit))
         logging.getLogger('foxglove').addHandler(self._log_handler)
         logging.getLogger('foxglove').setLevel(logging.INFO)
         logging.getLogger('foxglove').propagate = False
@@ -288,7 +315,11 @@ class ViewNode(Node):
     # -- subscriptions ----------------------------------------------------------------------
 
     def _sync(self) -> None:
-        """Create or destroy ROS subscriptions to match the clients' (in this thread)."""
+        """Drop the clients that broke the protocol (a period after the SDK's error status
+        to them); create or destroy ROS subscriptions to match the clients' (in this
+        thread)."""
+        while self._culprits and not self.done:
+            self._drop(*self._culprits.popleft())
         if not self._dirty or self.done:
             return
         self._dirty = False
@@ -304,6 +335,16 @@ class ViewNode(Node):
             self.get_logger().info(f'unsubscribed {topic}')
         for topic in sorted(need - set(self._subs)):
             self._subscribe(topic)
+
+    def _drop(self, peer: str, reason: str) -> None:
+        try:
+            found = shutdown_connection(self.port, peer)
+        except ValueError:
+            found = False
+        if found:
+            self.get_logger().warn(f'dropped client {peer}: {reason}')
+        else:
+            self.get_logger().info(f'client {peer} broke the protocol ({reason}) and is gone')
 
     def _subscribe(self, topic: str) -> None:
         pubs = offered(self.get_publishers_info_by_topic(topic))

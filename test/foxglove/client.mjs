@@ -10,10 +10,11 @@
 //            (messages: topic -> [{logTime, data (base64 CDR)}])
 //   stall:   prints {"stalled": true, ...} once subscribed, then stops reading from the
 //            socket (it never reads again) until stdin closes or --timeout
-//   garbage: after the first message, sends invalid JSON, a subscription to an unknown
-//            channel, an unsubscription of an unknown id and an unknown binary opcode; keeps
-//            --count more messages (still served?), then writes bytes that are no WebSocket
-//            frame and reports whether and how the server closed the connection
+//   garbage: after the first message, sends one bad thing (--garbage KIND: json, an invalid
+//            JSON text; channel, a subscription to an unknown channel; unsubscribe, an
+//            unsubscription of an unknown id; opcode, an unknown binary opcode; frame, bytes
+//            that are no WebSocket frame), then reports once the server closed the
+//            connection, or once --count more messages came (still served)
 // Exit status 0, or 1 on timeout (the JSON then has "timeout": true).
 import pkg from "@foxglove/ws-protocol";
 import WebSocket from "ws";
@@ -32,6 +33,7 @@ const wanted = option("subscribe", "").split(",").filter((t) => t);
 const count = Number(option("count", "50"));
 const timeout = Number(option("timeout", "60"));
 const mode = option("mode", "normal");
+const garbage = option("garbage", "json");
 
 const channels = new Map(); // id -> channel
 const byTopic = new Map(); // topic -> channel
@@ -80,12 +82,24 @@ function subscribeAll() {
   }
 }
 
+const GARBAGE = {
+  json: () => socket.send("{not json"),
+  channel: () => socket.send(JSON.stringify({
+    op: "subscribe", subscriptions: [{ id: 9001, channelId: 424242 }] })),
+  unsubscribe: () => socket.send(JSON.stringify({ op: "unsubscribe", subscriptionIds: [31337] })),
+  opcode: () => socket.send(Buffer.from([0x7f, 1, 2, 3])),
+  // a complete frame header with the reserved bits set and a reserved opcode
+  frame: () => socket._socket.write(Buffer.from([0xff, 0x80, 0, 0, 0, 0])),
+};
+
+if (!(garbage in GARBAGE)) {
+  console.error(`--garbage: one of ${Object.keys(GARBAGE).join(", ")}, not ${garbage}`);
+  process.exit(2);
+}
+
 function sendGarbage() {
   garbageSent = true;
-  socket.send("{not json");
-  socket.send(JSON.stringify({ op: "subscribe", subscriptions: [{ id: 9001, channelId: 424242 }] }));
-  socket.send(JSON.stringify({ op: "unsubscribe", subscriptionIds: [31337] }));
-  socket.send(Buffer.from([0x7f, 1, 2, 3]));
+  GARBAGE[garbage]();
 }
 
 function connect() {
@@ -118,11 +132,7 @@ function connect() {
     if (mode === "normal" && allHave(count)) { client.close(); finish(); }
     if (mode === "garbage") {
       if (!garbageSent) sendGarbage();
-      else if (++afterGarbage === count) {
-        // a complete frame header with the reserved bits set and a reserved opcode: a
-        // protocol error
-        socket._socket.write(Buffer.from([0xff, 0x80, 0, 0, 0, 0]));
-      }
+      else if (++afterGarbage === count) { client.close(); finish(); }
     }
   });
 }

@@ -7,8 +7,10 @@ test/foxglove/client.mjs under node.
   are the recorder's bytes for the same stamps and decode (rosbags) to the same values; the
   server time and the log times are simulated time.
 - A client that stops reading does not slow the lockstep run.
-- Garbage and unknown ids from a client are logged and answered with an error status; the
-  viewer, the other clients and the graph go on; bytes that are no WebSocket frame drop it.
+- A client that sends invalid JSON, an unknown binary opcode or a subscription to an unknown
+  channel is answered with an error status, logged and dropped; bytes that are no WebSocket
+  frame drop it too; an unsubscription of an unknown id is ignored (the SDK says nothing). The
+  viewer, the other clients and the graph go on.
 
 The client's packages are installed by the test (``npm ci`` into ``.cache/foxglove-client``,
 gitignored), so a clean clone needs only node and the npm registry; without node the tests
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import base64
 import json
+import logging
 from pathlib import Path
 import re
 import shutil
@@ -38,7 +41,7 @@ import harness
 from rov_control.bag import BagWriter, encode_clock, encode_odometry
 from rov_control.codec.msgdefs import msgdef
 from rov_control.ros.bringup import NODE_MODULES
-from rov_control.ros.view_node import clock_ns, served
+from rov_control.ros.view_node import broke_protocol, clock_ns, served
 
 REPO = harness.REPO
 CLIENT_FILES = ('package.json', 'package-lock.json', 'client.mjs')
@@ -78,10 +81,11 @@ def free_port() -> int:
 
 
 def client(script: Path, port: int, topics: list[str], *, count: int = 50,
-           mode: str = 'normal', timeout: float = 120.0) -> subprocess.Popen:
+           mode: str = 'normal', garbage: str = 'json',
+           timeout: float = 120.0) -> subprocess.Popen:
     argv = [shutil.which('node') or 'node', str(script), '--url', f'ws://127.0.0.1:{port}',
             '--subscribe', ','.join(topics), '--count', str(count), '--mode', mode,
-            '--timeout', str(timeout)]
+            '--garbage', garbage, '--timeout', str(timeout)]
     return subprocess.Popen(argv, cwd=script.parent, stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -216,34 +220,80 @@ def test_a_client_that_stops_reading_does_not_slow_the_lockstep_run(ros_session,
     assert walls['stalled'] < 2.0 * walls['alone'] + 2.0, walls
 
 
-def test_bad_input_is_logged_and_the_viewer_goes_on(ros_session, client_script, processes,
-                                                    tmp_path):
+# what the SDK answers each kind of garbage with (None: nothing, the client stays)
+GARBAGE_STATUS = {'json': 'Invalid message: key must be a string at line 1 column 2',
+                  'channel': 'Unknown channel ID: 424242',
+                  'opcode': 'Invalid message: Unknown binary opcode 127',
+                  'frame': None, 'unsubscribe': None}
+GARBAGE_LOG = {'json': r'dropped client 127\.0\.0\.1:\d+: key must be a string',
+               'channel': r'dropped client 127\.0\.0\.1:\d+: subscribe to unknown channel: 424242',
+               'opcode': r'dropped client 127\.0\.0\.1:\d+: Unknown binary opcode 127',
+               'frame': r'foxglove: Error receiving from client 127\.0\.0\.1:\d+: WebSocket '
+                        r'protocol error'}
+
+
+def test_a_client_that_breaks_the_protocol_is_dropped_and_the_rest_go_on(
+        ros_session, client_script, processes, tmp_path):
     port = free_port()
     run = rov_run(ros_session, tmp_path, '--mode', 'realtime', '--view', '--view-port',
                   str(port), '--namespace', 'viewbad')
     processes.append(run)
-    bad = client(client_script, port, ['/viewbad/odom'], count=30, mode='garbage')
-    processes.append(bad)
-    result = client_result(bad)
-    statuses = [s['message'] for s in result['statuses']]
-    assert any(s.startswith('Invalid message') for s in statuses), statuses
-    assert 'Unknown channel ID: 424242' in statuses, statuses
-    assert result['afterGarbage'] >= 30         # still served after the garbage
-    assert result['closed'] is not None         # dropped after bytes that are no frame
+    watcher = client(client_script, port, ['/viewbad/controller/error'], count=10 ** 9,
+                     timeout=170)
+    processes.append(watcher)
+    results = {}
+    for kind in GARBAGE_STATUS:
+        bad = client(client_script, port, ['/viewbad/odom'], count=200, mode='garbage',
+                     garbage=kind)
+        processes.append(bad)
+        results[kind] = client_result(bad)
+    for kind, status in GARBAGE_STATUS.items():
+        result = results[kind]
+        statuses = [s['message'] for s in result['statuses']]
+        if status is None:
+            assert statuses == [], (kind, statuses)
+        else:
+            assert statuses == [status], (kind, statuses)   # told why, before the drop
+        if kind == 'unsubscribe':
+            assert result['closed'] is None and result['afterGarbage'] == 200, result
+        else:
+            assert result['closed'] is not None, (kind, result['closed'])
+            assert result['afterGarbage'] < 200, (kind, result['afterGarbage'])
     good = client(client_script, port, ['/viewbad/odom', '/viewbad/controller/error'],
                   count=20)
     processes.append(good)
     assert all(len(v) >= 20 for v in client_result(good)['messages'].values())
+    assert watcher.poll() is None               # the first client was served throughout
+    watcher.stdin.close()
+    watcher.send_signal(signal.SIGTERM)
     assert run.poll() is None                   # the graph goes on
     run.send_signal(signal.SIGINT)
     assert run.wait(30.0) == 130
     log = (tmp_path / 'rov_run.log').read_text()
     assert 'exit status reference=0, controller=0, view=0, plant=0' in log, log
-    assert re.search(r'\[viewbad.view\]: foxglove: Invalid message from 127\.0\.0\.1:\d+',
-                     log), log
-    assert 'attempted to subscribe to unknown channel: 424242' in log, log
-    assert re.search(r'\[viewbad.view\]: foxglove: Error receiving from client 127\.0\.0\.1:\d+: '
-                     r'WebSocket protocol error', log), log
+    for kind, line in GARBAGE_LOG.items():
+        assert re.search(line, log), (kind, log)
+    assert log.count('[viewbad.view]: dropped client') == 3, log
+
+
+def _record(name: str, level: int, text: str) -> logging.LogRecord:
+    return logging.LogRecord(name, level, 'x.rs', 1, text, None, None)
+
+
+def test_the_sdk_errors_that_name_a_client_breaking_the_protocol():
+    client = 'foxglove.websocket.connected_client'
+    assert broke_protocol(_record(client, logging.ERROR, 'Invalid message from 127.0.0.1:4000: '
+                                  'key must be a string')) == ('127.0.0.1:4000',
+                                                               'key must be a string')
+    assert broke_protocol(_record(client, logging.ERROR, 'Client [::1]:81 attempted to subscribe '
+                                  'to unknown channel: 7')) == (
+        '[::1]:81', 'subscribe to unknown channel: 7')
+    for name, level, text in [
+            (client, logging.DEBUG, 'Client 127.0.0.1:4000 subscribed to channel 1'),
+            (client, logging.WARNING, 'Invalid message from 127.0.0.1:4000: x'),
+            ('elsewhere', logging.ERROR, 'Invalid message from 127.0.0.1:4000: x'),
+            (client + '.poller', logging.ERROR, 'Error receiving from client 127.0.0.1:4000')]:
+        assert broke_protocol(_record(name, level, text)) is None, text
 
 
 def test_what_is_served_and_the_clock_decoding():
