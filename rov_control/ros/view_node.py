@@ -14,11 +14,14 @@ A ROS subscription exists only while some client is subscribed to its channel, a
 them before the lockstep plant publishes its first step): raw CDR bytes (``raw=True``),
 passed to the SDK as they are, never re-encoded; best effort, except for a latched
 (transient-local) topic such as ``reference``. A message that begins with a
-``std_msgs/Header`` (odometry, wrenches, the controller's error and estimates) is logged at its
-stamp, and the newest stamp is the server time (``Time`` capability), so a lockstep run or a
-replay plays in simulated time. ``/clock`` is subscribed for that only while a watched topic
-has no stamp (or a client watches ``/clock`` itself): every extra reader of a topic published
-each lockstep step costs its writer about 9 µs per message on this machine's Fast DDS, on the
+``std_msgs/Header`` (odometry, wrenches, the controller's error) is logged at its stamp, and
+the newest stamp is the server time (``Time`` capability), so a lockstep run or a replay plays
+in simulated time. A watched topic without a stamp (the controller's estimates) is logged at
+that time too; while one is watched, its time comes from ``/clock`` if that has a publisher,
+else from the stamped topic nearest it (``controller/error`` beside ``controller/estimates``,
+:func:`nearest_stamped`: the same step's stamp), which is then read as well. Nothing more is
+read while every watched topic has a stamp: every extra reader of a topic published each
+lockstep step costs its writer about 9 µs per message on this machine's Fast DDS, on the
 loop's critical path.
 
 ``max_rate`` (default 200) caps the messages forwarded per topic and second of wall time: the
@@ -148,6 +151,25 @@ def renice(increment: int) -> None:
             pass                                # a thread that ended meanwhile
 
 
+def nearest_stamped(topic: str, stamped_topics: set[str]) -> str | None:
+    """The topic of ``stamped_topics`` that shares the most leading name segments with
+    ``topic`` (the first by name among equals; None if none shares one):
+    ``/pd/controller/error`` for ``/pd/controller/estimates``."""
+    parts = topic.strip('/').split('/')
+
+    def shared(other: str) -> int:
+        n = 0
+        for a, b in zip(parts[:-1], other.strip('/').split('/')):
+            if a != b:
+                break
+            n += 1
+        return n
+    best = sorted((-shared(t), t) for t in stamped_topics if t != topic)
+    if not best or (best[0][0] == 0 and len(parts) > 1):
+        return None
+    return best[0][1]
+
+
 def stamped(msgtype: str) -> bool:
     """Whether messages of ``msgtype`` begin with a ``std_msgs/Header``."""
     cls: Any = message_class(msgtype)
@@ -252,6 +274,8 @@ class ViewNode(Node):
                                 if self._min_gap_ns else self)
         self._time_ns: int | None = None       # latest /clock or stamp
         self._stamped: set[str] = set()        # topics whose messages begin with a Header
+        self._latched: set[str] = set()        # topics subscribed transient local
+        self._clock_source: bool | None = None  # /clock had a publisher at the last _sync
         self._time_sent = 0
         self._clock_checked = -CLOCK_CHECK_NS
         self._clock_live = False
@@ -310,6 +334,9 @@ class ViewNode(Node):
                                    'not served')
                 continue
             self._advertise(topic, types[0])
+        if (self._clock_source is not None
+                and self._clock_source != (self.count_publishers(CLOCK) > 0)):
+            self._dirty = True          # the time of the unstamped topics has a new source
         self._sync()
 
     # -- subscriptions ----------------------------------------------------------------------
@@ -327,14 +354,24 @@ class ViewNode(Node):
             clients = {t for t, n in self._listener.wanted.items() if n > 0}
         need = (clients | self._held) & {t for t, c in self._channels.items() if c}
         unstamped = {t for t in clients if t not in self._stamped and t != CLOCK}
-        if unstamped and CLOCK in self._channels and self._channels[CLOCK]:
-            need.add(CLOCK)            # their log time and the server time follow /clock
+        if unstamped:                  # their log time follows /clock or a stamped sibling
+            need |= self._time_sources(unstamped)
         for topic in sorted(set(self._subs) - need):
             self._sub_node.destroy_subscription(self._subs.pop(topic))
             self._handlers.pop(topic, None)
             self.get_logger().info(f'unsubscribed {topic}')
         for topic in sorted(need - set(self._subs)):
             self._subscribe(topic)
+
+    def _time_sources(self, unstamped: set[str]) -> set[str]:
+        """/clock while it has a publisher, else the stamped topic nearest each of
+        ``unstamped`` (not a latched one: its stamp is of its start)."""
+        self._clock_source = self.count_publishers(CLOCK) > 0
+        if self._clock_source and self._channels.get(CLOCK):
+            return {CLOCK}
+        stamped = {t for t in self._stamped if self._channels.get(t)
+                   and t not in self._latched and not t.endswith('/reference')}
+        return {n for n in (nearest_stamped(t, stamped) for t in unstamped) if n is not None}
 
     def _drop(self, peer: str, reason: str) -> None:
         try:
@@ -354,6 +391,8 @@ class ViewNode(Node):
         qos = (QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL) if latched else
                QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT))
+        if latched:
+            self._latched.add(topic)
         handler = self._callback(topic, latched)
         self._handlers[topic] = handler
         self._subs[topic] = self._sub_node.create_subscription(
@@ -413,8 +452,8 @@ class ViewNode(Node):
 
     def _poll(self) -> None:
         """``max_rate`` > 0: take the latest message of each subscription (``/clock`` first,
-        the time of the others), at most one per topic and period."""
-        for topic in sorted(self._subs, key=lambda t: t != CLOCK):
+        then the stamped topics: the time of the others), at most one per topic and period."""
+        for topic in sorted(self._subs, key=lambda t: (t != CLOCK, t not in self._stamped)):
             sub = self._subs[topic]
             taken = sub.handle.take_message(sub.msg_type, True)
             if taken is not None:

@@ -123,7 +123,9 @@ def test_layout_is_well_formed_and_every_path_resolves(name: str) -> None:
             assert set(config) <= THREE_D_KEYS, set(config) - THREE_D_KEYS
             for topic in config['topics']:
                 assert topic_type(topic) == 'nav_msgs/msg/Path', topic
-            assert config['followTf'] == 'odom_ned'     # the world frame (docs/design.md)
+            # no /tf is published: a followed frame would be 'not found' (Lichtblick's
+            # error badge); the paths are drawn in their own frame, odom_ned
+            assert 'followTf' not in config
     assert plotted >= 12
 
 

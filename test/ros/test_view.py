@@ -38,10 +38,11 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
 import harness
-from rov_control.bag import BagWriter, encode_clock, encode_odometry
+from rov_control.bag import (BagWriter, encode_clock, encode_float64_multiarray,
+                             encode_joint_state, encode_odometry)
 from rov_control.codec.msgdefs import msgdef
 from rov_control.ros.bringup import NODE_MODULES
-from rov_control.ros.view_node import broke_protocol, clock_ns, served
+from rov_control.ros.view_node import broke_protocol, clock_ns, nearest_stamped, served
 
 REPO = harness.REPO
 CLIENT_FILES = ('package.json', 'package-lock.json', 'client.mjs')
@@ -349,6 +350,57 @@ def test_rov_replay_view_serves_the_bag_in_its_time(ros_session, client_script, 
         assert 0 <= stamp_ns(msg) - int(item['logTime']) <= 10_000_000, item['logTime']
     assert result['times'] > 0 and t0 <= int(result['lastTime']) <= logs[-1]
     assert 'replay done: 400 messages' in out, out
+
+
+def test_a_topic_without_a_stamp_is_served_in_the_time_of_its_stamped_sibling(
+        ros_session, client_script, processes, tmp_path):
+    """A replay without /clock, a client watching only the estimates (no Header): their log
+    times are the stamps of the controller's error of the same steps (read for that), not
+    the wall clock."""
+    n, t0, dt = 300, 2_000_000_000, 10_000_000
+    logs = t0 + np.arange(n, dtype=np.int64) * dt
+    dofs = ('surge', 'sway', 'heave', 'yaw')
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/pd/controller/error', 'sensor_msgs/msg/JointState')
+        writer.write_block('/pd/controller/error', logs, encode_joint_state(
+            logs, 'base_link_fsd', dofs, np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4))))
+        writer.add_topic('/pd/controller/estimates', 'std_msgs/msg/Float64MultiArray')
+        steps = np.broadcast_to(np.arange(n, dtype=float)[:, None, None], (n, 4, 3))
+        writer.write_block('/pd/controller/estimates', logs + 1,
+                           encode_float64_multiarray(steps))
+    port = free_port()
+    replay = subprocess.Popen(
+        [sys.executable, '-m', 'rov_control.cli.main', 'replay', str(bag), '--view',
+         '--view-port', str(port), '--view-max-rate', '0', '--delay', '3'],
+        env=ros_session.env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True)
+    processes.append(replay)
+    fox = client(client_script, port, ['/pd/controller/estimates'], count=n // 2)
+    processes.append(fox)
+    result = client_result(fox)
+    out, _ = replay.communicate(timeout=60)
+    assert replay.returncode == 0, out
+    got = result['messages']['/pd/controller/estimates']
+    assert len(got) >= n // 2
+    late = []
+    for item in got[1:]:                        # the first may come before any error
+        k = int(STORE.deserialize_cdr(base64.b64decode(item['data']),
+                                      'std_msgs/msg/Float64MultiArray').data[0])
+        late.append((int(item['logTime']) - int(logs[k])) // dt)
+    assert late and all(0 <= d <= 1 for d in late), late   # this step's stamp or the last
+    assert 'subscribed /pd/controller/error' in out, out
+
+
+def test_the_stamped_topic_nearest_an_unstamped_one():
+    stamped = {'/pd/controller/error', '/pd/odom', '/el/controller/error', '/odom'}
+    assert nearest_stamped('/pd/controller/estimates', stamped) == '/pd/controller/error'
+    assert nearest_stamped('/pd/status', stamped) == '/pd/controller/error'
+    assert nearest_stamped('/controller/estimates', {'/controller/error', '/odom'}) == (
+        '/controller/error')
+    assert nearest_stamped('/rov9/controller/estimates', stamped) is None
+    assert nearest_stamped('/estimates', {'/odom', '/cmd_wrench'}) == '/cmd_wrench'
+    assert nearest_stamped('/estimates', set()) is None
 
 
 def test_the_view_parameter_file_lists_every_parameter_with_its_type():
