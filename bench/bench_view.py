@@ -2,7 +2,8 @@
 
 Four cases of the same ``rov run --mode lockstep --duration D`` (plant, controller, reference;
 no recorder), in rounds that alternate the cases so that a change in the machine's load hits
-them alike; the plant's own count of steps and wall time (its final log line) gives steps/s:
+them alike (each round starts one case later: none is always first); the plant's own count of
+steps and wall time (its final log line) gives steps/s:
 
 - ``without``: no viewer;
 - ``viewer``: ``--view``, no client (the viewer subscribes to odom and /clock anyway);
@@ -140,15 +141,17 @@ def main(argv: list[str] | None = None) -> int:
     script = client_script()
     domain = 100 + (os.getpid() + 37) % 100
     runs: dict[str, list[dict[str, Any]]] = {c: [] for c in CASES}
+    shm_before = bringup.shm_files()
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.rounds):
-            for case in CASES:
+            shift = k % len(CASES)              # each case first in some round: no order bias
+            for case in list(CASES[shift:]) + list(CASES[:shift]):
                 runs[case].append(one_run(case, args.duration, domain, script, Path(tmp)))
                 r = runs[case][-1]
                 print(f'round {k + 1} {case:<8} {r["steps_per_s"]:8.0f} steps/s '
                       f'({r["steps"]} steps, {r["wall_s"]:.2f} s, client got '
                       f'{r["client_messages"]} messages)', flush=True)
-    bringup.cleanup_shm(set())
+    bringup.cleanup_shm(shm_before)            # only what these runs left
     median = {c: statistics.median(r['steps_per_s'] for r in runs[c]) for c in CASES}
     ratios = {c: median[c] / median['without'] for c in CASES}
     # each round's ratio to that round's run without the viewer: the load of the moment
