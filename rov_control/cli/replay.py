@@ -81,10 +81,11 @@ def run(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f'{args.bag}: no such bag')
     from rov_control.bag import BagReader
     with BagReader(args.bag) as reader:
-        options.plan(reader.topics)         # topic names resolved in the bag, before ROS too
+        plan = options.plan(reader.topics)  # topic names resolved in the bag, before ROS too
+        replayed = {name: reader.topics[stored].msgtype for stored, name in plan.items()}
     from rov_control.ros import process
     process.install()       # SIGINT/SIGTERM request a stop for the rest of the process
-    graph = _start_view(args) if args.view else None
+    graph = _start_view(args, replayed) if args.view else None
     try:
         from rov_control.ros.replay_node import main as replay_main
         return replay_main(['rov'] + node_arguments(args))
@@ -93,8 +94,10 @@ def run(args: argparse.Namespace) -> int:
             graph.shutdown()
 
 
-def _start_view(args: argparse.Namespace) -> Any:
-    """The view node as a child process, once its port answers (or it has exited)."""
+def _start_view(args: argparse.Namespace, replayed: dict[str, str]) -> Any:
+    """The view node as a child process, once its port answers (or it has exited); the
+    ``replayed`` topics (name -> type) are its channels from the start, so a client that
+    connects first can subscribe to them at once."""
     from rov_control.cli.errors import CliError
     from rov_control.ros import bringup
 
@@ -104,6 +107,7 @@ def _start_view(args: argparse.Namespace) -> Any:
     os.environ.update({k: v for k, v in env.items() if k != 'PYTHONPATH'})
     graph = bringup.NodeGraph(env=env)
     params = view.view_parameters(args.view_host, args.view_port, args.view_max_rate)
+    params['topic_types'] = view.with_topic_types(params['topic_types'], replayed)
     child = graph.start('view', [sys.executable, '-m', 'rov_control.ros.view_node']
                         + view.node_arguments('', params))
     deadline = time.monotonic() + VIEW_TIMEOUT

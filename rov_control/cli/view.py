@@ -8,7 +8,7 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import Any, Sequence
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
@@ -60,6 +60,14 @@ def view_parameters(host: str, port: int, max_rate: float = DEFAULT_MAX_RATE, *,
     if lockstep:
         params['subscribe'] = list(LOCKSTEP_SUBSCRIBE)
     return params
+
+
+def with_topic_types(topic_types: Sequence[str], extra: dict[str, str]) -> list[str]:
+    """``topic_types`` (``NAME=pkg/msg/Type``) and the ``extra`` names (name -> type) not
+    among them yet."""
+    named = {entry.partition('=')[0] for entry in topic_types}
+    return list(topic_types) + [f'{name}={msgtype}' for name, msgtype in extra.items()
+                                if name not in named]
 
 
 def node_arguments(namespace: str, params: dict[str, Any]) -> list[str]:

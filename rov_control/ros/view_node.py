@@ -40,12 +40,13 @@ queues them per client (``backlog`` messages, the oldest dropped when full) and 
 from its own threads, so a slow or stalled client loses messages and never slows the graph.
 What the SDK reports (a client connected or gone, an invalid message, a subscription to an
 unknown channel) goes to this node's log. A client that sent an invalid message or subscribed
-to an unknown channel is answered with an error status by the SDK and then dropped by this
-node (:mod:`rov_control.ros.connections`: the SDK has no call for it); an unsubscription of an
-id it never had is ignored by the SDK without a word, and so the client stays. The server
-binds to ``host`` (default ``127.0.0.1``: this machine only) and ``port`` (default 8765; 0
-picks a free one; the port is logged as ``serving ws://HOST:PORT``). Every parameter, with
-its default and unit, is in ``config/foxglove/view.yaml``.
+to a channel that never existed is answered with an error status by the SDK and then dropped
+by this node (:mod:`rov_control.ros.connections`: the SDK has no call for it); one that
+subscribed to a channel advertised a moment before is not (the SDK's own race, below); an
+unsubscription of an id it never had is ignored by the SDK without a word, and so the client
+stays. The server binds to ``host`` (default ``127.0.0.1``: this machine only) and ``port``
+(default 8765; 0 picks a free one; the port is logged as ``serving ws://HOST:PORT``). Every
+parameter, with its default and unit, is in ``config/foxglove/view.yaml``.
 """
 
 from __future__ import annotations
@@ -92,6 +93,7 @@ BEST_EFFORT_DEPTH = 100
 # foxglove-sdk 0.30.3's errors that name a client breaking the protocol: (peer, reason)
 BROKE_PROTOCOL = (re.compile(r'Invalid message from (\S+): (.*)', re.DOTALL),
                   re.compile(r'Client (\S+) attempted to (subscribe to unknown channel.*)'))
+UNKNOWN_CHANNEL = re.compile(r'subscribe to unknown channel: (\d+)')
 
 
 def parameter_specs() -> list[Spec]:
@@ -374,6 +376,12 @@ class ViewNode(Node):
         return {n for n in (nearest_stamped(t, stamped) for t in unstamped) if n is not None}
 
     def _drop(self, peer: str, reason: str) -> None:
+        unknown = UNKNOWN_CHANNEL.match(reason)
+        if unknown and int(unknown.group(1)) in {c.id() for c in self._channels.values() if c}:
+            # foxglove-sdk 0.30.3 advertises a channel a moment before it takes subscriptions
+            # to it: a client that subscribed at once did nothing wrong
+            self.get_logger().info(f'client {peer}: {reason} (just advertised): not dropped')
+            return
         try:
             found = shutdown_connection(self.port, peer)
         except ValueError:

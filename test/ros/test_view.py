@@ -312,6 +312,26 @@ def test_view_is_an_executable_and_a_node_module():
     assert 'rov_control.ros.view_node' in NODE_MODULES     # started with the stop handler
 
 
+def replay_to_client(session: harness.Session, script: Path,
+                     processes: list[subprocess.Popen], bag: Path, topic: str,
+                     count: int) -> tuple[dict[str, Any], str]:
+    """``rov replay BAG --view`` (every message forwarded) to a client of ``topic`` until it
+    has ``count`` messages: (the client's result, the replay's output; it exited 0)."""
+    port = free_port()
+    replay = subprocess.Popen(
+        [sys.executable, '-m', 'rov_control.cli.main', 'replay', str(bag), '--view',
+         '--view-port', str(port), '--view-max-rate', '0', '--delay', '3'],
+        env=session.env, cwd=bag.parent, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True)
+    processes.append(replay)
+    fox = client(script, port, [topic], count=count)
+    processes.append(fox)
+    result = client_result(fox)
+    out, _ = replay.communicate(timeout=60)
+    assert replay.returncode == 0, out
+    return result, out
+
+
 def test_rov_replay_view_serves_the_bag_in_its_time(ros_session, client_script, processes,
                                                     tmp_path):
     """``rov replay BAG --view``: the bag's topics to a Foxglove client, the log times and the
@@ -327,18 +347,8 @@ def test_rov_replay_view_serves_the_bag_in_its_time(ros_session, client_script, 
             zeros, zeros))
         writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
         writer.write_block('/clock', logs, encode_clock(logs))
-    port = free_port()
-    replay = subprocess.Popen(
-        [sys.executable, '-m', 'rov_control.cli.main', 'replay', str(bag), '--view',
-         '--view-port', str(port), '--view-max-rate', '0', '--delay', '3'],
-        env=ros_session.env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        text=True)
-    processes.append(replay)
-    fox = client(client_script, port, ['/syn/odom'], count=n // 2)
-    processes.append(fox)
-    result = client_result(fox)
-    out, _ = replay.communicate(timeout=60)
-    assert replay.returncode == 0, out
+    result, out = replay_to_client(ros_session, client_script, processes, bag, '/syn/odom',
+                                   n // 2)
     got = result['messages']['/syn/odom']
     assert len(got) >= n // 2
     # the log time is the latest /clock, i.e. the stamp of the odometry of the same step or
@@ -369,18 +379,8 @@ def test_a_topic_without_a_stamp_is_served_in_the_time_of_its_stamped_sibling(
         steps = np.broadcast_to(np.arange(n, dtype=float)[:, None, None], (n, 4, 3))
         writer.write_block('/pd/controller/estimates', logs + 1,
                            encode_float64_multiarray(steps))
-    port = free_port()
-    replay = subprocess.Popen(
-        [sys.executable, '-m', 'rov_control.cli.main', 'replay', str(bag), '--view',
-         '--view-port', str(port), '--view-max-rate', '0', '--delay', '3'],
-        env=ros_session.env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        text=True)
-    processes.append(replay)
-    fox = client(client_script, port, ['/pd/controller/estimates'], count=n // 2)
-    processes.append(fox)
-    result = client_result(fox)
-    out, _ = replay.communicate(timeout=60)
-    assert replay.returncode == 0, out
+    result, out = replay_to_client(ros_session, client_script, processes, bag,
+                                   '/pd/controller/estimates', n // 2)
     got = result['messages']['/pd/controller/estimates']
     assert len(got) >= n // 2
     late = []
