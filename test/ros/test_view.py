@@ -297,6 +297,39 @@ def test_the_sdk_errors_that_name_a_client_breaking_the_protocol():
         assert broke_protocol(_record(name, level, text)) is None, text
 
 
+def test_a_subscription_to_a_channel_just_advertised_is_not_a_reason_to_drop(
+        ros_session, monkeypatch):
+    """foxglove-sdk 0.30.3 advertises a channel a moment before it takes subscriptions to it:
+    "unknown channel" for an id the viewer has is that race (the client stays); for an id it
+    never had, the client broke the protocol (its connection is shut down)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from rov_control.ros import view_node
+
+    shut: list[str] = []
+    monkeypatch.setattr(view_node, 'shutdown_connection',
+                        lambda port, peer: shut.append(peer) or True)
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        node = view_node.ViewNode(context=context, parameter_overrides=[
+            Parameter('port', value=0), Parameter('nice', value=0),
+            Parameter('topic_types', value=['/odom=nav_msgs/msg/Odometry'])])
+        try:
+            known = node._channels['/odom'].id()
+            node._drop('127.0.0.1:1001', f'subscribe to unknown channel: {known}')
+            assert shut == []
+            node._drop('127.0.0.1:1002', f'subscribe to unknown channel: {known + 1000}')
+            node._drop('127.0.0.1:1003', 'key must be a string at line 1 column 2')
+            assert shut == ['127.0.0.1:1002', '127.0.0.1:1003']
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def test_what_is_served_and_the_clock_decoding():
     assert served('/rov1/odom', '/rov1', set()) and served('/clock', '/rov1', set())
     assert not served('/rov2/odom', '/rov1', set())
