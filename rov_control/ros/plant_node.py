@@ -256,11 +256,11 @@ class PlantNode(Node):
         self._odom_cdr = views.OdometryCdr(cfg.world_frame, cfg.body_frame)
         self._clock_cdr = views.ClockCdr()
         self._odom_bytes = b''
-        # cmd_wrench taken best effort, whatever the controller offers (rov_control.ros.qos)
         self._odom_pub = self.create_publisher(Odometry, odom_topic, loop_publisher_qos(
             cfg.reliability, cfg.history_depth))
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
         self._cmd_topic = cmd_topic
+        # cmd_wrench taken best effort, whatever the controller offers (rov_control.ros.qos)
         self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr,
                                  LOOP_SUBSCRIPTION_QOS, raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
