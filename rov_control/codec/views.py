@@ -21,16 +21,18 @@ from typing import Sequence
 
 import numpy as np
 
+from rov_control.codec import compiled
 from rov_control.codec.columns import (encode_clock, encode_float64_multiarray,
                                        encode_joint_state, encode_odometry, encode_wrench)
 from rov_control.codec.layout import NS_PER_S
-from rov_control.core.frames import YAW_SLOT, yaw_to_quaternion_scalar
+from rov_control.core.frames import quaternion_to_yaw_scalar, YAW_SLOT
 from rov_sim.params import PARAM_NAMES
 
 _TIME = struct.Struct('<iI')
 _U4 = struct.Struct('<I')
 _POSE = struct.Struct('<7d')
 _VEC6 = struct.Struct('<6d')
+ALL_SLOTS = (0, 1, 2, 3)     # surge, sway, heave, yaw
 
 
 def _offset_of(data: bytes | bytearray, value: float) -> int:
@@ -61,25 +63,17 @@ class OdometryCdr:
             [[2.5e-300, 0.0, 0.0]], [[0.0, 0.0, 0.0]])[0].tobytes())
         self._pose = _offset_of(self._buf, 1.5e-300)
         self._twist = _offset_of(self._buf, 2.5e-300)
-        self._values = [0.0] * 13     # position, orientation (x, y, z, w), linear, angular
-        self._values[6] = 1.0
+        _POSE.pack_into(self._buf, self._pose, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        _VEC6.pack_into(self._buf, self._twist, *[0.0] * 6)
+        self._array = np.frombuffer(self._buf, np.uint8)      # the same memory, for numba
+        self._scratch = np.zeros(1)
 
     def encode(self, ns: int, slots: np.ndarray, x: np.ndarray, v: np.ndarray) -> bytes:
         """:func:`rov_control.ros.conversions.write_odometry` as
-        bytes: positions x (D,) and velocities v (D,) in slots."""
-        values = self._values
-        for slot, xj, vj in zip(slots.tolist(), x.tolist(), v.tolist()):
-            if slot == YAW_SLOT:
-                values[3:7] = yaw_to_quaternion_scalar(xj)
-                values[12] = vj
-            else:
-                values[slot] = xj
-                values[7 + slot] = vj
-        buf = self._buf
-        _TIME.pack_into(buf, 4, *divmod(int(ns), NS_PER_S))
-        _POSE.pack_into(buf, self._pose, *values[:7])
-        _VEC6.pack_into(buf, self._twist, *values[7:])
-        return bytes(buf)
+        bytes: positions x (D,) and velocities v (D,) (float64) in slots (int64)."""
+        compiled.write_odometry(self._array, self._pose, self._twist, int(ns), slots, x, v,
+                                self._scratch)
+        return bytes(self._buf)
 
 
 class WrenchCdr:
@@ -144,6 +138,33 @@ class EstimatesCdr:
         return bytes(self._buf)
 
 
+class ControllerOutputs:
+    """The controller's three messages of one control sample (:class:`WrenchCdr`,
+    :class:`ErrorCdr`, :class:`EstimatesCdr`), written in one compiled call
+    (:func:`rov_control.codec.compiled.write_controller_outputs`)."""
+
+    def __init__(self, body_frame: str, dof_names: Sequence[str], slots: np.ndarray) -> None:
+        self._cmd, self._error = WrenchCdr(body_frame), ErrorCdr(dof_names)
+        self._estimates = EstimatesCdr(len(dof_names))
+        self._arrays = [np.frombuffer(cdr._buf, np.uint8)
+                        for cdr in (self._cmd, self._error, self._estimates)]
+        self._columns = np.array([5 if slot == YAW_SLOT else slot for slot in slots.tolist()],
+                                 dtype=np.int64)
+        self._error_at = np.array(self._error._starts, dtype=np.int64)
+        self._scratch = np.zeros(1)
+
+    def encode(self, ns: int, tau: np.ndarray, dx: np.ndarray, dv: np.ndarray,
+               psi_hat: np.ndarray) -> tuple[bytes, bytes, bytes]:
+        """(cmd_wrench, controller/error, controller/estimates) stamped ``ns`` [ns]: tau, dx,
+        dv (D,) and psi_hat (D, 4), as :class:`WrenchCdr`, :class:`ErrorCdr` and
+        :class:`EstimatesCdr` encode them."""
+        cmd, error, estimates = self._arrays
+        compiled.write_controller_outputs(cmd, self._cmd._wrench, error, self._error_at,
+                                          estimates, self._estimates._start, int(ns),
+                                          self._columns, tau, dx, dv, psi_hat, self._scratch)
+        return bytes(self._cmd._buf), bytes(self._error._buf), bytes(self._estimates._buf)
+
+
 class ClockCdr:
     """rosgraph_msgs/Clock as CDR bytes."""
 
@@ -198,11 +219,19 @@ class OdometryView:
     :func:`rov_control.ros.conversions.stamp_to_ns` and the validation read,
     without building rclpy's Python message (~50 us)."""
 
-    __slots__ = ('header', 'child_frame_id', 'pose', 'twist')
+    __slots__ = ('header', 'child_frame_id', 'pose', 'twist', 'values', 'stamp_ns', '_slots',
+                 '_x', '_v', '_yaw')
 
-    def __init__(self) -> None:
+    def __init__(self, slots: Sequence[int] | np.ndarray = ALL_SLOTS) -> None:
+        self._slots = [int(slot) for slot in slots]          # the DOFs :meth:`read` fills
+        self._x = [0 if slot == YAW_SLOT else slot for slot in self._slots]
+        self._v = [12 if slot == YAW_SLOT else 7 + slot for slot in self._slots]
+        self._yaw = self._slots.index(YAW_SLOT) if YAW_SLOT in self._slots else -1
         self.header = _record(stamp=_record(sec=0, nanosec=0), frame_id='')
         self.child_frame_id = ''
+        # the same as plain values: position (3), orientation (x, y, z, w), linear, angular
+        self.values: tuple[float, ...] = (0.0,) * 6 + (1.0,) + (0.0,) * 6
+        self.stamp_ns = 0
         self.pose = _record(pose=_record(position=_vector('x', 'y', 'z'),
                                          orientation=_vector('x', 'y', 'z', 'w')))
         self.twist = _record(twist=_record(linear=_vector('x', 'y', 'z'),
@@ -218,23 +247,42 @@ class OdometryView:
         end = _after_string(data, child)
         self.child_frame_id = data[child + 4:end - 1].decode()
         pos = _doubles_at(end)
+        if len(data) < pos + compiled.TWIST_AFTER_POSE + compiled.ODOMETRY_AFTER_TWIST:
+            raise struct.error(f'{len(data)} bytes: too short for an Odometry')
         pose = self.pose.pose
         p, q = pose.position, pose.orientation
-        p.x, p.y, p.z, q.x, q.y, q.z, q.w = _POSE.unpack_from(data, pos)
+        values = _POSE.unpack_from(data, pos) + _VEC6.unpack_from(data, pos + 344)
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w = values[:7]
         twist = self.twist.twist
         lin, ang = twist.linear, twist.angular
-        lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = _VEC6.unpack_from(data, pos + 344)
+        lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = values[7:]
+        self.values = values
+        self.stamp_ns = stamp.sec * NS_PER_S + stamp.nanosec
         return self
+
+    def read(self, x: np.ndarray, v: np.ndarray) -> None:
+        """:func:`rov_control.ros.conversions.read_odometry` of the decoded values: positions
+        (yaw from the quaternion, in (-pi, pi]) into x (D,), velocities into v (D,)."""
+        values = self.values
+        xs = [values[i] for i in self._x]
+        if self._yaw >= 0:
+            xs[self._yaw] = quaternion_to_yaw_scalar(*values[3:7])
+        x[:] = xs
+        v[:] = [values[i] for i in self._v]
 
 
 class WrenchView:
     """A serialized WrenchStamped decoded into one reused object (header, wrench)."""
 
-    __slots__ = ('header', 'wrench')
+    __slots__ = ('header', 'wrench', 'values', 'stamp_ns', 'columns')
 
-    def __init__(self) -> None:
+    def __init__(self, slots: Sequence[int] | np.ndarray = ALL_SLOTS) -> None:
+        # the values :meth:`read` takes for the DOF slots (yaw: torque.z)
+        self.columns = [5 if slot == YAW_SLOT else int(slot) for slot in slots]
         self.header = _record(stamp=_record(sec=0, nanosec=0), frame_id='')
         self.wrench = _record(force=_vector('x', 'y', 'z'), torque=_vector('x', 'y', 'z'))
+        self.values: tuple[float, ...] = (0.0,) * 6   # force (x, y, z), torque (x, y, z)
+        self.stamp_ns = 0
 
     def decode(self, data: bytes) -> WrenchView:
         """Fill from CDR bytes (struct.error or UnicodeDecodeError if malformed); self."""
@@ -243,5 +291,13 @@ class WrenchView:
         end = _after_string(data, 12)
         self.header.frame_id = data[16:end - 1].decode()
         f, t = self.wrench.force, self.wrench.torque
-        f.x, f.y, f.z, t.x, t.y, t.z = _VEC6.unpack_from(data, _doubles_at(end))
+        self.values = values = _VEC6.unpack_from(data, _doubles_at(end))
+        f.x, f.y, f.z, t.x, t.y, t.z = values
+        self.stamp_ns = stamp.sec * NS_PER_S + stamp.nanosec
         return self
+
+    def read(self, tau: np.ndarray) -> None:
+        """:func:`rov_control.ros.conversions.read_wrench` of the decoded values: the thrust of
+        the slots into tau (D,)."""
+        values = self.values
+        tau[:] = [values[i] for i in self.columns]

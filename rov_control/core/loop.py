@@ -15,7 +15,8 @@ velocities [m/s | rad/s], τ [N | N m], Ψ̂ = [m, d_Q, d_L, b] per DOF in Table
 3. Law: Δx, Δv (9), in body coordinates along ``axes`` (the world reference rotated by the
    heading ψ, :mod:`rov_control.core.tracking_errors`), and τ_k of the law of each DOF with the
    estimates Ψ̂_k (and PID's integral I_k), and the Euler step Ψ̂_k + T Ψ̂'(t_k) of (25), (31)
-   or (34) (:func:`rov_control.core.sampled_data.control_batch`).
+   or (34) (:func:`rov_control.core.sampled_data.control_batch`; steps 3-5 are one compiled
+   call, :func:`rov_control.core.sampled_data.control_step`).
 4. Non-finite: if τ_k or the Euler step is not finite, τ_k = 0 and the step is dropped
    (Ψ̂ is held): a zero wrench is commanded, never a NaN.
 5. Clip: τ_k is clipped to ±``max_thrust`` per DOF.
@@ -38,7 +39,7 @@ import numpy as np
 
 from rov_control.core.config import ControllerConfig
 from rov_control.core.reference import ReferenceSampler
-from rov_control.core.sampled_data import control_batch, integral_batch, PID, settle_sample
+from rov_control.core.sampled_data import control_step, integral_batch, PID
 from rov_sim.kinematics import NO_AXES
 
 
@@ -124,17 +125,14 @@ class ControlLoop:
 
     def warm_up(self) -> None:
         """Load the compiled kernels now, not in the first control cycle: with the array
-        layouts :meth:`step` passes (x_d, v_d, v̇_d are strided views of a (D, 3) sample), since
-        numba compiles one version per layout."""
-        zeros = np.zeros(self._x.shape)
+        layouts :meth:`step` passes, since numba compiles one version per layout."""
+        zeros, flags = np.zeros(self._x.shape), np.zeros(self._x.shape, np.bool_)
         ref = np.zeros((self._x.shape[1], 3))
-        tau, dx, _, _ = control_batch(
-            self.law, zeros, zeros, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
-            self.is_angle, self.axes, self.kp, self.kd, self.ki, self.integral, self.eps,
-            self.gamma, self.model, self.psi_hat, 0.01)
-        integral_batch(self.law, self.integral, dx, tau, np.zeros(tau.shape, np.bool_), 0.01)
-        settle_sample(tau, np.zeros(self.psi_hat.shape), self.psi_hat, dx, self.max_tau,
-                      self._over)
+        tau, dx, _, _, _, _, _ = control_step(
+            self.law, zeros, zeros, ref, self.is_angle, self.axes, self.kp, self.kd, self.ki,
+            self.integral, self.eps, self.gamma, self.model, self.psi_hat, 0.01, self.max_tau,
+            flags)
+        integral_batch(self.law, self.integral, dx, tau, flags, 0.01)
         ReferenceSampler.warm_up(self._x.shape[1])
 
     def step(self, x: np.ndarray, v: np.ndarray, ref: np.ndarray | None) -> Sample:
@@ -153,13 +151,11 @@ class ControlLoop:
                 self.hold[:, 0] = xb[0]
             ref = self.hold
         psi_hat = self.psi_hat
-        tau, dx, dv, psi_next = control_batch(
-            self.law, xb, vb, ref[None, :, 0], ref[None, :, 1], ref[None, :, 2],
-            self.is_angle, self.axes, self.kp, self.kd, self.ki, self.integral, self.eps,
-            self.gamma, self.model, psi_hat, self.period)
         over = self._over
-        non_finite, clipped, dx_finite = settle_sample(tau, psi_next, psi_hat, dx, self.max_tau,
-                                                       over)
+        tau, dx, dv, psi_next, non_finite, clipped, dx_finite = control_step(
+            self.law, xb, vb, ref, self.is_angle, self.axes, self.kp, self.kd, self.ki,
+            self.integral, self.eps, self.gamma, self.model, psi_hat, self.period,
+            self.max_tau, over)
         saturated = over
         if options is not None:          # safeguards of the adaptive update
             psi_next = options.guard(self.law, psi_hat, psi_next,

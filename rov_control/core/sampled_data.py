@@ -129,6 +129,26 @@ def settle_sample(tau: FloatArray, psi_next: FloatArray, psi_hat: FloatArray, dx
 
 
 @jit
+def control_step(law: IntArray, x: FloatArray, v: FloatArray, ref: FloatArray,
+                 is_angle: BoolArray, axes: IntArray, kp: FloatArray, kd: FloatArray,
+                 ki: FloatArray, integral: FloatArray, eps: FloatArray, gamma: FloatArray,
+                 model: FloatArray, psi_hat: FloatArray, period: float, max_tau: FloatArray,
+                 over: BoolArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
+                                           bool, bool, bool]:
+    """One control sample of the node in one compiled call: :func:`control_batch` for x, v
+    (1, D) and the reference sample ``ref`` (D, 3) [x_d, v_d, vd'], then
+    :func:`settle_sample`. Returns (tau, dx, dv, psi_next, non_finite, clipped, dx_finite)."""
+    n_d = ref.shape[0]
+    x_d, v_d, vd_dot = np.empty((1, n_d)), np.empty((1, n_d)), np.empty((1, n_d))
+    for j in range(n_d):
+        x_d[0, j], v_d[0, j], vd_dot[0, j] = ref[j, 0], ref[j, 1], ref[j, 2]
+    tau, dx, dv, psi_next = control_batch(law, x, v, x_d, v_d, vd_dot, is_angle, axes, kp, kd,
+                                          ki, integral, eps, gamma, model, psi_hat, period)
+    non_finite, clipped, dx_finite = settle_sample(tau, psi_next, psi_hat, dx, max_tau, over)
+    return tau, dx, dv, psi_next, non_finite, clipped, dx_finite
+
+
+@jit
 def integral_batch(law: IntArray, integral: FloatArray, dx: FloatArray, tau: FloatArray,
                    saturated: BoolArray, period: float) -> FloatArray:
     """PID's I_{k+1} (B, D) from I_k, dx_k and the saturation of tau_k

@@ -74,7 +74,7 @@ from rov_control.core.config import controller_from_mapping, ControllerConfig
 from rov_control.core.laws import LAW_KEYS
 from rov_control.core.loop import ControlLoop
 from rov_control.core.reference import Knots, ReferenceSampler
-from rov_control.codec import views
+from rov_control.codec import compiled, views
 from rov_control.codec.errors import CdrFormatError
 from rov_control.codec.trajectory import decode_multidof_trajectory, knots_from_points
 from rov_control.ros import controller_options
@@ -242,17 +242,21 @@ class ControllerNode(Node):
             lambda v: controller_options.parse_node_options(v, n), self._apply_options)
         self._apply_options(self._options.config, ())
         self._warm_up()
-        self._cmd = conv.wrench_message(cfg.body_frame)
         self._zero_cmd = conv.wrench_message(cfg.body_frame)
         self._zeros = np.zeros(n)
-        self._error = conv.error_message(names)
-        self._estimates = conv.estimates_message(n)
         # hot path in CDR: odometry taken raw into a reused view, outputs published as bytes
         # (rclpy's conversion of an Odometry to Python alone costs ~50 us per message)
-        self._odom_view = views.OdometryView()
-        self._cmd_cdr = views.WrenchCdr(cfg.body_frame)
-        self._error_cdr = views.ErrorCdr(names)
-        self._estimates_cdr = views.EstimatesCdr(n)
+        self._odom_view = views.OdometryView(self._slots)
+        self._world_bytes = compiled.frame_bytes(cfg.world_frame)
+        self._body_bytes = compiled.frame_bytes(cfg.body_frame)
+        self._outputs = views.ControllerOutputs(cfg.body_frame, names, self._slots)
+        # the last outputs as published (a retransmitted odometry gets the same command)
+        self._cmd_bytes, self._error_bytes, self._estimates_bytes = self._outputs.encode(
+            self._last_ns, self._zeros, self._zeros, self._zeros, self._loop.psi_hat[0])
+        if process.stop_requested() is None:        # load the compiled reader now
+            compiled.read_odometry(np.frombuffer(b'', np.uint8), self._world_bytes,
+                                   self._body_bytes, 1.0, 1.0, 1.0, self._slots, self._x,
+                                   self._v)
         outputs = loop_publisher_qos(cfg.reliability, OUTPUT_DEPTH)
         self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, outputs)
         self._error_pub = self.create_publisher(JointState, error_topic, outputs)
@@ -283,6 +287,8 @@ class ControllerNode(Node):
         self._loop.configure(c, cfg.control_period, cfg.max_thrust, reset_estimates=any(
             name.startswith('psi_hat0.') for name in changed))
         self._wait = cfg.wait_for_reference
+        self._check_odometry = val.OdometryCheck(world_frame=cfg.world_frame,
+                                                 body_frame=cfg.body_frame, limits=cfg.limits)
         self._cfg = cfg
         if changed:
             self.get_logger().info(f'parameters {list(changed)} applied; laws now '
@@ -341,7 +347,19 @@ class ControllerNode(Node):
                                f'{knots.times[-1] - knots.times[0]:.3f} s')
 
     def _on_odom_cdr(self, data: bytes) -> None:
-        """Serialized odometry: decoded into the reused view, then :meth:`_on_odom`."""
+        """Serialized odometry. The usual case (well formed, within the limits, a new stamp in
+        order) is decoded and checked in one compiled call, then :meth:`_control`; anything
+        else is decoded into the reused view and goes to :meth:`_on_odom`."""
+        limits = self._cfg.limits
+        ok, ns = compiled.read_odometry(
+            np.frombuffer(data, np.uint8), self._world_bytes, self._body_bytes,
+            limits.max_position, limits.max_velocity, limits.quaternion_tolerance, self._slots,
+            self._x, self._v)
+        if ok and ns != self._last_ns and (self._last_ns < 0 or ns >= self._last_ns) and (
+                not limits.max_clock_skew or abs(ns - self.get_clock().now().nanoseconds)
+                <= limits.max_clock_skew * val.NS_PER_S):
+            self._control(ns)
+            return
         try:
             view = self._odom_view.decode(data)
         except (struct.error, UnicodeDecodeError) as error:
@@ -364,21 +382,26 @@ class ControllerNode(Node):
                 f'{now - self._reference_wait_since:.0f} s of odometry: no command is sent '
                 '(wait_for_reference is set)'))
 
-    def _on_odom(self, msg: Odometry | views.OdometryView) -> None:
-        ns = conv.stamp_to_ns(msg.header.stamp)
+    def _on_odom(self, msg: views.OdometryView) -> None:
+        """A decoded odometry: a retransmission is answered again, a bad one rejected, a good
+        one read and :meth:`_control` led."""
+        ns = msg.stamp_ns
         if ns == self._last_ns:                     # retransmission: same answer, no new step
-            self._cmd_pub.publish(self._cmd)
+            self._cmd_pub.publish(self._cmd_bytes)
             return
-        cfg = self._cfg
-        rejection = val.check_odometry(
-            msg, world_frame=cfg.world_frame, body_frame=cfg.body_frame, limits=cfg.limits,
-            last_ns=self._last_ns,
-            now_ns=self.get_clock().now().nanoseconds if cfg.limits.max_clock_skew else None)
+        rejection = self._check_odometry(msg, self._last_ns, self.get_clock().now().nanoseconds
+                                         if self._cfg.limits.max_clock_skew else None)
         if rejection is not None:
             diag.reject(self, self._status, self._odom_topic, rejection)
             conv.write_wrench(self._zero_cmd, ns, self._slots, self._zeros)
             self._cmd_pub.publish(self._zero_cmd)
             return
+        msg.read(self._x, self._v)
+        self._control(ns)
+
+    def _control(self, ns: int) -> None:
+        """One control sample for the accepted odometry stamped ``ns`` [ns] (already in
+        ``_x``, ``_v``): the step, then cmd_wrench, controller/error, controller/estimates."""
         self._status.count('odom')
         self._last_odom_wall = time.monotonic()
         if self._status.flag('odom_stale'):
@@ -390,7 +413,6 @@ class ControllerNode(Node):
         if self._wait and self._sampler is None and self._pending is None:
             self._log_reference_wait()
             return
-        conv.read_odometry(msg, self._slots, self._x, self._v)
         if self._pending is not None:
             self._sampler, self._pending = ReferenceSampler(self._pending, ns), None
         step = self._loop.step(self._x, self._v,
@@ -403,19 +425,17 @@ class ControllerNode(Node):
         tau = step.tau
         self._last_ns = ns
         self._status.count('cmd_wrench')
-        self._cmd_pub.publish(self._cmd_cdr.encode(ns, self._slots, tau))   # plant steps
+        self._cmd_bytes, self._error_bytes, self._estimates_bytes = self._outputs.encode(
+            ns, tau, step.dx, step.dv, step.psi_hat)
+        self._cmd_pub.publish(self._cmd_bytes)      # first: the plant waits for it
         if self._first_cmd_s is None:
             self._first_cmd_s = process.seconds_since_start()
             self.get_logger().info(f'first cmd_wrench published {self._first_cmd_s:.3f} s after '
                                    'process start')
-        self._error_pub.publish(self._error_cdr.encode(ns, step.dx, step.dv, tau))
-        self._estimates_pub.publish(self._estimates_cdr.encode(step.psi_hat))
+        self._error_pub.publish(self._error_bytes)
+        self._estimates_pub.publish(self._estimates_bytes)
         if self._path is not None:
             self._path.add(ns, self._x)
-        # the same as message objects (retransmission, introspection)
-        conv.write_wrench(self._cmd, ns, self._slots, tau)
-        conv.write_error(self._error, ns, step.dx, step.dv, tau)
-        conv.write_estimates(self._estimates, step.psi_hat)
 
     def _publish_path(self) -> None:
         data = self._path.take() if self._path is not None else None

@@ -63,7 +63,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from rov_control.codec import views
+from rov_control.codec import compiled, views
 from rov_control.ros import conversions as conv
 from rov_control.ros import diagnostics as diag
 from rov_control.ros.latency import LatencyHistogram
@@ -209,6 +209,7 @@ class PlantNode(Node):
         values = declare(self, parameter_specs(len(names)))
         option_values = declare(self, [Spec(*row) for row in plant_options.parameter_rows(
             len(names))])                    # thrusters, sensing, current: rov_sim.plant_options
+        self._tau = np.zeros((1, len(names)))    # always finite, within +-max_thrust
         self._params = Validated(self, values, lambda v: parse_config(v, names), self._apply)
         cfg = self._params.config
         self._cfg = cfg
@@ -220,7 +221,6 @@ class PlantNode(Node):
         self._apply_options(self._options.config, ())
         self._x = cfg.initial_position[None].copy()
         self._v = cfg.initial_velocity[None].copy()
-        self._tau = np.zeros((1, len(names)))
         n = len(names)
         self._axes = np.array(cfg.axes, dtype=np.int64)
         self._body = self._axes[0] >= 0
@@ -252,7 +252,14 @@ class PlantNode(Node):
         self._log_1s, self._log_5s = diag.Throttled(self, 1.0), diag.Throttled(self, 5.0)
         # hot path in CDR: commands taken raw into a reused view, odometry and /clock published
         # as bytes (rclpy's message conversions cost more than the whole step otherwise)
-        self._cmd_view = views.WrenchView()
+        self._cmd_view = views.WrenchView(self._slots)
+        self._body_bytes = compiled.frame_bytes(cfg.body_frame)
+        self._cmd_columns = np.array(self._cmd_view.columns, dtype=np.int64)
+        self._cmd_tau = np.zeros(n)              # a command's thrust, before its stamp check
+        if process.stop_requested() is None:    # load the compiled reader now
+            compiled.read_wrench(np.frombuffer(b'', np.uint8), self._body_bytes,
+                                 self._thrust_bounds, self._cmd_columns, self._cmd_tau)
+        self._now_ns = self.get_clock().handle.get_now    # .nanoseconds: Clock.now() costs 4 us
         self._odom_cdr = views.OdometryCdr(cfg.world_frame, cfg.body_frame)
         self._clock_cdr = views.ClockCdr()
         self._odom_bytes = b''
@@ -291,6 +298,11 @@ class PlantNode(Node):
         self._dl, self._b = psi[..., 2].copy(), psi[..., 3].copy()
         self._substeps = cfg.substeps
         self._max_tau = cfg.max_thrust[None]
+        np.clip(self._tau, -self._max_tau, self._max_tau, out=self._tau)   # a limit lowered
+        self._check_wrench = val.WrenchCheck(body_frame=cfg.body_frame,
+                                             max_thrust=cfg.max_thrust, slots=self._slots,
+                                             max_skew=cfg.max_clock_skew)
+        self._thrust_bounds = np.array(self._check_wrench.bounds)   # the compiled reader's
         self._cfg = cfg
         if changed:
             self.get_logger().info(f'parameters {list(changed)} applied')
@@ -311,11 +323,8 @@ class PlantNode(Node):
         return self._opts.measure(self._k, self._x[0], self._v[0])
 
     def _advance(self) -> None:
-        if not np.isfinite(self._tau).all():
-            self._log_5s.warn('non-finite', 'non-finite cmd_wrench: zero thrust')
-            self._tau[:] = 0.0
-        if (np.abs(self._tau) > self._max_tau).any():    # a limit lowered after acceptance
-            self._tau = np.clip(self._tau, -self._max_tau, self._max_tau)
+        """One period with tau held: finite and within +-max_thrust, since it is only ever
+        zeroed, read from an accepted command, or clipped when max_thrust is lowered."""
         if self._opts is not None:          # thrusters and current (rov_sim.plant_options)
             self._x, self._v = self._opts.advance(
                 self._k, self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b,
@@ -403,15 +412,24 @@ class PlantNode(Node):
                     self._publish_step()
 
     def _on_cmd_cdr(self, data: bytes) -> None:
-        """Serialized cmd_wrench: decoded into the reused view, then :meth:`_on_cmd`."""
-        self._arrived(time.monotonic_ns())
+        """Serialized cmd_wrench. The usual case (well formed, the body frame, within
+        max_thrust) is decoded and checked in one compiled call; anything else is decoded into
+        the reused view, and checked, by :meth:`_on_cmd`."""
+        now = time.monotonic_ns()
+        ok, ns = compiled.read_wrench(np.frombuffer(data, np.uint8), self._body_bytes,
+                                      self._thrust_bounds, self._cmd_columns, self._cmd_tau)
+        if ok:
+            self._arrived(now)
+            self._command(ns, now, None)
+            return
         try:
             view = self._cmd_view.decode(data)
         except (struct.error, UnicodeDecodeError) as error:
+            self._arrived(now)
             diag.reject(self, self._status, 'cmd_wrench',
                         val.Rejection(val.DECODE, f'cannot decode: {error}'))
             return
-        self._on_cmd(view)
+        self._on_cmd(view, now)
 
     def _arrived(self, now: int) -> None:
         """A cmd_wrench (valid or not) arrived at the monotonic time ``now`` [ns]: the first
@@ -423,31 +441,48 @@ class PlantNode(Node):
         self.get_logger().info(f'first cmd_wrench received {self._first_cmd_s:.3f} s after '
                                'process start')
 
-    def _on_cmd(self, msg: WrenchStamped | views.WrenchView, now: int | None = None) -> None:
+    def _on_cmd(self, msg: views.WrenchView, now: int | None = None) -> None:
         """A decoded command received at the monotonic time ``now`` [ns] (default: now)."""
         now = time.monotonic_ns() if now is None else now
         self._arrived(now)
-        ns = conv.stamp_to_ns(msg.header.stamp)
+        self._command(msg.stamp_ns, now, msg)
+
+    def _command(self, ns: int, now: int, msg: views.WrenchView | None) -> None:
+        """The command stamped ``ns`` [ns], received at the monotonic time ``now`` [ns]:
+        ``msg`` still to be checked, or None: it passed the compiled checks (all but the
+        stamp's) and its thrust is in ``_cmd_tau``."""
         if self._lockstep:
             if ns != self._t_ns or self.done:
                 return                      # a repeated or stale answer
             if not self._started:
                 self._started, self._first_wall = True, time.monotonic()
             self._commands += 1
-            if self._accept(msg, None, None):
-                conv.read_wrench(msg, self._slots, self._tau[0])
+            if msg is None:
+                self._status.count('cmd_wrench')
+                self._tau[0] = self._cmd_tau
+            elif self._accept(msg, None, None):
+                msg.read(self._tau[0])
             self._advance()                 # rejected: the step advances with the held tau
             if not self.done:
                 self._publish_step()
             return
-        now_ns = self.get_clock().now().nanoseconds
-        if not self._accept(msg, self._last_cmd_ns, now_ns):
+        now_ns = self._now_ns().nanoseconds
+        if msg is None:
+            rejection = val.check_stamp(ns, last_ns=self._last_cmd_ns, now_ns=now_ns,
+                                        max_skew=self._cfg.max_clock_skew)
+            if rejection is not None:
+                diag.reject(self, self._status, 'cmd_wrench', rejection)
+                return
+            self._status.count('cmd_wrench')
+            self._tau[0] = self._cmd_tau
+        elif self._accept(msg, self._last_cmd_ns, now_ns):
+            msg.read(self._tau[0])
+        else:
             return
         self._last_cmd_ns = ns
         self._latency.add((now_ns - ns) * 1e-3)
         if ns == self._sent_ns:
             self._answered_ns = ns
-        conv.read_wrench(msg, self._slots, self._tau[0])
         self._commands += 1
         self._cmd_wall_ns = now
         if self._timed_out:
@@ -503,16 +538,13 @@ class PlantNode(Node):
                 self._reading()         # into the delay line: the delay counts plant steps
         if self.done:
             return
-        stamp = self.get_clock().now().nanoseconds
+        stamp = self._now_ns().nanoseconds
         self._odom_pub.publish(self._odom_cdr.encode(stamp, self._slots, *self._reading()))
         self._sent_ns = stamp
 
-    def _accept(self, msg: WrenchStamped, last_ns: int | None, now_ns: int | None) -> bool:
+    def _accept(self, msg: views.WrenchView, last_ns: int | None, now_ns: int | None) -> bool:
         """Validate a command (counted and warned when rejected)."""
-        rejection = val.check_wrench(msg, body_frame=self._cfg.body_frame,
-                                     max_thrust=self._cfg.max_thrust, slots=self._slots,
-                                     last_ns=last_ns, now_ns=now_ns,
-                                     max_skew=self._cfg.max_clock_skew)
+        rejection = self._check_wrench(msg, last_ns, now_ns)
         if rejection is not None:
             diag.reject(self, self._status, 'cmd_wrench', rejection)
             return False

@@ -19,17 +19,26 @@ Checks:
   joint, per point exactly one transform and at most one velocity and acceleration, finite
   values within bounds, unit quaternions, time_from_start >= 0 and strictly increasing, frame =
   world frame.
+
+:class:`OdometryCheck` and :class:`WrenchCheck` are the first two for one configuration, on the
+values of a decoded view (:mod:`rov_control.codec.views`): the usual case in one comparison per
+value (the 1 kHz loop), anything else decided by the functions themselves, so the outcome and
+the reason are theirs.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import sys
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
+from rov_control.core.frames import YAW_SLOT
+
 NS_PER_S = 1_000_000_000
+_FINITE = sys.float_info.max    # a bound that every finite value, and only those, is within
 
 NON_FINITE = 'non_finite'
 OUT_OF_BOUNDS = 'out_of_bounds'
@@ -164,6 +173,74 @@ def check_wrench(msg: Any, *, body_frame: str,
     return (check_frame(msg.header.frame_id, body_frame, 'header.frame_id')
             or check_stamp(_stamp_ns(msg.header.stamp), last_ns=last_ns, now_ns=now_ns,
                            max_skew=max_skew))
+
+
+class WrenchCheck:
+    """:func:`check_wrench` with fixed ``body_frame``, ``max_thrust``, ``slots`` and
+    ``max_skew``, for a :class:`rov_control.codec.views.WrenchView` (its ``values``: force x, y,
+    z, torque x, y, z, and ``stamp_ns``): None at once when every value is within its bound
+    (a NaN is within none), the frame and the stamp are good; else :func:`check_wrench`."""
+
+    def __init__(self, *, body_frame: str, max_thrust: Sequence[float] | np.ndarray | float,
+                 slots: Sequence[int] | np.ndarray, max_skew: float = 0.0) -> None:
+        self._body_frame, self._max_thrust, self._slots = body_frame, max_thrust, slots
+        self._max_skew = max_skew
+        bounds = [_FINITE] * 6
+        for slot, bound in zip(slots, np.broadcast_to(np.asarray(max_thrust, dtype=float),
+                                                      (len(slots),))):
+            bounds[5 if slot == YAW_SLOT else int(slot)] = float(bound)
+        self.bounds = tuple(bounds)      # force x, y, z, torque x, y, z [N | N m]
+        self._frame = body_frame
+        self._skew_ns = max_skew * NS_PER_S if max_skew > 0 else 0.0
+
+    def __call__(self, view: Any, last_ns: int | None = None,
+                 now_ns: int | None = None) -> Rejection | None:
+        if view.header.frame_id == self._frame:
+            for value, bound in zip(view.values, self.bounds):
+                if not -bound <= value <= bound:
+                    break
+            else:
+                ns = view.stamp_ns
+                if ((last_ns is None or last_ns < 0 or ns >= last_ns)
+                        and (not self._skew_ns or now_ns is None
+                             or abs(ns - now_ns) <= self._skew_ns)):
+                    return None
+        return check_wrench(view, body_frame=self._body_frame, max_thrust=self._max_thrust,
+                            slots=self._slots, last_ns=last_ns, now_ns=now_ns,
+                            max_skew=self._max_skew)
+
+
+class OdometryCheck:
+    """:func:`check_odometry` with fixed frames and limits, for a
+    :class:`rov_control.codec.views.OdometryView` (its ``values``: position, orientation
+    (x, y, z, w), linear, angular, and ``stamp_ns``): None at once in the usual case, else
+    :func:`check_odometry`."""
+
+    def __init__(self, *, world_frame: str, body_frame: str, limits: Limits = Limits()) -> None:
+        self._frames = (world_frame, body_frame)
+        self._limits = limits
+        self._bounds = (limits.max_position,) * 3 + (_FINITE,) * 4 + (limits.max_velocity,) * 6
+        self._tolerance = limits.quaternion_tolerance
+        skew = limits.max_clock_skew
+        self._skew_ns = skew * NS_PER_S if skew > 0 else 0.0
+
+    def __call__(self, view: Any, last_ns: int | None = None,
+                 now_ns: int | None = None) -> Rejection | None:
+        values = view.values
+        if (view.header.frame_id, view.child_frame_id) == self._frames:
+            for value, bound in zip(values, self._bounds):
+                if not -bound <= value <= bound:
+                    break
+            else:
+                x, y, z, w = values[3:7]
+                ns = view.stamp_ns
+                if (abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) <= self._tolerance
+                        and (last_ns is None or last_ns < 0 or ns >= last_ns)
+                        and (not self._skew_ns or now_ns is None
+                             or abs(ns - now_ns) <= self._skew_ns)):
+                    return None
+        return check_odometry(view, world_frame=self._frames[0], body_frame=self._frames[1],
+                              limits=self._limits, last_ns=last_ns, now_ns=now_ns)
 
 
 def check_trajectory(points: Any, *, world_frame: str, limits: Limits = Limits()

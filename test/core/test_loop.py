@@ -17,7 +17,7 @@ import numpy as np
 
 from rov_control.core.config import controller_from_mapping, ControllerConfig
 from rov_control.core.loop import ControlLoop
-from rov_control.core.sampled_data import control_batch
+from rov_control.core.sampled_data import control_batch, control_step
 from rov_control.ros import controller_options as copt
 from rov_sim.kinematics import NO_AXES
 
@@ -172,8 +172,8 @@ def test_warm_up_compiles_what_the_first_samples_run() -> None:
     that compile took about 0.5 s inside the first control cycle)."""
     loop = ControlLoop(config(), PERIOD, np.full(2, 1e5), IS_ANGLE)
     loop.warm_up()
-    compiled = list(control_batch.signatures)
+    compiled = list(control_step.signatures)
     assert compiled
     loop.step(np.zeros(2), np.zeros(2), None)
     loop.step(np.array([0.1, 0.2]), np.zeros(2), reference())
-    assert list(control_batch.signatures) == compiled
+    assert list(control_step.signatures) == compiled

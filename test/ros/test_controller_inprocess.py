@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 
+from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import rclpy
 from rclpy.context import Context
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
 
 from rov_control.ros import conversions as conv
 from rov_control.ros.controller_node import ControllerNode
@@ -24,6 +27,12 @@ def _node(context: Context, **overrides: object) -> ControllerNode:
         Parameter(k, value=v) for k, v in params.items()])
 
 
+def _published(node: ControllerNode) -> tuple[WrenchStamped, JointState]:
+    """The last cmd_wrench and controller/error the node published, read back by rclpy."""
+    return (deserialize_message(node._cmd_bytes, WrenchStamped),
+            deserialize_message(node._error_bytes, JointState))
+
+
 def test_non_finite_state_gives_zero_wrench_and_keeps_estimates(ros_session):
     context = Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -33,23 +42,25 @@ def test_non_finite_state_gives_zero_wrench_and_keeps_estimates(ros_session):
                                             'psi_hat0.mass': [100.0]})
         odom = conv.odometry_message('odom_ned', 'base_link_fsd')
         conv.write_odometry(odom, 10_000_000, SURGE, np.array([0.1]), np.array([0.0]))
-        node._on_odom(odom)                      # first odometry: its pose is held
-        assert node._cmd.wrench.force.x == node._error.effort[0]
-        assert node._error.position[0] == 0.0    # station keeping at the first pose
+        node._on_odom_cdr(serialize_message(odom))   # first odometry: its pose is held
+        cmd, error = _published(node)
+        assert cmd.wrench.force.x == error.effort[0]
+        assert error.position[0] == 0.0         # station keeping at the first pose
         psi = node._loop.psi_hat.copy()
         conv.write_odometry(odom, 20_000_000, SURGE, np.array([math.nan]), np.array([0.0]))
-        node._on_odom(odom)                      # rejected: answered with zero wrench
+        node._on_odom_cdr(serialize_message(odom))   # rejected: answered with zero wrench
         assert node._zero_cmd.wrench.force.x == 0.0
         assert node._zero_cmd.header.stamp.nanosec == 20_000_000
         np.testing.assert_array_equal(node._loop.psi_hat, psi)
         conv.write_odometry(odom, 30_000_000, SURGE, np.array([0.2]), np.array([math.inf]))
-        node._on_odom(odom)
+        node._on_odom_cdr(serialize_message(odom))
         assert node._zero_cmd.header.stamp.nanosec == 30_000_000
         assert node._status.rejections == {('odom', 'non_finite'): 2}
         np.testing.assert_array_equal(node._loop.psi_hat, psi)
         conv.write_odometry(odom, 40_000_000, SURGE, np.array([0.2]), np.array([0.01]))
-        node._on_odom(odom)
-        assert math.isfinite(node._cmd.wrench.force.x) and node._cmd.wrench.force.x != 0.0
+        node._on_odom_cdr(serialize_message(odom))
+        cmd, _ = _published(node)
+        assert math.isfinite(cmd.wrench.force.x) and cmd.wrench.force.x != 0.0
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)

@@ -11,7 +11,9 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 
+from rov_control.codec import views
 from rov_control.ros.plant_node import PlantNode
 
 PERIOD_NS = 10_000_000
@@ -94,12 +96,13 @@ def _watched_plant(context: Context, name: str) -> tuple[PlantNode, Logs]:
     return plant, logs
 
 
-def _command(plant: PlantNode, surge: float, frame: str = 'base_link_fsd') -> WrenchStamped:
+def _command(plant: PlantNode, surge: float, frame: str = 'base_link_fsd') -> views.WrenchView:
+    """A command as the plant's subscription gives it (serialized, decoded into a view)."""
     msg = WrenchStamped()
     msg.header.stamp = plant.get_clock().now().to_msg()
     msg.header.frame_id = frame
     msg.wrench.force.x = surge
-    return msg
+    return views.WrenchView(plant._slots).decode(serialize_message(msg))
 
 
 def _ticks(plant: PlantNode, start: int, n: int) -> int:
@@ -175,3 +178,44 @@ def test_an_unknown_reliability_is_refused_with_its_name(context):
     with pytest.raises(ConfigError, match="reliability.*'reliable', 'best_effort'.*'sometimes'"):
         PlantNode(context=context, node_name='bad_qos', parameter_overrides=[
             Parameter('dof_names', value=['surge']), Parameter('reliability', value='sometimes')])
+
+
+def _serialized(plant: PlantNode, surge: float, *, frame: str = 'base_link_fsd',
+                age_ns: int = 0) -> bytes:
+    """A command as it comes off the wire, stamped ``age_ns`` before the plant's clock."""
+    msg = WrenchStamped()
+    conv_ns = plant.get_clock().now().nanoseconds - age_ns
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(conv_ns, 10**9)
+    msg.header.frame_id = frame
+    msg.wrench.force.x = surge
+    return serialize_message(msg)
+
+
+def test_the_wire_path_checks_every_command_and_keeps_the_last_good_thrust(context):
+    """cmd_wrench bytes go through the compiled reader (body frame, within max_thrust) and the
+    stamp checks: each bad one is counted under its reason and the held thrust stays."""
+    plant, logs = _watched_plant(context, 'wire')
+    plant._on_cmd_cdr(_serialized(plant, 40.0))
+    assert plant._tau[0, 0] == 40.0 and plant._commands == 1
+    bad = {'frame_id': _serialized(plant, 1.0, frame='map'),
+           'out_of_bounds': _serialized(plant, 2e5),
+           'non_finite': _serialized(plant, float('nan')),
+           'stamp_order': _serialized(plant, 3.0, age_ns=10**8),
+           'decode': b'\x00\x01\x00\x00\x01'}
+    for reason, data in bad.items():
+        plant._on_cmd_cdr(data)
+        assert plant._status.rejections[('cmd_wrench', reason)] == 1, reason
+        assert plant._tau[0, 0] == 40.0, reason
+    plant._on_cmd_cdr(_serialized(plant, -30.0))
+    assert plant._tau[0, 0] == -30.0 and plant._commands == 2
+    assert plant._status.rejected == len(bad)
+
+
+def test_a_lowered_max_thrust_clips_the_held_command(context):
+    """A command is checked once, when it arrives: lowering max_thrust afterwards clips the
+    thrust held (the integrator never sees more than the limit)."""
+    plant, _ = _watched_plant(context, 'lowered')
+    plant._on_cmd_cdr(_serialized(plant, -50.0))
+    assert plant._tau[0, 0] == -50.0
+    assert plant.set_parameters([Parameter('max_thrust', value=[20.0])])[0].successful
+    assert plant._tau[0, 0] == -20.0
