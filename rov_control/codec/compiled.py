@@ -4,7 +4,8 @@ In the running nodes a Python line costs three to five times what it costs in a 
 loop: every cycle starts with cold caches, after the other processes ran (measured in the
 controller at 1 kHz: ~135 us of CPU per odometry message, ~40 us in a loop). So the readers and
 writers of the loop's messages are compiled (:func:`rov_sim.jit.jit`), on byte arrays that share
-memory with the message buffers of :mod:`rov_control.codec.views`.
+memory with the message buffers of :mod:`rov_control.codec.views`; the readers take the received
+``bytes`` as they are (numba reads a buffer: no array is made of them).
 
 - :func:`read_odometry` and :func:`read_wrench` accept only a message that the checks of
   :mod:`rov_control.ros.validation` accept too (well formed, the expected frames, every value
@@ -31,6 +32,7 @@ from rov_sim.arrays import FloatArray, IntArray
 from rov_sim.jit import jit
 
 ByteArray = np.ndarray
+Bytes = bytes | ByteArray    # what a reader takes: the bytes rclpy hands over, or a byte array
 TWIST_AFTER_POSE = 344       # [bytes] pose (7 doubles) + its covariance (36 doubles)
 ODOMETRY_AFTER_TWIST = 336   # [bytes] twist (6 doubles) + its covariance: the end of the message
 
@@ -41,28 +43,38 @@ def frame_bytes(frame: str) -> ByteArray:
 
 
 @jit
-def _f64(data: ByteArray, pos: int) -> float:
-    return data[pos:pos + 8].view(np.float64)[0]
+def _octets(data: Bytes, pos: int, n: int, scratch: FloatArray) -> ByteArray:
+    """``n`` <= 8 bytes of ``data`` from ``pos``, copied into the 8-byte ``scratch``, as bytes."""
+    octets = scratch.view(np.uint8)
+    for i in range(n):
+        octets[i] = data[pos + i]
+    return octets
 
 
 @jit
-def _u32(data: ByteArray, pos: int) -> int:
-    return int(data[pos:pos + 4].view(np.uint32)[0])
+def _f64(data: Bytes, pos: int, scratch: FloatArray) -> float:
+    return _octets(data, pos, 8, scratch).view(np.float64)[0]
 
 
 @jit
-def _stamp(data: ByteArray) -> int:
-    return int(data[4:8].view(np.int32)[0]) * NS_PER_S + int(data[8:12].view(np.uint32)[0])
+def _u32(data: Bytes, pos: int, scratch: FloatArray) -> int:
+    return int(_octets(data, pos, 4, scratch).view(np.uint32)[0])
 
 
 @jit
-def _after_frame(data: ByteArray, pos: int, frame: ByteArray) -> int:
+def _stamp(data: Bytes, scratch: FloatArray) -> int:
+    stamp = _octets(data, 4, 8, scratch)
+    return int(stamp.view(np.int32)[0]) * NS_PER_S + int(stamp.view(np.uint32)[1])
+
+
+@jit
+def _after_frame(data: Bytes, pos: int, frame: ByteArray, scratch: FloatArray) -> int:
     """The position after the 4-aligned CDR string at ``pos`` if it is ``frame``, else -1."""
     pos += (-(pos - 4)) % 4
-    if pos + 4 > data.size:
+    if pos + 4 > len(data):
         return -1
-    length = _u32(data, pos)
-    if length != frame.size + 1 or pos + 4 + length > data.size:
+    length = _u32(data, pos, scratch)
+    if length != frame.size + 1 or pos + 4 + length > len(data):
         return -1
     for i in range(frame.size):
         if data[pos + 4 + i] != frame[i]:
@@ -76,66 +88,68 @@ def _within(value: float, bound: float) -> bool:
 
 
 @jit
-def read_odometry(data: ByteArray, world: ByteArray, body: ByteArray, max_position: float,
+def read_odometry(data: Bytes, world: ByteArray, body: ByteArray, max_position: float,
                   max_velocity: float, tolerance: float, slots: IntArray, x: FloatArray,
-                  v: FloatArray) -> tuple[bool, int]:
+                  v: FloatArray, scratch: FloatArray) -> tuple[bool, int]:
     """(ok, stamp [ns]) of a serialized nav_msgs/Odometry; if ok, the positions of ``slots``
     [m | rad] (yaw from the quaternion, in (-pi, pi]) are in x (D,) and the body velocities
     [m/s | rad/s] in v (D,). ok: frames ``world`` and ``body``, |position| <= max_position,
-    |velocity| <= max_velocity, a unit quaternion to ``tolerance`` (NaN passes none)."""
-    if data.size < 12:
+    |velocity| <= max_velocity, a unit quaternion to ``tolerance`` (NaN passes none).
+    ``scratch``: any float64 array of one element."""
+    if len(data) < 12:
         return False, 0
-    end = _after_frame(data, 12, world)
+    end = _after_frame(data, 12, world, scratch)
     if end < 0:
         return False, 0
-    end = _after_frame(data, end, body)
+    end = _after_frame(data, end, body, scratch)
     if end < 0:
         return False, 0
     pose = end + (-(end - 4)) % 8
     twist = pose + TWIST_AFTER_POSE
-    if twist + ODOMETRY_AFTER_TWIST > data.size:
+    if twist + ODOMETRY_AFTER_TWIST > len(data):
         return False, 0
     for i in range(3):
-        if not _within(_f64(data, pose + 8 * i), max_position):
+        if not _within(_f64(data, pose + 8 * i, scratch), max_position):
             return False, 0
     for i in range(6):
-        if not _within(_f64(data, twist + 8 * i), max_velocity):
+        if not _within(_f64(data, twist + 8 * i, scratch), max_velocity):
             return False, 0
-    qx, qy = _f64(data, pose + 24), _f64(data, pose + 32)
-    qz, qw = _f64(data, pose + 40), _f64(data, pose + 48)
+    qx, qy = _f64(data, pose + 24, scratch), _f64(data, pose + 32, scratch)
+    qz, qw = _f64(data, pose + 40, scratch), _f64(data, pose + 48, scratch)
     if not abs(math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw) - 1.0) <= tolerance:
         return False, 0
     for j in range(slots.size):
         slot = slots[j]
         if slot == YAW_SLOT:     # frames.quaternion_to_yaw_scalar
             x[j] = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-            v[j] = _f64(data, twist + 40)
+            v[j] = _f64(data, twist + 40, scratch)
         else:
-            x[j] = _f64(data, pose + 8 * slot)
-            v[j] = _f64(data, twist + 8 * slot)
-    return True, _stamp(data)
+            x[j] = _f64(data, pose + 8 * slot, scratch)
+            v[j] = _f64(data, twist + 8 * slot, scratch)
+    return True, _stamp(data, scratch)
 
 
 @jit
-def read_wrench(data: ByteArray, body: ByteArray, bounds: FloatArray, columns: IntArray,
-                tau: FloatArray) -> tuple[bool, int]:
+def read_wrench(data: Bytes, body: ByteArray, bounds: FloatArray, columns: IntArray,
+                tau: FloatArray, scratch: FloatArray) -> tuple[bool, int]:
     """(ok, stamp [ns]) of a serialized geometry_msgs/WrenchStamped; if ok, tau (D,) [N | N m]
     holds its values at ``columns`` (0..5: force x, y, z, torque x, y, z). ok: frame ``body``
-    and every value within ``bounds`` (6,) (NaN passes none)."""
-    if data.size < 12:
+    and every value within ``bounds`` (6,) (NaN passes none). ``scratch``: any float64 array of
+    one element."""
+    if len(data) < 12:
         return False, 0
-    end = _after_frame(data, 12, body)
+    end = _after_frame(data, 12, body, scratch)
     if end < 0:
         return False, 0
     start = end + (-(end - 4)) % 8
-    if start + 48 > data.size:
+    if start + 48 > len(data):
         return False, 0
     for i in range(6):
-        if not _within(_f64(data, start + 8 * i), bounds[i]):
+        if not _within(_f64(data, start + 8 * i, scratch), bounds[i]):
             return False, 0
     for j in range(columns.size):
-        tau[j] = _f64(data, start + 8 * columns[j])
-    return True, _stamp(data)
+        tau[j] = _f64(data, start + 8 * columns[j], scratch)
+    return True, _stamp(data, scratch)
 
 
 @jit

@@ -126,7 +126,7 @@ class ControlLoop:
     def warm_up(self) -> None:
         """Load the compiled kernels now, not in the first control cycle: with the array
         layouts :meth:`step` passes, since numba compiles one version per layout."""
-        zeros, flags = np.zeros(self._x.shape), np.zeros(self._x.shape, np.bool_)
+        zeros, flags = np.zeros(self._x.shape[1]), np.zeros(self._x.shape, np.bool_)
         ref = np.zeros((self._x.shape[1], 3))
         tau, dx, _, _, _, _, _ = control_step(
             self.law, zeros, zeros, ref, self.is_angle, self.axes, self.kp, self.kd, self.ki,
@@ -139,21 +139,22 @@ class ControlLoop:
         """One control sample from the measured x (D,) [m | rad], v (D,) [m/s | rad/s] and the
         reference sample ``ref`` (D, 3) [x_d, v_d, vd'] (None: hold the first pose); advances
         :attr:`psi_hat` to Ψ̂_{k+1}. The inputs are not modified."""
-        xb, vb = self._x, self._v
-        xb[0] = x
-        vb[0] = v
         options = self.options
         if options is not None:          # position-only sensing: v <- v̂ (filtered diff.)
+            xb, vb = self._x, self._v
+            xb[0] = x
+            vb[0] = v
             options.estimate_velocity(xb, vb)
+            x, v = xb[0], vb[0]
         if ref is None:
             if self.hold is None:
-                self.hold = np.zeros((xb.shape[1], 3))
-                self.hold[:, 0] = xb[0]
+                self.hold = np.zeros((len(x), 3))
+                self.hold[:, 0] = x
             ref = self.hold
         psi_hat = self.psi_hat
         over = self._over
         tau, dx, dv, psi_next, non_finite, clipped, dx_finite = control_step(
-            self.law, xb, vb, ref, self.is_angle, self.axes, self.kp, self.kd, self.ki,
+            self.law, x, v, ref, self.is_angle, self.axes, self.kp, self.kd, self.ki,
             self.integral, self.eps, self.gamma, self.model, psi_hat, self.period,
             self.max_tau, over)
         saturated = over

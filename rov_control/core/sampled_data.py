@@ -136,13 +136,16 @@ def control_step(law: IntArray, x: FloatArray, v: FloatArray, ref: FloatArray,
                  over: BoolArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
                                            bool, bool, bool]:
     """One control sample of the node in one compiled call: :func:`control_batch` for x, v
-    (1, D) and the reference sample ``ref`` (D, 3) [x_d, v_d, vd'], then
-    :func:`settle_sample`. Returns (tau, dx, dv, psi_next, non_finite, clipped, dx_finite)."""
+    (D,) and the reference sample ``ref`` (D, 3) [x_d, v_d, vd'], then :func:`settle_sample`
+    (the other arrays (1, D), Ψ (1, D, 4)). Returns (tau, dx, dv, psi_next, non_finite,
+    clipped, dx_finite), arrays (1, D) and (1, D, 4); the inputs are not modified."""
     n_d = ref.shape[0]
+    xb, vb = np.empty((1, n_d)), np.empty((1, n_d))
     x_d, v_d, vd_dot = np.empty((1, n_d)), np.empty((1, n_d)), np.empty((1, n_d))
     for j in range(n_d):
+        xb[0, j], vb[0, j] = x[j], v[j]
         x_d[0, j], v_d[0, j], vd_dot[0, j] = ref[j, 0], ref[j, 1], ref[j, 2]
-    tau, dx, dv, psi_next = control_batch(law, x, v, x_d, v_d, vd_dot, is_angle, axes, kp, kd,
+    tau, dx, dv, psi_next = control_batch(law, xb, vb, x_d, v_d, vd_dot, is_angle, axes, kp, kd,
                                           ki, integral, eps, gamma, model, psi_hat, period)
     non_finite, clipped, dx_finite = settle_sample(tau, psi_next, psi_hat, dx, max_tau, over)
     return tau, dx, dv, psi_next, non_finite, clipped, dx_finite

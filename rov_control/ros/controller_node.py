@@ -249,14 +249,14 @@ class ControllerNode(Node):
         self._odom_view = views.OdometryView(self._slots)
         self._world_bytes = compiled.frame_bytes(cfg.world_frame)
         self._body_bytes = compiled.frame_bytes(cfg.body_frame)
+        self._scratch = np.zeros(1)
         self._outputs = views.ControllerOutputs(cfg.body_frame, names, self._slots)
         # the last outputs as published (a retransmitted odometry gets the same command)
         self._cmd_bytes, self._error_bytes, self._estimates_bytes = self._outputs.encode(
             self._last_ns, self._zeros, self._zeros, self._zeros, self._loop.psi_hat[0])
         if process.stop_requested() is None:        # load the compiled reader now
-            compiled.read_odometry(np.frombuffer(b'', np.uint8), self._world_bytes,
-                                   self._body_bytes, 1.0, 1.0, 1.0, self._slots, self._x,
-                                   self._v)
+            compiled.read_odometry(b'', self._world_bytes, self._body_bytes, 1.0, 1.0, 1.0,
+                                   self._slots, self._x, self._v, self._scratch)
         outputs = loop_publisher_qos(cfg.reliability, OUTPUT_DEPTH)
         self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, outputs)
         self._error_pub = self.create_publisher(JointState, error_topic, outputs)
@@ -352,9 +352,9 @@ class ControllerNode(Node):
         else is decoded into the reused view and goes to :meth:`_on_odom`."""
         limits = self._cfg.limits
         ok, ns = compiled.read_odometry(
-            np.frombuffer(data, np.uint8), self._world_bytes, self._body_bytes,
-            limits.max_position, limits.max_velocity, limits.quaternion_tolerance, self._slots,
-            self._x, self._v)
+            data, self._world_bytes, self._body_bytes, limits.max_position,
+            limits.max_velocity, limits.quaternion_tolerance, self._slots, self._x, self._v,
+            self._scratch)
         if ok and ns != self._last_ns and (self._last_ns < 0 or ns >= self._last_ns) and (
                 not limits.max_clock_skew or abs(ns - self.get_clock().now().nanoseconds)
                 <= limits.max_clock_skew * val.NS_PER_S):

@@ -256,9 +256,10 @@ class PlantNode(Node):
         self._body_bytes = compiled.frame_bytes(cfg.body_frame)
         self._cmd_columns = np.array(self._cmd_view.columns, dtype=np.int64)
         self._cmd_tau = np.zeros(n)              # a command's thrust, before its stamp check
+        self._scratch = np.zeros(1)
         if process.stop_requested() is None:    # load the compiled reader now
-            compiled.read_wrench(np.frombuffer(b'', np.uint8), self._body_bytes,
-                                 self._thrust_bounds, self._cmd_columns, self._cmd_tau)
+            compiled.read_wrench(b'', self._body_bytes, self._thrust_bounds, self._cmd_columns,
+                                 self._cmd_tau, self._scratch)
         self._now_ns = self.get_clock().handle.get_now    # .nanoseconds: Clock.now() costs 4 us
         self._odom_cdr = views.OdometryCdr(cfg.world_frame, cfg.body_frame)
         self._clock_cdr = views.ClockCdr()
@@ -416,8 +417,8 @@ class PlantNode(Node):
         max_thrust) is decoded and checked in one compiled call; anything else is decoded into
         the reused view, and checked, by :meth:`_on_cmd`."""
         now = time.monotonic_ns()
-        ok, ns = compiled.read_wrench(np.frombuffer(data, np.uint8), self._body_bytes,
-                                      self._thrust_bounds, self._cmd_columns, self._cmd_tau)
+        ok, ns = compiled.read_wrench(data, self._body_bytes, self._thrust_bounds,
+                                      self._cmd_columns, self._cmd_tau, self._scratch)
         if ok:
             self._arrived(now)
             self._command(ns, now, None)

@@ -84,8 +84,8 @@ def test_odometry_fast_checks_decide_as_check_odometry(name: str, change: Callab
     d = len(SLOTS[slots])
     x, v = np.full(d, 99.0), np.full(d, 99.0)
     ok, ns = compiled.read_odometry(
-        np.frombuffer(data, np.uint8), compiled.frame_bytes(W), compiled.frame_bytes(B),
-        LIMITS.max_position, LIMITS.max_velocity, LIMITS.quaternion_tolerance, SLOTS[slots], x, v)
+        data, compiled.frame_bytes(W), compiled.frame_bytes(B), LIMITS.max_position,
+        LIMITS.max_velocity, LIMITS.quaternion_tolerance, SLOTS[slots], x, v, np.zeros(1))
     accepted = val.check_odometry(msg, world_frame=W, body_frame=B, limits=LIMITS) is None
     assert ok == accepted
     assert accepted == (name in ('good', 'x at the bound', 'surge at the bound'))
@@ -137,8 +137,8 @@ def test_wrench_fast_checks_decide_as_check_wrench(name: str, change: Callable[[
         assert check(view, last_ns, now_ns) == reference
     d = len(SLOTS[slots])
     tau = np.full(d, 99.0)
-    ok, ns = compiled.read_wrench(np.frombuffer(data, np.uint8), compiled.frame_bytes(B),
-                                  np.array(check.bounds), np.array(view.columns), tau)
+    ok, ns = compiled.read_wrench(data, compiled.frame_bytes(B), np.array(check.bounds),
+                                  np.array(view.columns), tau, np.zeros(1))
     assert ok == (val.check_wrench(msg, **args) is None)
     if ok:
         assert ns == -3_000_000_001
@@ -154,14 +154,13 @@ def test_the_compiled_readers_refuse_every_truncation_without_raising() -> None:
     odom, wrench = serialize_message(_odom()), serialize_message(_wrench())
     x = v = tau = np.zeros(4)
     for n in range(len(odom)):
-        ok, _ = compiled.read_odometry(np.frombuffer(odom[:n], np.uint8),
-                                       compiled.frame_bytes(W), compiled.frame_bytes(B), 1e4,
-                                       50.0, 1e-3, SLOTS['all'], x, v)
+        ok, _ = compiled.read_odometry(odom[:n], compiled.frame_bytes(W),
+                                       compiled.frame_bytes(B), 1e4, 50.0, 1e-3, SLOTS['all'],
+                                       x, v, np.zeros(1))
         assert not ok, n
     for n in range(len(wrench)):
-        ok, _ = compiled.read_wrench(np.frombuffer(wrench[:n], np.uint8),
-                                     compiled.frame_bytes(B), np.full(6, 1e5),
-                                     np.array([0, 1, 2, 5]), tau)
+        ok, _ = compiled.read_wrench(wrench[:n], compiled.frame_bytes(B), np.full(6, 1e5),
+                                     np.array([0, 1, 2, 5]), tau, np.zeros(1))
         assert not ok, n
 
 
