@@ -33,6 +33,7 @@ import sys
 import tempfile
 from typing import Any, Sequence
 
+from bench.machine import cpu_times, steal_pct
 from rov_control.ros import bringup
 
 DONE = re.compile(r'\[(\d+\.\d+)\] \[(\w+)\.plant\]: plant: done at t = [0-9.]+ s; (.*)$',
@@ -66,11 +67,13 @@ def fleet_run(n: int, mode: str, duration: float, domain: int, tmp: Path, *,
     argv += ['--processes', str(processes)] if processes else []
     argv += ['--record', str(bag)] if mode == 'lockstep' else []
     env = bringup.ros_environment(domain_id=domain, log_dir=tmp / 'ros')
+    before = cpu_times()
     done = subprocess.run(argv, env=env, cwd=tmp, capture_output=True, text=True,
                           timeout=600 + 4 * duration)
     plants = plant_results(done.stderr)
-    report: dict[str, Any] = {'vehicles': n, 'mode': mode, 'layout': layout or 'fleet',
-                              'processes': processes, 'duration_s': duration}
+    report: dict[str, Any] = {'vehicles': n, 'mode': mode, 'layout': layout,
+                              'processes': processes, 'duration_s': duration,
+                              'steal_pct': steal_pct(before, cpu_times())}
     if done.returncode != 0 or len(plants) != n:
         # reported in the table, and the other runs go on
         lines = [line for line in done.stderr.splitlines() if line.startswith('rov run: ')]
@@ -100,21 +103,21 @@ def fleet_run(n: int, mode: str, duration: float, domain: int, tmp: Path, *,
 
 def print_realtime(rows: Sequence[dict[str, Any]]) -> None:
     print(f'\nrealtime at 100 Hz: {"N":>3} {"layout":>9} {"dropped":>8} {"max/veh":>8} '
-          f'{"overruns":>9} {"p50 [us]":>9} {"p99 [us]":>9}')
+          f'{"overruns":>9} {"p50 [us]":>9} {"p99 [us]":>9} {"steal%":>7}')
     for r in rows:
         if 'failed' in r:
             print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} failed: {r["failed"]}')
             continue
         print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} {r["dropped"]:>8} '
               f'{r["dropped_max"]:>8} {r["overruns"]:>9} {r["latency_p50_us"]:>9.0f} '
-              f'{r["latency_p99_us"]:>9.0f}')
+              f'{r["latency_p99_us"]:>9.0f} {r["steal_pct"]:>7.1f}')
     clean = [r['vehicles'] for r in rows if r.get('dropped') == 0]
     print(f'largest N with 0 dropped cycles: {max(clean) if clean else "none"}')
 
 
 def print_lockstep(rows: Sequence[dict[str, Any]]) -> None:
     print(f'\nlockstep, recorded: {"N":>3} {"layout":>9} {"aggregate":>10} {"per vehicle":>12} '
-          f'{"min/veh":>8} {"all steps":>10}')
+          f'{"min/veh":>8} {"all steps":>10} {"steal%":>7}')
     for r in rows:
         if 'failed' in r:
             print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} failed: {r["failed"]}')
@@ -122,12 +125,14 @@ def print_lockstep(rows: Sequence[dict[str, Any]]) -> None:
         per = r['vehicle_steps_per_s']
         print(f'{"":19} {r["vehicles"]:>3} {_layout(r):>9} {r["aggregate_steps_per_s"]:>10.0f} '
               f'{sum(per) / len(per):>12.0f} {min(per):>8.0f} '
-              f'{"yes" if r["recorded_every_step"] else "NO":>10}')
+              f'{"yes" if r["recorded_every_step"] else "NO":>10} {r["steal_pct"]:>7.1f}')
     print('(steps/s: simulated steps per wall-clock second; aggregate over the fleet)')
 
 
 def _layout(row: dict[str, Any]) -> str:
-    """``node``, ``vehicle`` or ``fleet/K`` (K processes)."""
+    """``node``, ``vehicle``, ``fleet/K`` (K processes), or ``default`` (rov run's)."""
+    if row['layout'] is None:
+        return 'default'
     if row['layout'] == 'fleet':
         return f'fleet/{row["processes"] or 1}'
     return str(row['layout'])

@@ -45,6 +45,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 import harness  # noqa: E402
 from rov_control.cli.run_support import controller_parameters, plant_parameters  # noqa: E402
 from rov_control.ros import bringup  # noqa: E402
+from bench.machine import cpu_times, steal_pct  # noqa: E402
 
 CONFIG = REPO / 'config'
 BARE = [sys.executable, str(REPO / 'bench' / 'bare_nodes.py')]
@@ -434,20 +435,6 @@ REALTIME_ROWS = (('realtime_controller', 'plant+controller'),
                  ('realtime_plant_bare', 'plant+bare responder'),
                  ('realtime_bare', 'bare plant+bare resp.'),
                  ('realtime_baseline', 'baseline plant+ctrl'))
-
-
-def cpu_times() -> list[int]:
-    """The machine's CPU times (/proc/stat, jiffies): user nice system idle iowait irq softirq
-    steal ..."""
-    with open('/proc/stat') as f:
-        return [int(x) for x in f.readline().split()[1:]]
-
-
-def steal_pct(before: list[int], after: list[int]) -> float:
-    """The share of the machine's CPU time the hypervisor gave to others [%]: a vCPU that was
-    runnable but not run. Every late cycle of a VM whose host is busy shows here."""
-    delta = [b - a for a, b in zip(before, after)]
-    return 100.0 * delta[7] / max(sum(delta[:8]), 1)
 
 
 def realtime_rounds(session: harness.Session, probe: harness.Probe, seconds: float,

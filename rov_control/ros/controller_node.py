@@ -31,7 +31,9 @@ message stamps only, never from the wall clock, so a lockstep run is determinist
   out-of-order stamp (or one farther than ``max_clock_skew`` from the node clock, if set), or a
   reference without points, with non-increasing times or wrong array lengths, is rejected: a
   throttled warning, a counter per reason on ``/diagnostics``, and the state (Psi^, reference,
-  held pose) stays as it was; a rejected odometry is answered with zero wrench.
+  held pose) stays as it was; a rejected odometry is answered with zero wrench. (A good
+  message is read and checked by one compiled call, :mod:`rov_control.codec.compiled`; any
+  other goes through these checks, which name the reason.)
 - tau is clipped to +-``max_thrust`` per DOF (counted), so no out-of-limit command leaves.
 - QoS: the outputs are reliable, or best effort keep-last 1 with ``reliability: best_effort``
   (``rov run --mode realtime``); ``odom`` is taken best effort, which matches either kind of

@@ -36,7 +36,9 @@ The state advances with tau held, ``substeps`` RK4 per period.
   ``max_thrust`` per DOF, a frame other than the body frame, an out-of-order stamp or (realtime)
   one farther than ``max_clock_skew`` from the node clock: rejected with a throttled warning and
   a counter; the last good command stays (lockstep: the step advances with it). Whatever
-  happens, the integrator only ever sees a finite tau within +-``max_thrust``.
+  happens, the integrator only ever sees a finite tau within +-``max_thrust`` (lowering it
+  clips the held tau). A good command is read and checked by one compiled call
+  (:mod:`rov_control.codec.compiled`); any other goes through the checks that name the reason.
 - ``/diagnostics``: status (command timeout, misses), rates, rejections per reason (1 Hz).
 - Beyond the paper, off by default (:mod:`rov_sim.plant_options`): thrusters (``thrust_*``),
   noisy and delayed odometry (``position_noise``, ``velocity_noise``, ``noise_seed``,
