@@ -19,20 +19,12 @@ from rclpy.serialization import serialize_message
 from rov_control.codec import compiled, views
 from rov_control.ros import conversions as conv
 from rov_control.ros import validation as val
+from test_message_validation import _set
 
 W, B = 'odom_ned', 'base_link_fsd'
 SLOTS = {'all': conv.dof_slots(['surge', 'sway', 'heave', 'yaw']),
          'surge': conv.dof_slots(['surge']), 'yaw_heave': conv.dof_slots(['yaw', 'heave'])}
 LIMITS = val.Limits(max_position=100.0, max_velocity=5.0, max_clock_skew=1.0)
-
-
-def _set(path: str, value: Any) -> Callable[[Any], None]:
-    def apply(msg: Any) -> None:
-        *parents, leaf = path.split('.')
-        for part in parents:
-            msg = getattr(msg, part)
-        setattr(msg, leaf, value)
-    return apply
 
 
 def _odom() -> Any:
