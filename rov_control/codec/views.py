@@ -251,7 +251,8 @@ class OdometryView:
             raise struct.error(f'{len(data)} bytes: too short for an Odometry')
         pose = self.pose.pose
         p, q = pose.position, pose.orientation
-        values = _POSE.unpack_from(data, pos) + _VEC6.unpack_from(data, pos + 344)
+        values = (_POSE.unpack_from(data, pos)
+                  + _VEC6.unpack_from(data, pos + compiled.TWIST_AFTER_POSE))
         p.x, p.y, p.z, q.x, q.y, q.z, q.w = values[:7]
         twist = self.twist.twist
         lin, ang = twist.linear, twist.angular
