@@ -357,9 +357,10 @@ class ControllerNode(Node):
             data, self._world_bytes, self._body_bytes, limits.max_position,
             limits.max_velocity, limits.quaternion_tolerance, self._slots, self._x, self._v,
             self._scratch)
-        if ok and ns != self._last_ns and (self._last_ns < 0 or ns >= self._last_ns) and (
-                not limits.max_clock_skew or abs(ns - self.get_clock().now().nanoseconds)
-                <= limits.max_clock_skew * val.NS_PER_S):
+        if ok and ns != self._last_ns and val.check_stamp(
+                ns, last_ns=self._last_ns, max_skew=limits.max_clock_skew,
+                now_ns=self.get_clock().now().nanoseconds if limits.max_clock_skew else None
+        ) is None:
             self._control(ns)
             return
         try:
