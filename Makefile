@@ -7,6 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 STUDY ?= study
+DEMO_ARGS ?=
 
 .PHONY: all venv demo test bench lint colcon clean
 
@@ -22,7 +23,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/rov study --out $(STUDY) --overwrite
+	$(BIN)/rov study --out $(STUDY) --overwrite $(DEMO_ARGS)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider --reruns 1 -rR test

@@ -241,7 +241,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             if recorder is not None:     # the recorder listens before any vehicle starts
                 watch.wait_for({}, {t: 1 for t in early}, args.discovery_timeout,
-                               alive=lambda: single.alive(graph))
+                               alive=lambda: single.alive(graph),
+                               busy=bringup.CpuWatch(graph.running))
             for k, group in enumerate(groups(names, layout, args.processes)):
                 spec = host_spec(group, files, controller, per_vehicle, recorded,
                                  args.discovery_timeout)
@@ -318,7 +319,8 @@ def _start_node_layout(graph: bringup.NodeGraph, watch: Any, names: Sequence[str
             pubs[f'{ns}/{topic}'] = 1
         for topic in ('odom', 'reference'):
             subs[f'{ns}/{topic}'] = subs.get(f'{ns}/{topic}', 0) + 1
-    watch.wait_for(pubs, subs, timeout, alive=lambda: single.alive(graph))
+    watch.wait_for(pubs, subs, timeout, alive=lambda: single.alive(graph),
+                   busy=bringup.CpuWatch(graph.running))
     return [_start(graph, f'{ns.strip("/")}/plant',
                    _node_argv('plant', ns, files['plant'], per_vehicle[ns])) for ns in names]
 

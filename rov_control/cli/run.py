@@ -71,13 +71,14 @@ def register(subparsers: Any) -> None:
                         help='also serve the graph live to Foxglove (the view node, rov view)')
     view.add_arguments(parser, prefix='view-')
     parser.add_argument('--discovery-timeout', type=float, default=DISCOVERY_TIMEOUT,
-                        metavar='S', help='longest wait for the nodes to discover each other '
-                        f'before the plant starts [s] (default {DISCOVERY_TIMEOUT:g})')
+                        metavar='S', help='how long the nodes may go without discovering each '
+                        'other while none of them is busy (importing or compiling) before the '
+                        f'plant starts [s] (default {DISCOVERY_TIMEOUT:g})')
     fleet.add_arguments(parser)
     parser.set_defaults(func=run)
 
 
-DISCOVERY_TIMEOUT = 60.0   # [s] wall: a cold numba cache on a loaded machine takes ~30 s
+DISCOVERY_TIMEOUT = 60.0   # [s] wall with no node busy (a cold numba compile keeps one busy)
 
 
 def _recorder_topics(path: Path, namespace: str) -> tuple[list[str], set[str]]:
@@ -182,7 +183,8 @@ def run(args: argparse.Namespace) -> int:
         if 'view' in modules and mode == 'lockstep':
             for topic in view.LOCKSTEP_SUBSCRIBE:
                 subs[topic] = subs.get(topic, 0) + 1
-        watch.wait_for(pubs, subs, args.discovery_timeout, alive=lambda: _alive(graph))
+        watch.wait_for(pubs, subs, args.discovery_timeout, alive=lambda: _alive(graph),
+                       busy=bringup.CpuWatch(graph.running))
         _start(graph, 'plant', modules['plant'], ns, files['plant'], overrides['plant'])
         plant = next(c for c in graph.children if c.name == 'plant')
         ended = graph.wait_any(None)

@@ -20,7 +20,7 @@ import signal
 import subprocess
 import sys
 import time
-from typing import IO, Iterable, Mapping, Sequence
+from typing import IO, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -186,6 +186,55 @@ class Child:
         if self.log_path is None or not self.log_path.exists():
             return ''
         return self.log_path.read_text(errors='replace')
+
+
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """CPU time [s] (user + system, every thread) process ``pid`` has used; None if gone."""
+    try:
+        with open(f'/proc/{pid}/stat', 'rb') as stat:
+            fields = stat.read().rsplit(b')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS     # utime, stime
+
+
+class CpuWatch:
+    """Which of some child processes are working: each used at least ``share`` of a CPU over
+    the last ``window`` s (a node importing or compiling uses all of one; a node that waits,
+    for discovery or on a lock, a fraction of a percent for its DDS threads).
+
+    A start-up wait that follows this instead of a fixed clock outlasts any cold numba
+    compile, and still ends soon after every process stopped working.
+    """
+
+    def __init__(self, children: Callable[[], Sequence[Child]], *, share: float = 0.05,
+                 window: float = 2.0) -> None:
+        self.children = children
+        self.share = share
+        self.window = window
+        self._samples: dict[int, list[tuple[float, float]]] = {}
+
+    def __call__(self) -> str:
+        """The names of the busy children, comma-separated ('' if none)."""
+        now = time.monotonic()
+        busy = []
+        for child in self.children():
+            if child.process is None or child.returncode() is not None:
+                continue
+            cpu = cpu_seconds(child.pid)
+            if cpu is None:
+                continue
+            samples = self._samples.setdefault(child.pid, [(now, cpu)])
+            samples.append((now, cpu))
+            while len(samples) > 2 and samples[1][0] <= now - self.window:
+                samples.pop(0)
+            t0, cpu0 = samples[0]
+            if now - t0 < self.window or cpu - cpu0 >= self.share * (now - t0):
+                busy.append(child.name)     # just started (importing), or working
+        return ', '.join(busy)
 
 
 @dataclass

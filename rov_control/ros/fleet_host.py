@@ -1,4 +1,5 @@
-"""``fleet_host``: several plant, controller and reference nodes in one process, one executor.
+"""``fleet_host``: several plant, controller, reference and recorder nodes in one process, one
+executor.
 
 ``rov run --vehicles N`` starts a fleet of N vehicles. As one process per node that is 3 N
 Python interpreters, each importing numpy, numba and rclpy and loading the compiled kernels;
@@ -11,7 +12,8 @@ intra-process), so the nodes behave exactly as they do in processes of their own
 
     python -m rov_control.ros.fleet_host --spec JSON [--ros-args ...]
 
-``JSON``: ``{"nodes": [{"kind": "plant" | "controller" | "reference", "name": ..., "namespace":
+``JSON``: ``{"nodes": [{"kind": "plant" | "controller" | "reference" | "recorder", "name": ...,
+"namespace":
 ..., "args": [ROS arguments of this node only: --params-file, -p, -r]}], "wait_matched": {TOPIC:
 COUNT}, "wait_timeout": S}``. The plants are built last, and only once every publisher of the
 other nodes on a ``wait_matched`` topic has COUNT matched subscriptions (a recorder's) and every
@@ -21,10 +23,18 @@ first), and a realtime plant's first tick starts its clock, so no other vehicle'
 (building a node, decoding a long reference) may hold up the executor after it. A wait longer
 than ``wait_timeout`` names what is missing and exits 1.
 
-The process ends, exit 0, once every plant is ``done`` (``duration``), after every publisher's
-messages have been acknowledged by their reliable readers (so a recorder has every message of
-the last step although the publishers are gone), or on SIGINT/SIGTERM (exit 0,
-:mod:`rov_control.ros.process`). A bad parameter of any node is one line naming it and exit 2.
+A recorder hosted here (``rov study``: one per vehicle, beside its nodes) takes the vehicle's
+messages intra-process: Fast DDS hands them over without the shared-memory transport, which
+costs the loop less than a recorder in a process of its own (a writer wakes another process
+for every message). Hosted recorders are built first, so that they listen before anything is
+published.
+
+The process ends once every plant is ``done`` (``duration``) and every hosted recorder that
+counts its messages (``stop_after``) has closed its bag, after every publisher's messages have
+been acknowledged by their reliable readers (so a recorder elsewhere has every message of the
+last step although the publishers are gone), or on SIGINT/SIGTERM (exit 0,
+:mod:`rov_control.ros.process`); the exit status is the largest of its plants' and recorders'.
+A bad parameter of any node is one line naming it and exit 2.
 The single-node executables (``ros2 run rov_control plant`` ...) are unchanged.
 """
 
@@ -44,12 +54,14 @@ from rov_control.ros import process
 
 EXIT_CONFIG = 2
 EXIT_FAILED = 1
-KINDS = ('plant', 'controller', 'reference')
+KINDS = ('recorder', 'reference', 'controller', 'plant')   # the order they are built in
 # [s] at most, at the end, for the readers (a recorder) to acknowledge every message: a
 # publisher destroyed before that loses what a lagging reader has not taken yet (5 s lost
 # thousands of steps of 8 vehicles' loops to a recorder starved of CPU). A reader that goes
 # away counts as done, and without reliable readers there is nothing to wait for.
 ACK_TIMEOUT = 120.0
+SPIN_BATCH = 64         # callbacks between the checks of the main loop
+SPIN_IDLE = 0.01        # [s] the longest one spin_once waits for work (so a batch ends soon)
 
 
 class SpecError(ValueError):
@@ -89,6 +101,9 @@ def _builder(kind: str) -> Callable[..., Any]:
     if kind == 'controller':
         from rov_control.ros.controller_node import ControllerNode
         return ControllerNode
+    if kind == 'recorder':
+        from rov_control.ros.recorder_node import RecorderNode
+        return RecorderNode
     from rov_control.ros.reference_node import ReferenceNode
     return ReferenceNode
 
@@ -147,12 +162,13 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
     forget = process.on_stop(stop)
     built: list[Any] = []
     plants: list[Any] = []
+    counting: list[Any] = []         # hosted recorders that close their bag by themselves
     status = 0
     try:
-        # the plants last, added to the executor together once all are built: a plant's first
-        # step or tick starts its vehicle's run, and nothing else may then hold up the executor
-        others = [e for e in nodes if e['kind'] != 'plant']
-        for entry in others + [e for e in nodes if e['kind'] == 'plant']:
+        # the recorders first, the plants last, added to the executor together once all are
+        # built: a plant's first step or tick starts its vehicle's run, and nothing else may
+        # then hold up the executor
+        for entry in sorted(nodes, key=lambda e: KINDS.index(e['kind'])):
             if entry['kind'] == 'plant' and not plants:
                 missing = _wait_ready(built, wait, timeout, executor, stopped)
                 if missing:
@@ -169,19 +185,25 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
                 print(f'{_label(entry)}: invalid parameter {" ".join(str(error).split())}',
                       file=sys.stderr)
                 return EXIT_CONFIG
+            except OSError as error:        # a recorder that cannot create its bag
+                print(f'{_label(entry)}: {error}', file=sys.stderr)
+                return EXIT_CONFIG
             built.append(node)
             if entry['kind'] == 'plant':
                 plants.append(node)
             else:
                 executor.add_node(node)
+            if entry['kind'] == 'recorder' and node.cfg.stop_after:
+                counting.append(node)
         freeze_startup_objects()
         _start_plants(plants, executor, stopped)
+        ending = plants + counting
         while rclpy.ok(context=context) and not stopped[0]:
-            if plants and all(p.done for p in plants):
+            if plants and all(n.done for n in ending):
                 _wait_acked(built, stopped)
                 break
-            executor.spin_once(timeout_sec=0.1)
-        status = max([int(p.exit_status) for p in plants] or [0])
+            _spin_some(executor, stopped)
+        status = max([int(n.exit_status) for n in ending] or [0])
     except KeyboardInterrupt:
         pass
     finally:
@@ -191,6 +213,16 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
         executor.shutdown(timeout_sec=1.0)
         rclpy.try_shutdown(context=context)
     return status
+
+
+def _spin_some(executor: Any, stopped: list[bool]) -> None:
+    """SPIN_BATCH callbacks, or fewer once a stop is requested (an idle batch lasts SPIN_BATCH
+    x SPIN_IDLE s at most): the main loop's checks cost about as much as a callback, so they
+    run once per batch instead of once per callback."""
+    for _ in range(SPIN_BATCH):
+        executor.spin_once(timeout_sec=SPIN_IDLE)
+        if stopped[0]:
+            return
 
 
 def _wait_ready(built: Sequence[Any], wait: Mapping[str, int], timeout: float,

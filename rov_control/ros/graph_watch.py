@@ -4,13 +4,21 @@ Used by ``rov run`` and ``rov study`` to start the plant (which drives a lockste
 the controller and the recorder are listening, with a bounded wait whose error names what did
 not appear. It runs on a private ``rclpy.context.Context`` on the graph's domain and imports
 rclpy only when it is created.
+
+The wait follows progress instead of a fixed clock: a node that is still importing or
+compiling its numba kernels (a cold cache takes a minute or more on a small machine) is busy,
+and the wait goes on while it is (``busy``, e.g. :class:`rov_control.ros.bringup.CpuWatch`);
+it ends with the names of what is missing once nothing has been busy for ``timeout`` s, or at
+``limit`` s in all.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, Sequence
+
+WAIT_LIMIT = 900.0      # [s] the longest any start-up wait lasts, busy or not
 
 
 class DiscoveryTimeout(RuntimeError):
@@ -21,8 +29,9 @@ class GraphWatch:
     """A node in this process on the graph's domain: graph queries and the status topics.
 
     ``plant``: the latest ``<ns>/plant/status`` key/values; ``recorded``: the latest per-topic
-    counts of ``<ns>/recorder`` on ``/diagnostics``. Both are for progress display only:
-    nothing that decides a run's outcome waits on them.
+    counts of ``<ns>/recorder`` on ``/diagnostics``; ``plants``: the status of the plants of the
+    namespaces passed to :meth:`watch_plants`. All are for progress display only: nothing that
+    decides a run's outcome waits on them.
     """
 
     def __init__(self, namespace: str, domain_id: int | None = None) -> None:
@@ -42,6 +51,7 @@ class GraphWatch:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.plant: dict[str, str] = {}
+        self.plants: dict[str, dict[str, str]] = {}
         self.recorded: dict[str, int] = {}
         self.reports = 0                 # recorder status messages received
         self.node.create_subscription(DiagnosticArray, f'{self.ns}/plant/status',
@@ -55,6 +65,18 @@ class GraphWatch:
     def _on_plant(self, msg: Any) -> None:
         if msg.status:
             self.plant = {kv.key: kv.value for kv in msg.status[0].values}
+
+    def watch_plants(self, namespaces: Sequence[str]) -> None:
+        """Also keep the latest ``<ns>/plant/status`` of each of ``namespaces`` in
+        ``plants[ns]`` (a fleet on one domain)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        for ns in namespaces:
+            def store(msg: Any, ns: str = ns) -> None:
+                if msg.status:
+                    self.plants[ns] = {kv.key: kv.value for kv in msg.status[0].values}
+            self.node.create_subscription(DiagnosticArray, f'/{ns.strip("/")}/plant/status',
+                                          store, 10)
 
     def _on_diagnostics(self, msg: Any) -> None:
         for status in msg.status:
@@ -84,17 +106,25 @@ class GraphWatch:
         return out
 
     def wait_for(self, publishers: Mapping[str, int], subscribers: Mapping[str, int],
-                 timeout: float, alive: Any = None) -> None:
-        """Spin until :meth:`missing` is empty; DiscoveryTimeout naming it after ``timeout``
-        [s]. ``alive()`` (optional) is called meanwhile and may raise to abort the wait."""
-        deadline = time.monotonic() + timeout
+                 timeout: float, alive: Any = None, busy: Callable[[], str] | None = None,
+                 limit: float = WAIT_LIMIT) -> None:
+        """Spin until :meth:`missing` is empty; DiscoveryTimeout naming it once ``timeout`` [s]
+        have passed since ``busy()`` last named a process that works (its name, '' for none),
+        or after ``limit`` [s] in all. ``alive()`` (optional) is called meanwhile and may
+        raise to abort the wait."""
+        start = last = time.monotonic()
         while True:
             lacking = self.missing(publishers, subscribers)
             if not lacking:
                 return
-            if time.monotonic() > deadline:
-                raise DiscoveryTimeout(f'not discovered within {timeout:g} s: '
-                                       + '; '.join(lacking))
+            now = time.monotonic()
+            working = busy() if busy is not None else ''
+            if working:
+                last = now
+            if now - last > timeout or now - start > limit:
+                why = (f'not discovered within {now - start:.0f} s' if now - start > limit
+                       else f'not discovered, and no process busy for {timeout:g} s')
+                raise DiscoveryTimeout(f'{why}: ' + '; '.join(lacking))
             if alive is not None:
                 alive()
             self.spin(0.05)
