@@ -4,7 +4,9 @@ Two levels, the second built on the first:
 
 - points: :func:`encode_multidof_trajectory` / :func:`decode_multidof_trajectory` convert one
   message to and from its columns (:class:`TrajectoryPoints`), with a sequential, bounds
-  checked CDR writer and reader (the layout varies with the number of points);
+  checked CDR writer and reader for the header (the layout varies with its strings) and, for
+  the points, one numpy record array of :data:`ALIGNED_POINT` (a point with other counts than
+  one transform, velocity and acceleration is read point by point);
 - knots: :func:`trajectory_cdr` / :func:`knots_from_trajectory_cdr` convert the controller's
   :class:`~rov_control.core.reference.Knots` of a DOF subset (``slots``, indices into
   DOF_NAMES) to and from those bytes: per point ``transforms[0]`` (translation, yaw
@@ -50,6 +52,17 @@ class TrajectoryPoints(NamedTuple):
     angular_acceleration: NDArray[np.float64]
     time_from_start_ns: NDArray[np.int64]
     counts: NDArray[np.int64] | None = None  # (P, 3) transforms, velocities, accelerations
+
+
+# One point (one transform, velocity and acceleration) that starts on the CDR 8-byte grid: a
+# count, then its 7 or 6 doubles after 4 bytes of padding, three times, then builtin Time. It
+# ends on the grid too, so a trajectory's points after the first all have this layout.
+ALIGNED_POINT = np.dtype({
+    'names': ['transforms', 'transform', 'velocities', 'velocity', 'accelerations',
+              'acceleration', 'sec', 'nanosec'],
+    'formats': ['<u4', ('<f8', (7,)), '<u4', ('<f8', (6,)), '<u4', ('<f8', (6,)), '<i4', '<u4'],
+    'offsets': [0, 8, 64, 72, 120, 128, 176, 180],
+    'itemsize': 184})
 
 
 class _Writer:
@@ -162,15 +175,29 @@ def encode_multidof_trajectory(
         out.string(name, 'joint name')
     out.pack('I', p)
     trans, rot, lin_v, ang_v, lin_a, ang_a = columns
-    for i in range(p):
+    first = 0
+    if p and (len(out.buf) - HEADER) % 8:       # the first point starts off the 8-byte grid
         out.pack('I', 1)
-        out.pack('7d', *trans[i], *rot[i])
+        out.pack('7d', *trans[0], *rot[0])
         out.pack('I', 1)
-        out.pack('6d', *lin_v[i], *ang_v[i])
+        out.pack('6d', *lin_v[0], *ang_v[0])
         out.pack('I', 1)
-        out.pack('6d', *lin_a[i], *ang_a[i])
-        out.time(int(tfs[i]))
-    return bytes(out.buf)
+        out.pack('6d', *lin_a[0], *ang_a[0])
+        out.time(int(tfs[0]))
+        first = 1
+    sec, nanosec = np.divmod(tfs[first:], NS_PER_S)
+    if sec.size and not (INT32_MIN <= sec.min() and sec.max() <= INT32_MAX):
+        raise ValueError('time outside the int32 seconds range of builtin Time')
+    points = np.zeros(p - first, dtype=ALIGNED_POINT)    # every later point starts on it
+    points['transforms'] = 1
+    points['velocities'] = 1
+    points['accelerations'] = 1
+    points['transform'] = np.hstack([trans[first:], rot[first:]])
+    points['velocity'] = np.hstack([lin_v[first:], ang_v[first:]])
+    points['acceleration'] = np.hstack([lin_a[first:], ang_a[first:]])
+    points['sec'] = sec
+    points['nanosec'] = nanosec
+    return bytes(out.buf) + points.tobytes()
 
 
 def decode_multidof_trajectory(cdr: bytes) -> TrajectoryPoints:
@@ -190,18 +217,55 @@ def decode_multidof_trajectory(cdr: bytes) -> TrajectoryPoints:
     table = np.full((p, 19), np.nan)
     tfs = np.zeros(p, dtype=np.int64)
     counts = np.zeros((p, 3), dtype=np.int64)
+    start = inp.pos
+    if p and (inp.pos - HEADER) % 8:
+        _read_point(inp, table, tfs, counts, 0)
+    if _read_aligned_points(inp, table, tfs, counts, 1 if inp.pos != start else 0):
+        return TrajectoryPoints(
+            stamp, frame_id, names, table[:, 0:3], table[:, 3:7], table[:, 7:10],
+            table[:, 10:13], table[:, 13:16], table[:, 16:19], tfs, counts,
+        )
+    inp.pos = start
     for i in range(p):
-        for c, (first, fmt) in enumerate(((0, '7d'), (7, '6d'), (13, '6d'))):
-            counts[i, c] = n = inp.count()
-            for j in range(n):
-                values = inp.unpack(fmt)
-                if j == 0:
-                    table[i, first:first + len(values)] = values
-        tfs[i] = inp.time()
+        _read_point(inp, table, tfs, counts, i)
     return TrajectoryPoints(
         stamp, frame_id, names, table[:, 0:3], table[:, 3:7], table[:, 7:10],
         table[:, 10:13], table[:, 13:16], table[:, 16:19], tfs, counts,
     )
+
+
+def _read_point(inp: _Reader, table: np.ndarray, tfs: np.ndarray, counts: np.ndarray,
+                i: int) -> None:
+    """Point ``i``, whatever its counts (the first of each list read; the others skipped)."""
+    for c, (first, fmt) in enumerate(((0, '7d'), (7, '6d'), (13, '6d'))):
+        counts[i, c] = n = inp.count()
+        for j in range(n):
+            values = inp.unpack(fmt)
+            if j == 0:
+                table[i, first:first + len(values)] = values
+    tfs[i] = inp.time()
+
+
+def _read_aligned_points(inp: _Reader, table: np.ndarray, tfs: np.ndarray,
+                         counts: np.ndarray, first: int) -> bool:
+    """Points ``first``.. at once, when each has one transform, velocity and acceleration
+    (as every encoder here writes them): they then lie on the 8-byte grid, ALIGNED_POINT
+    apart. False (nothing consumed) when the bytes are not that."""
+    n = table.shape[0] - first
+    size = n * ALIGNED_POINT.itemsize
+    if (inp.pos - HEADER) % 8 or inp.pos + size > len(inp.data):
+        return False
+    points = np.frombuffer(inp.data, dtype=ALIGNED_POINT, count=n, offset=inp.pos)
+    if not (np.all(points['transforms'] == 1) and np.all(points['velocities'] == 1)
+            and np.all(points['accelerations'] == 1)):
+        return False
+    table[first:, 0:7] = points['transform']
+    table[first:, 7:13] = points['velocity']
+    table[first:, 13:19] = points['acceleration']
+    tfs[first:] = points['sec'].astype(np.int64) * NS_PER_S + points['nanosec']
+    counts[first:] = 1
+    inp.pos += size
+    return True
 
 
 def trajectory_cdr(knots: Knots, slots: np.ndarray, *, start_ns: int = 0, frame_id: str = '',

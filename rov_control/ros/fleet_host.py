@@ -60,8 +60,7 @@ KINDS = ('recorder', 'reference', 'controller', 'plant')   # the order they are 
 # thousands of steps of 8 vehicles' loops to a recorder starved of CPU). A reader that goes
 # away counts as done, and without reliable readers there is nothing to wait for.
 ACK_TIMEOUT = 120.0
-SPIN_BATCH = 64         # callbacks between the checks of the main loop
-SPIN_IDLE = 0.01        # [s] the longest one spin_once waits for work (so a batch ends soon)
+SPIN_SLICE = 0.1        # [s] of callbacks between the checks of the main loop
 
 
 class SpecError(ValueError):
@@ -142,6 +141,7 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
     from rclpy.exceptions import ParameterException
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
+    from rclpy.task import Future
     from rov_control.ros.params import freeze_startup_objects
     from rov_sim.validation import ConfigError
 
@@ -198,11 +198,12 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
         freeze_startup_objects()
         _start_plants(plants, executor, stopped)
         ending = plants + counting
+        never = Future()
         while rclpy.ok(context=context) and not stopped[0]:
             if plants and all(n.done for n in ending):
                 _wait_acked(built, stopped)
                 break
-            _spin_some(executor, stopped)
+            _spin_slice(executor, never)
         status = max([int(n.exit_status) for n in ending] or [0])
     except KeyboardInterrupt:
         pass
@@ -215,14 +216,12 @@ def _run(nodes: list[dict[str, Any]], wait: Mapping[str, int], timeout: float,
     return status
 
 
-def _spin_some(executor: Any, stopped: list[bool]) -> None:
-    """SPIN_BATCH callbacks, or fewer once a stop is requested (an idle batch lasts SPIN_BATCH
-    x SPIN_IDLE s at most): the main loop's checks cost about as much as a callback, so they
-    run once per batch instead of once per callback."""
-    for _ in range(SPIN_BATCH):
-        executor.spin_once(timeout_sec=SPIN_IDLE)
-        if stopped[0]:
-            return
+def _spin_slice(executor: Any, never: Any) -> None:
+    """Run callbacks for SPIN_SLICE s. ``spin_until_future_complete`` of a future that never
+    completes dispatches them inside the executor's own loop: a third less CPU per callback
+    than a ``spin_once`` per callback from Python, whose loop checks cost about as much as a
+    callback. A stop request is seen within a slice (it also wakes the executor)."""
+    executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
 
 
 def _wait_ready(built: Sequence[Any], wait: Mapping[str, int], timeout: float,

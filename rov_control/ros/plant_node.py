@@ -357,7 +357,8 @@ class PlantNode(Node):
     def _publish_step(self) -> None:
         self._odom_bytes = self._odom_cdr.encode(self._t_ns, self._slots, *self._reading())
         self._odom_pub.publish(self._odom_bytes)    # first: the controller is waiting for it
-        self._clock_pub.publish(self._clock_cdr.encode(self._t_ns))
+        if self._clock_pub.get_subscription_count():   # no reader (rov study): no message
+            self._clock_pub.publish(self._clock_cdr.encode(self._t_ns))
         self._sent_wall = self._step_wall = time.monotonic()
 
     def _publish_first_step(self) -> None:

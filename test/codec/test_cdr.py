@@ -306,32 +306,81 @@ def test_clock_decoder_reads_rosbags_serialization(store: Any) -> None:
     np.testing.assert_array_equal(columns.decode_clock(payloads).stamp_ns, stamps)
 
 
-def test_trajectory_decoder_reads_rosbags_serialization(store: Any) -> None:
-    rng = np.random.default_rng(16)
+# header strings of lengths that put the first point on and off the CDR 8-byte grid
+FRAME_IDS = ('odom_ned', '', 'o', 'odom')
+
+
+def _rosbags_trajectory(store: Any, v: np.ndarray, frame_id: str,
+                        extra: dict[int, str] | None = None) -> bytes:
+    """A MultiDOFJointTrajectory of the rows of ``v`` serialized by rosbags; ``extra``: point
+    -> 'more' (a second transform, velocity and acceleration) or 'none' (no velocity)."""
     ty = store.types
-    p = 4
-    v = rng.normal(size=(p, 19))
     points = []
-    for i in range(p):
+    for i in range(v.shape[0]):
         tf = ty['geometry_msgs/msg/Transform'](
             translation=_vec(store, v[i, 0:3]),
             rotation=ty['geometry_msgs/msg/Quaternion'](*v[i, 3:7]))
         tw = [ty['geometry_msgs/msg/Twist'](linear=_vec(store, v[i, a:a + 3]),
                                             angular=_vec(store, v[i, a + 3:a + 6]))
               for a in (7, 13)]
+        kind = (extra or {}).get(i)
+        more = 2 if kind == 'more' else 1
         points.append(ty['trajectory_msgs/msg/MultiDOFJointTrajectoryPoint'](
-            transforms=[tf], velocities=[tw[0]], accelerations=[tw[1]],
+            transforms=[tf] * more, velocities=[] if kind == 'none' else [tw[0]] * more,
+            accelerations=[tw[1]] * more,
             time_from_start=ty['builtin_interfaces/msg/Duration'](sec=i, nanosec=7)))
     msg = ty['trajectory_msgs/msg/MultiDOFJointTrajectory'](
-        header=_header(store, 5, 'odom_ned'), joint_names=['base_link_fsd'], points=points)
-    out = trajectory.decode_multidof_trajectory(bytes(store.serialize_cdr(
-        msg, 'trajectory_msgs/msg/MultiDOFJointTrajectory')))
-    assert out.stamp_ns == 5 and out.frame_id == 'odom_ned'
-    np.testing.assert_array_equal(np.hstack([out.translation, out.rotation_xyzw,
-                                             out.linear_velocity, out.angular_velocity,
-                                             out.linear_acceleration,
-                                             out.angular_acceleration]), v)
+        header=_header(store, 5, frame_id), joint_names=['base_link_fsd'], points=points)
+    return bytes(store.serialize_cdr(msg, 'trajectory_msgs/msg/MultiDOFJointTrajectory'))
+
+
+def _columns(out: trajectory.TrajectoryPoints) -> np.ndarray:
+    return np.hstack([out.translation, out.rotation_xyzw, out.linear_velocity,
+                      out.angular_velocity, out.linear_acceleration, out.angular_acceleration])
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+def test_trajectory_decoder_reads_rosbags_serialization(store: Any, frame_id: str) -> None:
+    rng = np.random.default_rng(16)
+    p = 4
+    v = rng.normal(size=(p, 19))
+    out = trajectory.decode_multidof_trajectory(_rosbags_trajectory(store, v, frame_id))
+    assert out.stamp_ns == 5 and out.frame_id == frame_id
+    np.testing.assert_array_equal(_columns(out), v)
     np.testing.assert_array_equal(out.time_from_start_ns, np.arange(p) * 10**9 + 7)
+    np.testing.assert_array_equal(out.counts, np.ones((p, 3)))
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+@pytest.mark.parametrize('extra', [{0: 'more'}, {2: 'more'}, {1: 'none'}, {3: 'none'}])
+def test_trajectory_points_with_other_counts_are_read_too(store: Any, frame_id: str,
+                                                          extra: dict[int, str]) -> None:
+    """The record-array fast path reads only points of one transform, velocity and
+    acceleration; a trajectory with any other point is read point by point, first of each."""
+    v = np.random.default_rng(17).normal(size=(5, 19))
+    out = trajectory.decode_multidof_trajectory(_rosbags_trajectory(store, v, frame_id, extra))
+    want = v.copy()
+    counts = np.ones((5, 3))
+    for i, kind in extra.items():
+        if kind == 'none':
+            want[i, 7:13] = np.nan
+            counts[i, 1] = 0
+        else:
+            counts[i] = 2
+    np.testing.assert_array_equal(_columns(out), want)
+    np.testing.assert_array_equal(out.counts, counts)
+    np.testing.assert_array_equal(out.time_from_start_ns, np.arange(5) * 10**9 + 7)
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+def test_trajectory_encoding_is_rosbags_serialization(store: Any, frame_id: str) -> None:
+    """On and off the 8-byte grid, the encoder writes rosbags' bytes to the byte."""
+    v = np.random.default_rng(18).normal(size=(6, 19))
+    tfs = np.arange(6) * 10**9 + 7
+    raw = trajectory.encode_multidof_trajectory(5, frame_id, ['base_link_fsd'], v[:, 0:3],
+                                                v[:, 3:7], v[:, 7:10], v[:, 10:13],
+                                                v[:, 13:16], v[:, 16:19], tfs)
+    assert raw == _rosbags_trajectory(store, v, frame_id)
 
 
 # ---- grouping, order, padding, corruption -----------------------------------------------------
