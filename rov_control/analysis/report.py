@@ -10,17 +10,19 @@ and errors for AEL/ANL/εANL; and a comparison figure).
 
 from __future__ import annotations
 
+from concurrent.futures import Future
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 from pathlib import Path
+from types import TracebackType
 from typing import Any, Callable, Sequence, TYPE_CHECKING
 
 import numpy as np
 
 from rov_control.analysis.claims import ADAPTIVE, Claim, FAIL, NA, PASS
+from rov_control.analysis.workers import Workers
 from rov_control.core.laws import LAW_NAMES
 from rov_control.core.reference import Knots
 from rov_sim.params import PARAM_NAMES
@@ -72,7 +74,8 @@ class FigureWriter:
 
     One paper figure per law and DOF (:meth:`add_run`, while other runs are still being
     recorded), then the comparison figure (:meth:`finish`). Use as a context manager: the
-    workers are this process's children, and an exception (Ctrl-C) terminates them.
+    workers (:class:`rov_control.analysis.workers.Workers`) are this process's children, which
+    only it stops; an exception (Ctrl-C, SIGTERM) kills them.
     """
 
     def __init__(self, out: Path, *, workers: int | None = None,
@@ -80,9 +83,8 @@ class FigureWriter:
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         self.progress = progress
-        self.pool = multiprocessing.get_context('spawn').Pool(
-            workers or max(1, min(2, os.cpu_count() or 1)))
-        self.pending: list[tuple[str, Any]] = []
+        self.workers = Workers(workers or max(1, min(2, os.cpu_count() or 1)))
+        self.pending: list[tuple[str, Future[Path]]] = []
 
     def add_run(self, run: RunData) -> None:
         kind = figure_kind(run)
@@ -90,27 +92,26 @@ class FigureWriter:
             path = self.out / f'{run.label}_{dof}_{kind}.png'
             job = (kind, [one_dof(run, j)], 0, path)
             self.pending.append((f'{run.label} {dof} ({kind})',
-                                 self.pool.apply_async(_draw_job, (job,))))
+                                 self.workers.submit(_draw_job, job)))
 
     def finish(self, runs: Sequence[RunData]) -> list[Path]:
         """Draw the comparison of ``runs``, wait for every figure; the paths in order."""
         job = ('comparison', list(runs), -1, self.out / 'comparison.png')
-        self.pending.append(('comparison', self.pool.apply_async(_draw_job, (job,))))
+        self.pending.append(('comparison', self.workers.submit(_draw_job, job)))
         paths = []
         for name, pending in self.pending:
-            paths.append(pending.get())
+            paths.append(pending.result())
             if self.progress is not None:
                 self.progress(f'figures: {name}', key='figures', force=False)
-        self.pool.close()
         return paths
 
     def __enter__(self) -> FigureWriter:
+        self.workers.__enter__()
         return self
 
-    def __exit__(self, kind: object, *rest: object) -> None:
-        if kind is not None:
-            self.pool.terminate()
-        self.pool.join()
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.workers.__exit__(kind, value, traceback)
 
 
 def write_figures(runs: Sequence[RunData], out: Path, *,
@@ -237,7 +238,7 @@ def _ranking_section(result: StudyResult) -> list[str]:
     return lines
 
 
-def _comparison_section(result: StudyResult) -> list[str]:
+def _comparison_section(result: StudyResult, out: Path) -> list[str]:
     comp = result.comparison
     if comp is None:
         return ['No ROS run of this scenario to compare with: run `rov study` (without '
@@ -249,7 +250,7 @@ def _comparison_section(result: StudyResult) -> list[str]:
     for law, row in comp.per_law.items():
         lines.append(f'| {LAW_NAMES[law]} | ' + ' | '.join(
             f'{row.get(k, float("nan")):.2e}' for k in ('dx', 'dv', 'tau', 'psi_hat'))
-            + f' | `{comp.ros_bags[law]}` |')
+            + f' | `{os.path.relpath(comp.ros_bags[law], out)}` |')
     return lines + ['']
 
 
@@ -324,7 +325,7 @@ def write_report(result: StudyResult, path: Path) -> Path:
                       'track).',
                       '']
     lines += ['## ROS run vs offline run', '']
-    lines += _comparison_section(result)
+    lines += _comparison_section(result, out)
     lines += ['## Timing', '', '| Phase | Wall time [s] |', '|---|---|']
     lines += [f'| {k.removesuffix("_s").replace("_", " ")} | {v:.1f} |' for k, v in t.items()]
     lines += ['', f'CPU time of the study and every process it started: {result.cpu_s:.0f} s '
@@ -348,8 +349,10 @@ def write_report(result: StudyResult, path: Path) -> Path:
 
 # --- results.json ----------------------------------------------------------------------------
 
-def results_document(result: StudyResult) -> dict[str, Any]:
-    out = Path(result.options.out)
+def results_document(result: StudyResult, out: Path | None = None) -> dict[str, Any]:
+    """Every number of the study; its paths relative to ``out`` (where results.json is,
+    default the study's directory)."""
+    out = Path(result.options.out if out is None else out)
     o = result.options
     return {
         'scenario': str(o.scenario), 'source': result.source,
@@ -380,7 +383,7 @@ def results_document(result: StudyResult) -> dict[str, Any]:
 
 def write_results(result: StudyResult, path: Path) -> Path:
     path = Path(path)
-    path.write_text(json.dumps(_finite(results_document(result)), indent=1,
+    path.write_text(json.dumps(_finite(results_document(result, path.parent)), indent=1,
                                default=_json_default, allow_nan=False), encoding='utf-8')
     return path
 
