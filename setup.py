@@ -38,7 +38,7 @@ setup(
             'replay = rov_control.ros.entry:replay',
             'view = rov_control.ros.entry:view',
             'fleet_host = rov_control.ros.entry:fleet_host',
-            'rov = rov_control.cli.main:main',
+            'rov = rov_control.cli.main:entry',
         ],
     },
 )

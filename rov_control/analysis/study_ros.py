@@ -29,9 +29,11 @@ are read by their stamps, and logging in simulated time would put ``/clock`` on 
 which costs the lockstep loop about a tenth of its speed (``rov run --record`` and the launch
 file, which record ``/clock`` anyway, log in simulated time).
 
-A child that fails, a graph that makes no progress, and SIGINT/SIGTERM to this process end
-every graph (SIGINT, SIGTERM, SIGKILL by PID) and remove the Fast DDS shared-memory files
-they leave.
+A child that fails, a graph that makes no progress, and SIGINT/SIGTERM to this process (a
+KeyboardInterrupt: :mod:`rov_control.core.stopping`) end every graph (SIGINT, SIGTERM, SIGKILL
+by PID; a second signal meanwhile does not cut that short) and remove the Fast DDS
+shared-memory files they leave. The nodes run in the study directory, and their parameter files
+(``<out>/params/<law>/``) name its files relative to it (``bags/<law>``).
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import yaml
 
+from rov_control.core import stopping
 from rov_control.ros import bringup
 from rov_control.ros.graph_watch import GraphWatch
 from rov_control.sim.scenario import Scenario
@@ -155,7 +158,8 @@ class LawGraph:
         self.progress = progress
         self.bag = out / 'bags' / self.law
         env = bringup.ros_environment(domain_id=domain_id, log_dir=ros_tmp / self.law)
-        self.graph = bringup.NodeGraph(env=env, log_dir=out / 'logs' / self.law)
+        # the nodes run in the study directory: their files name its files relative to it
+        self.graph = bringup.NodeGraph(env=env, log_dir=out / 'logs' / self.law, cwd=out)
         self.monitor: Monitor | None = None
         self.state = 'new'
         self.since = time.monotonic()
@@ -172,14 +176,16 @@ class LawGraph:
     # -- lifecycle ---------------------------------------------------------------------------
 
     def start(self) -> None:
-        params_dir = self.out / 'params' / self.law
-        params_dir.mkdir(parents=True, exist_ok=True)
+        params_dir = Path('params') / self.law
+        (self.out / params_dir).mkdir(parents=True, exist_ok=True)
         scenario_file = params_dir / 'scenario.yaml'
-        scenario_file.write_text(self.scenario.to_yaml(), encoding='utf-8')
+        (self.out / scenario_file).write_text(self.scenario.to_yaml(), encoding='utf-8')
         self.bag.parent.mkdir(parents=True, exist_ok=True)
-        params = graph_parameters(self.scenario, self.bag, scenario_file, self.topics)
-        self.files = {name: write_params(params_dir / f'{name}.yaml', f'/{self.ns}/{name}',
-                                         values) for name, values in params.items()}
+        params = graph_parameters(self.scenario, self.bag.relative_to(self.out), scenario_file,
+                                  self.topics)
+        self.files = {name: write_params(self.out / params_dir / f'{name}.yaml',
+                                         f'/{self.ns}/{name}', values)
+                      for name, values in params.items()}
         self.monitor = Monitor(self.ns, self.domain_id, self.topics)
         for name in ('recorder', 'controller', 'reference'):
             self._start(name)
@@ -350,16 +356,9 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
     shm_before = bringup.shm_files()
     base = pick_domain_base(len(scenarios))
     saved = {k: os.environ.get(k) for k in ENV_KEYS}
-    received: list[int] = []
-
-    def on_signal(signum: int, frame: object) -> None:
-        received.append(signum)
-        raise KeyboardInterrupt
-
-    handlers = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     active: list[LawGraph] = []
     stats: dict[str, dict[str, float]] = {}
-    with tempfile.TemporaryDirectory(prefix='rov_study_ros_') as tmp:
+    with stopping.handling(), tempfile.TemporaryDirectory(prefix='rov_study_ros_') as tmp:
         env = bringup.ros_environment(log_dir=Path(tmp) / 'monitor')
         os.environ.update({k: env[k] for k in ENV_KEYS if k in env})
         try:
@@ -399,21 +398,25 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
             progress('interrupted: stopping every node')
             raise
         finally:
-            for graph in active:
-                codes = graph.close()
-                progress(f'ros {graph.law}: stopped ' + ', '.join(
-                    f'{k}={v}' for k, v in codes.items()))
-            for signum, handler in handlers.items():
-                signal.signal(signum, handler)
-            for key, value in saved.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
-            removed = bringup.cleanup_shm(shm_before)
-            if removed:
-                progress(f'removed {len(removed)} shared-memory files left in /dev/shm')
+            with stopping.deferred():       # every graph is stopped, whatever comes meanwhile
+                _stop_graphs(active, progress, saved, shm_before)
     return stats
+
+
+def _stop_graphs(active: Sequence[LawGraph], progress: Callable[..., None],
+                 saved: Mapping[str, str | None], shm_before: set[str]) -> None:
+    """Stop the graphs still running, restore the environment, clean /dev/shm."""
+    for graph in active:
+        codes = graph.close()
+        progress(f'ros {graph.law}: stopped ' + ', '.join(f'{k}={v}' for k, v in codes.items()))
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+    removed = bringup.cleanup_shm(shm_before)
+    if removed:
+        progress(f'removed {len(removed)} shared-memory files left in /dev/shm')
 
 
 __all__ = ['ALSO_RECORDED', 'GraphError', 'LawGraph', 'LostMessages', 'Monitor', 'RECORDED',

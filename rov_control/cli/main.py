@@ -6,7 +6,8 @@ which adds its parser and sets ``func`` (``args -> int`` exit status). Errors a 
 the project's own error types (:data:`USER_ERRORS`: :class:`CliError`, a bad configuration, bag,
 scenario, recording, evaluation, study, a Dask cluster that cannot be reached or fails) and
 ``OSError``; they end with status 2 and a one-line message, never a traceback. Anything else (a
-``ValueError`` of a programming error, say) is a bug and keeps its traceback.
+``ValueError`` of a programming error, say) is a bug and keeps its traceback. SIGINT and SIGTERM
+end any command with status 130 and 143 (:func:`main`).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ import argparse
 import importlib
 import os
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from rov_control.cli.errors import CliError
+from rov_control.core import stopping
 
 SUBCOMMANDS = ('simulate', 'run', 'view', 'bag', 'replay', 'evaluate', 'identify', 'study',
                'robustness', 'tune')
@@ -71,13 +73,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command of ``argv`` (default: ``sys.argv``); its exit status.
+
+    SIGINT and SIGTERM stop every command by the same path, from its first line on
+    (:mod:`rov_control.core.stopping`): a KeyboardInterrupt unwinds it, stopping what it
+    started, and the status is 130 for SIGINT, 143 for SIGTERM (a second signal meanwhile
+    changes nothing and prints nothing).
+    """
+    with stopping.handling():
+        try:
+            return _run(argv)
+        except KeyboardInterrupt:
+            print('rov: interrupted', file=sys.stderr)
+            return stopping.exit_status()
+
+
+def _run(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print('rov: interrupted', file=sys.stderr)
-        return 130
     except BrokenPipeError:          # `rov bag info BAG | head`: the reader has gone, not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
@@ -89,8 +104,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+def entry() -> NoReturn:
+    """The ``rov`` executable: :func:`main`, then exit; the stop signals stay ignored from the
+    end of the command on (a signal while Python finalizes changes neither the status nor the
+    output)."""
+    with stopping.handling(final=True):
+        status = main()
+    raise SystemExit(status)
+
+
 if __name__ == '__main__':
     # Run the package's module, not this __main__ copy: the subcommands raise
     # rov_control.cli.main.CliError, which a second copy of the class would not catch.
-    from rov_control.cli.main import main as package_main
-    sys.exit(package_main())
+    from rov_control.cli.main import entry as package_entry
+    package_entry()

@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import signal
 import sys
 from typing import Any, Callable, Mapping
 
 from rov_control.cli.errors import CliError
+from rov_control.core import stopping
 from rov_control.ros import bringup
 from rov_control.ros.graph_watch import DiscoveryTimeout
 from rov_control.sim.scenario import ros_parameters
@@ -123,17 +125,18 @@ def check_steps(bag: Path, expected: Mapping[str, int]) -> int:
 def supervise(graph: bringup.NodeGraph, body: Callable[[list[Any]], int], bag: Path | None,
               expected: Mapping[str, int]) -> int:
     """The exit status of ``rov run``: ``body(closing)`` starts and waits for the graph (it
-    appends what must be closed at the end, such as its graph watch, to ``closing``); Ctrl-C
-    is 130, a node that died or a graph that did not come up 1. Whatever happened every node
-    is stopped and their statuses printed; then, with a counted recording, the bag is checked
-    for every step."""
+    appends what must be closed at the end, such as its graph watch, to ``closing``); SIGINT
+    (Ctrl-C) is 130 and SIGTERM 143 (:mod:`rov_control.core.stopping`), a node that died or a
+    graph that did not come up 1. Whatever happened every node is stopped and their statuses
+    printed (a signal meanwhile takes effect afterwards: 130/143); then, with a counted
+    recording, the bag is checked for every step."""
     status = 0
     closing: list[Any] = []
     try:
         status = body(closing)
     except KeyboardInterrupt:
         print('rov run: interrupted; stopping every node', file=sys.stderr)
-        status = 130
+        status = 128 + (graph.received_signal or stopping.requested() or signal.SIGINT)
     except ChildDied as error:
         print(f'rov run: {error}', file=sys.stderr)
         status = 1
@@ -141,12 +144,13 @@ def supervise(graph: bringup.NodeGraph, body: Callable[[list[Any]], int], bag: P
         print(f'rov run: the graph did not come up: {error}', file=sys.stderr)
         status = 1
     finally:
-        for item in closing:
-            item.close()
-        graph.restore_signals()
-        codes = graph.shutdown(first=graph.received_signal or 2)
-        print('rov run: exit status ' + ', '.join(f'{k}={v}' for k, v in codes.items()),
-              file=sys.stderr)
+        with stopping.deferred():
+            for item in closing:
+                item.close()
+            codes = graph.shutdown(first=graph.received_signal or signal.SIGINT)
+            graph.restore_signals()
+            print('rov run: exit status ' + ', '.join(f'{k}={v}' for k, v in codes.items()),
+                  file=sys.stderr)
     if status == 0 and expected and bag is not None:
         status = check_steps(bag, expected)
     return status

@@ -4,14 +4,14 @@ Writes ``<out>/report.md`` (scenario and gains, the claims of Section 4 and of t
 with measured numbers and PASS/FAIL, ranking of the laws, ROS-vs-offline difference, figures),
 ``<out>/results.json``, ``<out>/figures/``, the bags (``<out>/bags/<law>`` from the ROS graphs,
 ``<out>/offline/<law>`` from the offline simulator) and the per-law node parameter files. Progress
-goes to stderr; Ctrl-C stops every process the study started.
+goes to stderr. Ctrl-C or SIGTERM stops every process the study started, and leaves no ``<out>``
+of this study: it is moved into place only once complete (:mod:`rov_control.core.outputs`).
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
-import signal
 from typing import Any
 
 from rov_control.cli.errors import CliError
@@ -70,15 +70,8 @@ def run(args: argparse.Namespace) -> int:
                            dofs=tuple(dict.fromkeys(args.dofs)) if args.dofs else None,
                            offline=args.offline, overwrite=args.overwrite,
                            jobs=args.jobs or default_jobs(), all_topics=args.all_topics)
-
-    def terminate(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt             # SIGTERM stops the study as Ctrl-C does
-
-    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         result = run_study(options)
     except StudyError as error:
         raise CliError(str(error)) from None
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     return 0 if all(c.verdict != 'FAIL' for c in result.claims) else 1

@@ -13,6 +13,7 @@ appeared while the graph ran and that no live process still uses are removed aft
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -24,6 +25,7 @@ from typing import IO, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from rov_control.core import stopping
 from rov_control.core.paths import config_file
 
 SHM_DIR = Path('/dev/shm')
@@ -205,7 +207,7 @@ class NodeGraph:
 
     def __post_init__(self) -> None:
         self._shm_before = shm_files()
-        self._old_handlers: dict[int, object] = {}
+        self._stop_handling = contextlib.ExitStack()
 
     def start(self, name: str, argv: Sequence[str]) -> Child:
         child = Child(name, list(argv))
@@ -218,19 +220,17 @@ class NodeGraph:
         # A node module starts with SIGINT/SIGTERM blocked (the mask is inherited and survives
         # exec) and unblocks them once its stop handler is installed: a signal in the first
         # milliseconds (interpreter start-up) is then a clean stop, not a KeyboardInterrupt.
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if installs_stop_handler(
-            child.argv) else None
-        try:
+        # A stop signal of the rov command waits until the child is in self.children (which
+        # shutdown() stops), instead of leaving it running unknown (stopping.deferred).
+        with stopping.deferred(), (stopping.blocked() if installs_stop_handler(child.argv)
+                                   else contextlib.nullcontext()):
             child.process = subprocess.Popen(
                 child.argv, env=self.env, cwd=self.cwd or SOURCE_ROOT, stdin=subprocess.DEVNULL,
                 stdout=out, stderr=subprocess.STDOUT if out is not None else None,
                 process_group=0 if self.pgid is None else self.pgid)
-        finally:
-            if mask is not None:
-                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-        if self.pgid is None:
-            self.pgid = child.process.pid
-        self.children.append(child)
+            if self.pgid is None:
+                self.pgid = child.process.pid
+            self.children.append(child)
         return child
 
     def running(self) -> list[Child]:
@@ -271,7 +271,12 @@ class NodeGraph:
         """``first`` (SIGINT), then SIGTERM after ``timeout`` [s], then SIGKILL after
         ``kill_timeout``; close the logs, clean /dev/shm (unless ``clean_shm`` is False: a
         caller with other graphs starting meanwhile cleans once they are all down); return the
-        exit codes by name."""
+        exit codes by name. A stop signal of the rov command meanwhile takes effect after it."""
+        with stopping.deferred():
+            return self._shutdown(timeout, kill_timeout, first, clean_shm)
+
+    def _shutdown(self, timeout: float, kill_timeout: float, first: int, clean_shm: bool
+                  ) -> dict[str, int]:
         forwarded = self.received_signal       # the children have it already: do not repeat
         for signum, wait in ((first, timeout), (signal.SIGTERM, kill_timeout),
                              (signal.SIGKILL, kill_timeout)):
@@ -289,20 +294,19 @@ class NodeGraph:
         return {c.name: c.returncode() for c in self.children}  # type: ignore[misc]
 
     def forward_signals(self) -> None:
-        """Install SIGINT/SIGTERM handlers: the signal is forwarded to every child and
-        KeyboardInterrupt is raised in the caller, which then calls :meth:`shutdown` (that
-        escalates to SIGTERM and SIGKILL for children that do not stop)."""
-        def forward(signum: int, frame: object) -> None:
-            self.received_signal = signum
+        """Until :meth:`restore_signals`: SIGINT/SIGTERM stop the caller as the rov command's
+        signals do (:func:`rov_control.core.stopping.handling`: KeyboardInterrupt, once; the
+        caller then calls :meth:`shutdown`, which escalates to SIGTERM and SIGKILL for children
+        that do not stop), and each is forwarded to every child."""
+        def forward(signum: int) -> None:
+            if self.received_signal is None:
+                self.received_signal = signum
             self.send_signal(signum)
-            raise KeyboardInterrupt
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            self._old_handlers[signum] = signal.signal(signum, forward)
+        self._stop_handling.enter_context(stopping.handling())
+        self._stop_handling.callback(stopping.on_signal(forward))
 
     def restore_signals(self) -> None:
-        for signum, handler in self._old_handlers.items():
-            signal.signal(signum, handler)  # type: ignore[arg-type]
-        self._old_handlers.clear()
+        self._stop_handling.close()
 
     def __enter__(self) -> NodeGraph:
         return self
