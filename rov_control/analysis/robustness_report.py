@@ -11,15 +11,13 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 from pathlib import Path
-import shutil
-import tempfile
 from typing import Any, Sequence
 
 import numpy as np
 
 from rov_control.core.laws import Law, LAW_KEYS, LAW_TITLES
+from rov_control.core.outputs import staged
 from rov_control.analysis.robustness import FAMILIES, severity, RobustnessResult, TABLE_COLUMNS
 
 ADAPTIVE_LAWS = frozenset(law.key for law in Law if law.is_adaptive)
@@ -161,30 +159,15 @@ def findings(result: RobustnessResult) -> list[str]:
 def write_outputs(result: RobustnessResult, out: Path, *, notes: str = '') -> dict[str, Path]:
     """Write the tables, plots and summary.md of ``result`` to the directory ``out``.
 
-    All or nothing: the files are written into a temporary directory next to ``out``
-    (``.OUT.partial-*``, removed on failure) and moved in at the end. A new ``out`` appears by
-    one rename, complete; into an existing one the files move one by one, its summary.md (what
-    says a run is complete) removed first and the new one moved last, and files of other names
-    in it are left alone.
+    All or nothing (:func:`rov_control.core.outputs.staged`): the files are written into a
+    partial directory next to ``out`` (removed on failure or interruption) and moved in at the
+    end. A new ``out`` appears by one rename, complete; into an existing one the files move one
+    by one, its summary.md (what says a run is complete) removed first and the new one moved
+    last, and files of other names in it are left alone.
     """
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f'.{out.name}.partial-', dir=out.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        staging.chmod(0o777 & ~umask)            # as mkdir would make it, not mkdtemp's 0700
-        written = _write_files(result, staging, notes=notes)
-        if not out.exists():
-            staging.rename(out)
-        else:
-            (out / 'summary.md').unlink(missing_ok=True)
-            for path in sorted(written.values(), key=lambda p: p.name == 'summary.md'):
-                os.replace(path, out / path.name)
-            staging.rmdir()
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
+    with staged(out, last=('summary.md',)) as work:
+        written = _write_files(result, work, notes=notes)
     return {key: out / path.name for key, path in written.items()}
 
 

@@ -21,21 +21,22 @@ for the claims about the continuous-time loop), and :mod:`rov_control.analysis.r
 from __future__ import annotations
 
 import copy
+from contextlib import contextmanager
 from dataclasses import replace
 import os
 from pathlib import Path
 import pickle
-import shutil
 import subprocess
 import sys
 import time
-from typing import Any, Callable, Mapping, Sequence, TextIO
+from typing import Any, Callable, Iterator, Mapping, Sequence, TextIO
 
 import numpy as np
 
 from rov_control.analysis import tracking
 from rov_control.analysis.claims import Evidence, evaluate_claims, LawRun
 from rov_control.analysis.evaluation import evaluate_run, load_run, RunData
+from rov_control.core import outputs, stopping
 from rov_control.core.laws import LAW_KEYS
 from rov_control.core.reference import Sinusoid
 from rov_control.sim.options import OPTION_KEYS
@@ -190,45 +191,69 @@ def load_ros_bag(path: Path, scenario: Scenario) -> RunData:
 
 # --- output directory ------------------------------------------------------------------------
 
-def prepare_out(options: StudyOptions) -> None:
-    """Refuse to overwrite what this study would write, unless ``overwrite``."""
-    out = Path(options.out)
+MARKERS = ('results.json', 'report.md')
+"""What says a study directory holds a result: removed first and moved in last."""
+
+
+def study_entries(options: StudyOptions) -> list[str]:
+    """The entries of ``out`` this study writes (an offline study keeps the ROS run's files)."""
     mine = ['report.md', 'results.json', 'figures', 'offline']
-    if not options.offline:                     # an offline study keeps the ROS run's files
+    if not options.offline:
         mine += ['bags', 'params', 'logs']
-    existing = [name for name in mine if (out / name).exists()]
+    return mine
+
+
+def prepare_out(options: StudyOptions) -> None:
+    """Refuse to overwrite what this study would write, unless ``overwrite``; the old entries
+    are replaced only once the new ones are complete (:func:`run_study`)."""
+    out = Path(options.out)
+    existing = [name for name in study_entries(options) if (out / name).exists()]
     if existing and not options.overwrite:
         raise StudyError(f'{out}: {", ".join(existing)} already exist (use --overwrite)')
-    for name in existing:
-        target = out / name
-        if target.is_dir():
-            shutil.rmtree(target)
-        else:
-            target.unlink()
-    out.mkdir(parents=True, exist_ok=True)
 
 
 # --- the study ----------------------------------------------------------------------------
 
 def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
               ) -> StudyResult:
-    """Run the study and write its directory; returns what was measured."""
+    """Run the study and write its directory; returns what was measured.
+
+    Everything is written into a partial directory next to ``out``, moved into ``out`` once
+    complete (:func:`rov_control.core.outputs.staged`): a study stopped before (Ctrl-C,
+    SIGTERM, an error) leaves no ``out`` of its own and an earlier study's as it was. The ROS
+    graphs' nodes run in that directory, so their parameter files name its files relative to
+    it (``bags/<law>``), as they are in ``out`` afterwards.
+    """
     progress = progress or Progress()
     t_start = time.monotonic()
-    timing: dict[str, float] = {}
     if options.duration is not None and not options.duration > 0:
         raise StudyError('--duration must be > 0')
     if options.jobs < 1:
         raise StudyError('--jobs must be >= 1')
     scenarios = study_scenarios(options)
     half_scenarios = study_scenarios(options, period_scale=0.5)
-    first = scenarios[0]
     prepare_out(options)
     out = Path(options.out)
+    with outputs.staged(out, owned=study_entries(options), last=MARKERS) as work:
+        result = _study(options, scenarios, half_scenarios, work, progress, t_start)
+    passed = sum(c.verdict == 'PASS' for c in result.claims)
+    verdicts = (f'{passed}/{len(result.claims)} claims PASS' if result.claims else
+                f'Δx → 0 holds for {sum(r.dx_to_zero for r in result.tracking)}/'
+                f'{len(result.tracking)} laws (body coordinates)')
+    progress(f'done in {result.timing["total_s"]:.1f} s: {verdicts}; {out / "report.md"}')
+    return result
+
+
+def _study(options: StudyOptions, scenarios: list[Scenario], half_scenarios: list[Scenario],
+           work: Path, progress: Callable[..., None], t_start: float) -> StudyResult:
+    """The study, written into ``work`` (``options.out`` is read only: an offline study
+    compares with the bags an earlier ROS study left there)."""
+    timing: dict[str, float] = {}
+    first = scenarios[0]
     laws = [s.label for s in scenarios]
     progress(f'{len(laws)} laws ({", ".join(laws)}) on {", ".join(first.dof_names)}, '
              f'{first.duration:g} s at T = {first.control_period:g} s; '
-             f'{"offline" if options.offline else "ROS lockstep + offline"} -> {out}')
+             f'{"offline" if options.offline else "ROS lockstep + offline"} -> {options.out}')
 
     def run_offline() -> tuple[SimulationResult, SimulationResult, dict[str, Path]]:
         t0 = start = time.monotonic()
@@ -242,7 +267,7 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
             t0 = time.monotonic()
             from rov_control.bag.export import write_simulation_bags
             offline_paths = write_simulation_bags(
-                offline, out / 'offline', overwrite=True,
+                offline, work / 'offline', overwrite=True,
                 extra_metadata={'source': 'rov study --offline'})
             offline_bags = {s.label: p for s, p in zip(scenarios, offline_paths)}
             timing['offline_bags_s'] = time.monotonic() - t0
@@ -257,61 +282,76 @@ def run_study(options: StudyOptions, progress: Callable[..., None] | None = None
     # A ROS study simulates offline after the graphs: a child compiles the offline kernel
     # meanwhile (about 10 s on a cold numba cache, while the graphs' processes compile theirs),
     # so that it is only loaded then.
-    warm_up = None if options.offline else start_offline_warm_up(options)
-    if options.offline:
-        offline, half, offline_bags = run_offline()
-    with report.FigureWriter(out / 'figures', progress=progress) as figures:
-        ros_runs, ros_data, ros_bags = _ros_runs(options, scenarios, out, progress, figures,
-                                                 timing)
-        if not options.offline:
-            finish_offline_warm_up(warm_up)
-            offline, half, offline_bags = run_offline()
-        t0 = time.monotonic()
+    with offline_warm_up(None if options.offline else options) as warm_up:
         if options.offline:
-            runs = {law: load_run(offline_bags[law], namespace='/', label=law) for law in laws}
-            bags = offline_bags
+            offline, half, offline_bags = run_offline()
+        with report.FigureWriter(work / 'figures', progress=progress) as figures:
+            ros_runs, ros_data, ros_bags = _ros_runs(options, scenarios, work, progress,
+                                                     figures, timing)
+            if not options.offline:
+                finish_offline_warm_up(warm_up)
+                offline, half, offline_bags = run_offline()
+            t0 = time.monotonic()
+            if options.offline:
+                runs = {law: load_run(offline_bags[law], namespace='/', label=law)
+                        for law in laws}
+                bags = offline_bags
+                for law in laws:
+                    figures.add_run(runs[law])
+            else:
+                runs, bags = ros_data, ros_bags
             for law in laws:
-                figures.add_run(runs[law])
-        else:
-            runs, bags = ros_data, ros_bags
-        for law in laws:
-            check_complete(runs[law], by_law[law])
-        comparison = Comparison(compare(ros_data, offline), ros_bags) if ros_data else None
-        evidence = Evidence({law: law_run_from_bag(runs[law], by_law[law]) for law in laws},
-                            {s.label: law_run_from_simulation(half, b)
-                             for b, s in enumerate(half.scenarios)}, options.window)
-        sinusoidal = all(isinstance(s.reference, Sinusoid) for s in scenarios)
-        claims = evaluate_claims(evidence) if sinusoidal else []
-        metrics = {law: evaluate_run(runs[law], final_window=options.window) for law in laws}
-        timing['evaluation_s'] = time.monotonic() - t0
-        result = StudyResult(options, 'offline' if options.offline else 'ros', by_law, runs,
-                             metrics, claims, comparison, bags, timing=timing,
-                             ros_runs=ros_runs,
-                             scenario_text=Path(options.scenario).read_text(encoding='utf-8'),
-                             claims_note='' if sinusoidal else CLAIMS_NEED_SINUSOIDS)
-        t0 = time.monotonic()
-        progress(f'figures: {len(laws)} laws x {len(first.dof_names)} DOFs + comparison')
-        result.figures = figures.finish([runs[law] for law in laws])
-        timing['figures_s'] = time.monotonic() - t0
+                check_complete(runs[law], by_law[law])
+            comparison = Comparison(compare(ros_data, offline), ros_bags) if ros_data else None
+            evidence = Evidence({law: law_run_from_bag(runs[law], by_law[law]) for law in laws},
+                                {s.label: law_run_from_simulation(half, b)
+                                 for b, s in enumerate(half.scenarios)}, options.window)
+            sinusoidal = all(isinstance(s.reference, Sinusoid) for s in scenarios)
+            claims = evaluate_claims(evidence) if sinusoidal else []
+            metrics = {law: evaluate_run(runs[law], final_window=options.window)
+                       for law in laws}
+            timing['evaluation_s'] = time.monotonic() - t0
+            result = StudyResult(options, 'offline' if options.offline else 'ros', by_law, runs,
+                                 metrics, claims, comparison, bags, timing=timing,
+                                 ros_runs=ros_runs,
+                                 scenario_text=Path(options.scenario).read_text(
+                                     encoding='utf-8'),
+                                 claims_note='' if sinusoidal else CLAIMS_NEED_SINUSOIDS)
+            t0 = time.monotonic()
+            progress(f'figures: {len(laws)} laws x {len(first.dof_names)} DOFs + comparison')
+            result.figures = figures.finish([runs[law] for law in laws])
+            timing['figures_s'] = time.monotonic() - t0
     if tracking.uses_body_kinematics(scenarios):
         t0 = time.monotonic()
         progress(f'the vehicle in the world: {len(laws)} laws with naive (world-frame) errors')
         naive = simulate(tracking.naive_scenarios(scenarios), final_window=options.window)
         result.tracking = tracking.tracking_rows(offline, naive)
         result.tracking_text = tracking.tracking_section(result.tracking, offline)
-        result.paths_figure = tracking.plot_paths(offline, naive, out / 'figures' / 'paths_xy.png')
+        result.paths_figure = tracking.plot_paths(offline, naive,
+                                                  work / 'figures' / 'paths_xy.png')
         timing['naive_and_paths_s'] = time.monotonic() - t0
     timing['total_s'] = time.monotonic() - t_start
     cpu = os.times()
     result.cpu_s = cpu.user + cpu.system + cpu.children_user + cpu.children_system
-    report.write_report(result, out / 'report.md')
-    report.write_results(result, out / 'results.json')
-    passed = sum(c.verdict == 'PASS' for c in claims)
-    verdicts = (f'{passed}/{len(claims)} claims PASS' if claims else
-                f'Δx → 0 holds for {sum(r.dx_to_zero for r in result.tracking)}/'
-                f'{len(result.tracking)} laws (body coordinates)')
-    progress(f'done in {timing["total_s"]:.1f} s: {verdicts}; {out / "report.md"}')
+    report.write_report(result, work / 'report.md')
+    report.write_results(result, work / 'results.json')
     return result
+
+
+@contextmanager
+def offline_warm_up(options: StudyOptions | None) -> Iterator[subprocess.Popen[bytes] | None]:
+    """:func:`start_offline_warm_up` for the block (None: no warm-up); a child still running
+    at its end (the study was stopped) is killed."""
+    child = None
+    try:
+        with stopping.deferred():           # a child started is a child we hold
+            child = None if options is None else start_offline_warm_up(options)
+        yield child
+    finally:
+        if child is not None and child.poll() is None:
+            with stopping.deferred():
+                child.kill()
+                child.wait()
 
 
 def start_offline_warm_up(options: StudyOptions) -> subprocess.Popen[bytes] | None:
@@ -348,14 +388,16 @@ def finish_offline_warm_up(child: subprocess.Popen[bytes] | None) -> None:
 def _ros_runs(options: StudyOptions, scenarios: Sequence[Scenario], out: Path,
               progress: Callable[..., None], figures: Any, timing: dict[str, float]
               ) -> tuple[dict[str, dict[str, float]], dict[str, RunData], dict[str, Path]]:
-    """The ROS runs: recorded now (ROS path; each law's figures are started as soon as its
-    bag is closed), or, for an offline study, those an earlier ROS study left in ``out``."""
+    """The ROS runs: recorded now into ``out`` (ROS path; each law's figures are started as
+    soon as its bag is closed), or, for an offline study, those an earlier ROS study left in
+    ``options.out``, whose bags are then named by where they are relative to ``out``'s
+    report once ``out`` has become ``options.out`` (``bags/<law>``)."""
     by_law = {s.label: s for s in scenarios}
     ros_data: dict[str, RunData] = {}
     ros_bags: dict[str, Path] = {}
     if options.offline:
         for law in by_law:
-            path = out / 'bags' / law
+            path = Path(options.out) / 'bags' / law
             if not (path / 'metadata.yaml').is_file():
                 continue
             try:
@@ -366,7 +408,7 @@ def _ros_runs(options: StudyOptions, scenarios: Sequence[Scenario], out: Path,
             except (StudyError, ValueError, OSError) as error:
                 progress(f'{path}: not comparable with this study ({error}); ignored')
                 continue
-            ros_data[law], ros_bags[law] = run, path
+            ros_data[law], ros_bags[law] = run, out / 'bags' / law
         return {}, ros_data, ros_bags
 
     def recorded(law: str) -> None:

@@ -30,6 +30,7 @@ from rov_control.analysis.parameter_writer import (controller_entries, Entry,  #
                                                    parameter_file_text, write_text)
 from rov_control.analysis.tune import Evaluation, pareto_front, TuneResult  # noqa: E402
 from rov_control.core.laws import LAW_TITLES  # noqa: E402
+from rov_control.core.outputs import staged  # noqa: E402
 from rov_sim.params import PARAM_NAMES  # noqa: E402
 
 DPI = 110
@@ -301,11 +302,15 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
 
 
 def write_outputs(result: TuneResult, out: Path, command: str) -> dict[str, Path]:
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {'controller': write_controller(result, out / 'controller.yaml', command),
-             'candidates': write_candidates(result, out / 'candidates.csv'),
-             'convergence': plot_convergence(result, out / 'convergence.png'),
-             'tradeoff': plot_tradeoff(result, out / 'tradeoff.png')}
-    paths['report'] = write_text(out / 'report.md', report_text(
-        result, command, [*paths.values(), out / 'report.md']))
-    return paths
+    """controller.yaml, candidates.csv, the two plots and report.md in ``out``; all or nothing
+    (:func:`rov_control.core.outputs.staged`): written next to ``out`` and moved in once
+    complete, report.md last; other files of an existing ``out`` are left alone."""
+    out = Path(out)
+    with staged(out, last=('report.md',)) as work:
+        paths = {'controller': write_controller(result, work / 'controller.yaml', command),
+                 'candidates': write_candidates(result, work / 'candidates.csv'),
+                 'convergence': plot_convergence(result, work / 'convergence.png'),
+                 'tradeoff': plot_tradeoff(result, work / 'tradeoff.png')}
+        paths['report'] = write_text(work / 'report.md', report_text(
+            result, command, [*paths.values(), work / 'report.md']))
+    return {key: out / path.name for key, path in paths.items()}

@@ -9,10 +9,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 import time
+from typing import Literal, TYPE_CHECKING
 
 import numpy as np
 
+from rov_control.cli.errors import CliError
 from rov_control.core.laws import LAW_KEYS
+
+if TYPE_CHECKING:
+    from rov_control.sim.simulator import SimulationResult
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -58,9 +63,25 @@ def run(args: argparse.Namespace) -> int:
     if np.any(result.diverged):
         print(f'warning: {int(result.diverged.sum())} run/DOF loop(s) diverged')
     if not args.no_bag:
-        from rov_control.bag.export import write_simulation_bags
-        paths = write_simulation_bags(result, args.out, overwrite=args.overwrite,
-                                      compression=args.compression, namespace=namespace)
-        for path in paths:
+        for path in write_bags(result, args.out, overwrite=args.overwrite,
+                               compression=args.compression, namespace=namespace):
             print(f'wrote {path}')
     return 0
+
+
+def write_bags(result: SimulationResult, out: Path, *, overwrite: bool,
+               compression: Literal['zstd', 'lz4', 'none'], namespace: str) -> list[Path]:
+    """The bags of ``result`` in ``out`` (OUT itself for one run, OUT/<label> for several),
+    all or none: written next to OUT and moved in once every one is complete
+    (:func:`rov_control.core.outputs.staged`); with ``overwrite`` the bags they replace go only
+    then, and other entries of OUT stay."""
+    from rov_control.bag.export import bag_paths, write_simulation_bags
+    from rov_control.core.outputs import staged
+
+    paths = bag_paths(result, Path(out))
+    existing = [p for p in paths if p.exists() or p.is_symlink()]
+    if existing and not overwrite:
+        raise CliError(f'{existing[0]} exists (--overwrite replaces it)')
+    with staged(Path(out), whole=len(paths) == 1) as work:
+        write_simulation_bags(result, work, compression=compression, namespace=namespace)
+    return paths
