@@ -186,7 +186,8 @@ class LawGraph:
         self.files = {name: write_params(self.out / params_dir / f'{name}.yaml',
                                          f'/{self.ns}/{name}', values)
                       for name, values in params.items()}
-        self.monitor = Monitor(self.ns, self.domain_id, self.topics)
+        with stopping.deferred():           # a monitor made is a monitor close() shuts down
+            self.monitor = Monitor(self.ns, self.domain_id, self.topics)
         for name in ('recorder', 'controller', 'reference'):
             self._start(name)
         self.state = 'discovering'

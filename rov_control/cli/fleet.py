@@ -51,6 +51,7 @@ from typing import Any, Mapping, Sequence
 
 from rov_control.cli import run_support as single
 from rov_control.cli.errors import CliError
+from rov_control.core import stopping
 from rov_control.core.paths import config_file
 from rov_control.core.yaml_io import load_yaml_file
 from rov_control.ros import bringup
@@ -229,8 +230,9 @@ def run(args: argparse.Namespace) -> int:
 
     def body(closing: list[Any]) -> int:
         drivers: list[bringup.Child] = []
-        watch = single.watch_graph(env, '')
-        closing.append(watch)
+        with stopping.deferred():           # a watch made is a watch closed at the end
+            watch = single.watch_graph(env, '')
+            closing.append(watch)
         if recorder is not None:
             _start(graph, 'recorder', bringup.node_argv(
                 'rov_control.ros.recorder_node', name='recorder',

@@ -2,7 +2,8 @@
 
 The children run in one process group of their own with loopback-only DDS and the shipped
 Fast DDS profile; Ctrl-C / SIGTERM are forwarded to them and every child is shut down cleanly
-(SIGINT, then SIGTERM, then SIGKILL after timeouts). With ``--duration`` the plant stops after
+(SIGINT, then SIGTERM, then SIGKILL after timeouts), then ``rov run`` exits 130 / 143 (a bag the
+recorder closed on the signal is a valid, indexed bag). With ``--duration`` the plant stops after
 that much simulated time and the run ends; otherwise it runs until interrupted. A child that
 exits on its own ends the run with its status.
 
@@ -46,6 +47,7 @@ from rov_control.cli.run_support import (alive as _alive, bag_bytes as _bag_byte
                                          plant_rate as _plant_rate, SETTLED, STEPPED,
                                          watch_graph as _watch)
 from rov_control.cli.errors import CliError
+from rov_control.core import stopping
 from rov_control.core.paths import config_file
 from rov_control.sim.scenario import ros_parameters
 from rov_control.core.yaml_io import load_yaml_file
@@ -172,8 +174,9 @@ def run(args: argparse.Namespace) -> int:
         for name in ('reference', 'controller', 'recorder', 'view'):
             if name in modules:
                 _start(graph, name, modules[name], ns, files.get(name), overrides[name])
-        watch = _watch(env, ns)
-        closing.append(watch)
+        with stopping.deferred():           # a watch made is a watch closed at the end
+            watch = _watch(env, ns)
+            closing.append(watch)
         pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
                 'controller/estimates': 1}
         subs = {'odom': 1, 'reference': 1}
