@@ -23,9 +23,12 @@ import time
 
 import pytest
 
-from rov_control.ros import bringup
-from rov_control.analysis.claims import PASS
-from rov_control.core.laws import LAW_KEYS
+sys.path.insert(0, str(Path(__file__).resolve().parent / 'ros'))
+
+import harness  # noqa: E402
+from rov_control.ros import bringup  # noqa: E402
+from rov_control.analysis.claims import PASS  # noqa: E402
+from rov_control.core.laws import LAW_KEYS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 CLAIM_KEYS = ['pd_bounded', 'pd_lasting', 'pid_bounded', 'pid_lasting', 'pid_offset',
@@ -145,17 +148,6 @@ def test_the_main_job_bring_up_at_60_s(tmp_path: Path) -> None:
     assert 'claims PASS' in done.stderr
 
 
-def _start_time(pid: int) -> str | None:
-    """The start time of process ``pid`` (None: no such live process); tells a PID reused by
-    another program apart from the one the study started."""
-    try:
-        with open(f'/proc/{pid}/stat') as stat:
-            fields = stat.read().rsplit(')', 1)[1].split()
-    except OSError:
-        return None
-    return None if fields[0] in ('Z', 'X') else fields[19]
-
-
 def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) -> None:
     shm_before = bringup.shm_files()
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -173,7 +165,7 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
             match = re.search(r'started \w+ \(pid (\d+)', line)
             if match:
                 pid = int(match.group(1))
-                pids[pid] = _start_time(pid)
+                pids[pid] = harness.process_start_time(pid)
             if re.search(r't = +[0-9.]+ / 600 s simulated', line) and len(pids) == 4:
                 break
             assert time.monotonic() < deadline, ''.join(lines)
@@ -190,7 +182,7 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
     assert process.returncode == 130, ''.join(lines) + rest
     assert 'interrupted' in rest
     assert all(started is not None for started in pids.values()), pids
-    assert not [pid for pid, started in pids.items() if _start_time(pid) == started]
+    assert not [pid for pid, started in pids.items() if harness.process_start_time(pid) == started]
     # Of the files the study's processes used, none is left behind (other programs running
     # meanwhile may share a file, e.g. a port lock: those still in use are theirs).
     left = (bringup.shm_files() - shm_before) & ours

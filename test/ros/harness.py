@@ -222,6 +222,17 @@ def _named(name: str, value: Any) -> Any:
     return ParameterMsg(name=name, value=value)
 
 
+def process_start_time(pid: int) -> str | None:
+    """The start time of process ``pid`` (None: no such live process); tells a PID reused by
+    another program apart from the process a test saw (compare the two)."""
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            fields = stat.read().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return None if fields[0] in ('Z', 'X') else fields[19]
+
+
 def wait_exit_or_none(child: bringup.Child, timeout: float) -> int | None:
     """Wait up to ``timeout`` [s] for ``child`` to exit: its status, or None if it still runs."""
     assert child.process is not None
