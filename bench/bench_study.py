@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     result = {'machine': {'cpus': os.cpu_count(), 'load_avg': os.getloadavg(),
                           'hogs': args.hogs, 'cold_numba_cache': args.cold},
               'bare_pair_steps_per_s': {'before': before, 'after': after},
-              'study': main_job, 'study_steps_per_s_over_bare_pair': main_job['steps_per_s'] / bare}
+              'study': main_job,
+              'study_steps_per_s_over_bare_pair': main_job['steps_per_s'] / bare}
     print(f'rov study ({main_job["laws"]} laws, {main_job["steps"]} steps over ROS'
           f'{", cold numba cache" if args.cold else ""}, {args.hogs} busy loop(s)): '
           f'{main_job["wall_s"]:.1f} s wall, ROS phase {main_job["ros_s"]:.1f} s, '

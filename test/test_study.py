@@ -3,10 +3,11 @@
 - Offline, the whole 600 s of section4.yaml on surge: every claim of Section 4 and of the
   conclusion is in the report's table, with one row for the DOF, and PASSes (the same criteria
   as test/core/test_paper_claims.py, on the data the report reads back from the bags).
-- ROS, 10 s of two laws on surge: plant, controller, reference and recorder run as processes;
-  10 s is shorter than the three 60 s analysis windows the claims need, so every row must say
-  N/A with that reason; the bags are complete and agree with the offline simulator to 1e-9.
-- SIGINT while the ROS graphs run: exit status 130, every process the study started is gone
+- ROS, 10 s of two laws on surge: each law a vehicle (plant, controller, reference, recorder)
+  of the fleet the study hosts in processes of its own; 10 s is shorter than the three 60 s
+  analysis windows the claims need, so every row must say N/A with that reason; the bags are
+  complete and agree with the offline simulator to 1e-9.
+- SIGINT while the fleet runs: exit status 130, every process the study started is gone
   (by PID) and no Fast DDS shared-memory file it created is left in /dev/shm.
 """
 
@@ -23,9 +24,12 @@ import time
 
 import pytest
 
-from rov_control.ros import bringup
-from rov_control.analysis.claims import PASS
-from rov_control.core.laws import LAW_KEYS
+sys.path.insert(0, str(Path(__file__).resolve().parent / 'ros'))
+
+import harness  # noqa: E402
+from rov_control.ros import bringup  # noqa: E402
+from rov_control.analysis.claims import PASS  # noqa: E402
+from rov_control.core.laws import LAW_KEYS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 CLAIM_KEYS = ['pd_bounded', 'pd_lasting', 'pid_bounded', 'pid_lasting', 'pid_offset',
@@ -95,9 +99,9 @@ def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> N
     done = study('--out', str(out), '--duration', '10', '--laws', 'el', 'anl', '--dofs',
                  'surge')
     assert done.returncode == 0, done.stderr
+    started = re.findall(r'ros: started host\d \(pid \d+\) for (.*)', done.stderr)
+    assert sorted(', '.join(started).split(', ')) == ['anl', 'el'], done.stderr
     for law in ('el', 'anl'):
-        assert re.search(rf'ros {law}: started (recorder|controller|plant|reference)',
-                         done.stderr)
         assert re.search(rf'ros {law} \[surge\]: t = +[0-9.]+ / 10 s simulated', done.stderr)
         assert (out / 'bags' / law / 'metadata.yaml').is_file()
         assert (out / 'params' / law / 'controller.yaml').is_file()
@@ -129,8 +133,8 @@ def test_ros_study_records_one_bag_per_law_equal_to_offline(tmp_path: Path) -> N
 
 
 def test_the_main_job_bring_up_at_60_s(tmp_path: Path) -> None:
-    """``make demo``'s own process graph (seven laws, four DOFs, the default number of concurrent
-    graphs) at 60 s instead of 600 s: the class of failure where a graph that is still running
+    """``make demo``'s own process graph (seven laws, four DOFs, the default number of fleet
+    hosts) at 60 s instead of 600 s: the class of failure where a vehicle that is still running
     loses its transport when another finishes shows here, not only in ``make demo``."""
     out = tmp_path / 'study'
     done = study('--out', str(out), '--duration', '60', '--overwrite', timeout=600.0)
@@ -139,21 +143,10 @@ def test_the_main_job_bring_up_at_60_s(tmp_path: Path) -> None:
     assert results['source'] == 'ros'
     assert set(results['ros_runs']) == set(LAW_KEYS)
     assert results['ros_vs_offline']['max_difference'] < 1e-9
+    logs = ''.join(p.read_text() for p in (out / 'logs').glob('host*.log'))
     for law in results['ros_runs']:
-        log = (out / 'logs' / law / 'recorder.log').read_text()
-        assert 'complete: ' in log and '6000/6000' in log, log
+        assert re.search(rf'\[{law}\.recorder\]: complete: .*6000/6000', logs), logs
     assert 'claims PASS' in done.stderr
-
-
-def _start_time(pid: int) -> str | None:
-    """The start time of process ``pid`` (None: no such live process); tells a PID reused by
-    another program apart from the one the study started."""
-    try:
-        with open(f'/proc/{pid}/stat') as stat:
-            fields = stat.read().rsplit(')', 1)[1].split()
-    except OSError:
-        return None
-    return None if fields[0] in ('Z', 'X') else fields[19]
 
 
 def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) -> None:
@@ -173,8 +166,8 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
             match = re.search(r'started \w+ \(pid (\d+)', line)
             if match:
                 pid = int(match.group(1))
-                pids[pid] = _start_time(pid)
-            if re.search(r't = +[0-9.]+ / 600 s simulated', line) and len(pids) == 4:
+                pids[pid] = harness.process_start_time(pid)
+            if re.search(r't = +[0-9.]+ / 600 s simulated', line) and pids:
                 break
             assert time.monotonic() < deadline, ''.join(lines)
         else:
@@ -190,7 +183,7 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
     assert process.returncode == 130, ''.join(lines) + rest
     assert 'interrupted' in rest
     assert all(started is not None for started in pids.values()), pids
-    assert not [pid for pid, started in pids.items() if _start_time(pid) == started]
+    assert not [pid for pid, started in pids.items() if harness.process_start_time(pid) == started]
     # Of the files the study's processes used, none is left behind (other programs running
     # meanwhile may share a file, e.g. a port lock: those still in use are theirs).
     left = (bringup.shm_files() - shm_before) & ours

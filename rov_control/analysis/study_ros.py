@@ -30,8 +30,11 @@ them all; a host exits 0 when its plants are done and its recorders have closed 
 the study then reads the counts from each closed bag's ``metadata.yaml``. A law whose bag is
 short of a step (LostMessages) runs again, once, in a host of its own.
 
-A host that fails, a run that makes no progress, and SIGINT/SIGTERM to this process end every
-host (SIGINT, SIGTERM, SIGKILL by PID) and remove the Fast DDS shared-memory files they leave.
+A host that fails, a run that makes no progress, and SIGINT/SIGTERM to this process (a
+KeyboardInterrupt: :mod:`rov_control.core.stopping`) end every host (SIGINT, SIGTERM, SIGKILL by
+PID; a second signal meanwhile does not cut that short) and remove the Fast DDS shared-memory
+files they leave. The hosts run in the study directory, and the parameter files
+(``<out>/params/<law>/``) name its files relative to it (``bags/<law>``).
 """
 
 from __future__ import annotations
@@ -39,7 +42,6 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-import signal
 import sys
 import tempfile
 import time
@@ -47,6 +49,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import yaml
 
+from rov_control.core import stopping
 from rov_control.ros import bringup
 from rov_control.ros.graph_watch import GraphWatch
 from rov_control.sim.scenario import Scenario
@@ -135,14 +138,18 @@ class Vehicle:
         self.bag = out / 'bags' / self.law
         self.sim_time = 0.0
         self.attempt = 1
-        params_dir = out / 'params' / self.law
-        params_dir.mkdir(parents=True, exist_ok=True)
+        # the hosts run in the study directory: the files name its files relative to it, so
+        # they still hold once the finished study is moved into place (core.outputs.staged)
+        params_dir = Path('params') / self.law
+        (out / params_dir).mkdir(parents=True, exist_ok=True)
         scenario_file = params_dir / 'scenario.yaml'
-        scenario_file.write_text(scenario.to_yaml(), encoding='utf-8')
+        (out / scenario_file).write_text(scenario.to_yaml(), encoding='utf-8')
         self.bag.parent.mkdir(parents=True, exist_ok=True)
-        params = graph_parameters(scenario, self.bag, scenario_file, self.topics)
-        self.files = {name: write_params(params_dir / f'{name}.yaml', f'/{self.law}/{name}',
-                                         values) for name, values in params.items()}
+        params = graph_parameters(scenario, self.bag.relative_to(out), scenario_file,
+                                  self.topics)
+        self.files = {name: write_params(out / params_dir / f'{name}.yaml',
+                                         f'/{self.law}/{name}', values).relative_to(out)
+                      for name, values in params.items()}
 
     def spec_nodes(self) -> list[dict[str, Any]]:
         return [{'kind': kind, 'name': kind, 'namespace': f'/{self.law}',
@@ -198,7 +205,7 @@ class Fleet:
         self.out = out
         self.progress = progress
         self.on_done = on_done
-        self.graph = bringup.NodeGraph(env=env, log_dir=out / 'logs')
+        self.graph = bringup.NodeGraph(env=env, log_dir=out / 'logs', cwd=out)
         self.hosts: list[Host] = []
         self.stats: dict[str, dict[str, float]] = {}
         self.watch: GraphWatch | None = None
@@ -290,7 +297,7 @@ class Fleet:
                 'host_wall_s': now - host.started, 'attempts': float(vehicle.attempt)}
             self.progress(f'ros {vehicle.law}: {n} steps in {wall:.1f} s '
                           f'({self.stats[vehicle.law]["steps_per_s"]:.0f} steps/s); bag '
-                          f'{vehicle.bag}')
+                          f'{vehicle.bag.relative_to(self.out)}')
             if self.on_done is not None:
                 self.on_done(vehicle.law)
         return again
@@ -341,21 +348,15 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
     """
     topics = dict(RECORDED, **(ALSO_RECORDED if all_topics else {}))
     saved = {k: os.environ.get(k) for k in ENV_KEYS}
-    received: list[int] = []
-
-    def on_signal(signum: int, frame: object) -> None:
-        received.append(signum)
-        raise KeyboardInterrupt
-
-    handlers = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     fleet: Fleet | None = None
-    with tempfile.TemporaryDirectory(prefix='rov_study_ros_') as tmp:
+    with stopping.handling(), tempfile.TemporaryDirectory(prefix='rov_study_ros_') as tmp:
         env = bringup.ros_environment(domain_id=pick_domain(), log_dir=Path(tmp))
         os.environ.update({k: env[k] for k in ENV_KEYS if k in env})
         try:
             vehicles = [Vehicle(s, out, topics) for s in scenarios]
             fleet = Fleet(out, env, progress, on_done)
-            fleet.watch = GraphWatch('', int(env['ROS_DOMAIN_ID']))
+            with stopping.deferred():       # a watch made is a watch close() shuts down
+                fleet.watch = GraphWatch('', int(env['ROS_DOMAIN_ID']))
             groups = deal(vehicles, jobs)
             first = fleet.start(groups[0])
             waiting = groups[1:]
@@ -372,17 +373,22 @@ def run_graphs(scenarios: Sequence[Scenario], out: Path, *, jobs: int = 2,
             progress('interrupted: stopping every node')
             raise
         finally:
-            if fleet is not None:
-                codes = fleet.close()
-                if fleet.hosts:
-                    progress('ros: stopped ' + ', '.join(f'{k}={v}' for k, v in codes.items()))
-            for signum, handler in handlers.items():
-                signal.signal(signum, handler)
-            for key, value in saved.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
+            with stopping.deferred():       # every host is stopped, whatever comes meanwhile
+                _stop(fleet, progress, saved)
+
+
+def _stop(fleet: Fleet | None, progress: Callable[..., None],
+          saved: Mapping[str, str | None]) -> None:
+    """Stop the hosts still running and restore the environment."""
+    if fleet is not None:
+        codes = fleet.close()
+        if fleet.hosts:
+            progress('ros: stopped ' + ', '.join(f'{k}={v}' for k, v in codes.items()))
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
 
 
 __all__ = ['ALSO_RECORDED', 'GraphError', 'LostMessages', 'RECORDED', 'deal', 'graph_parameters',

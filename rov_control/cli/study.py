@@ -3,15 +3,16 @@
 Writes ``<out>/report.md`` (scenario and gains, the claims of Section 4 and of the conclusion
 with measured numbers and PASS/FAIL, ranking of the laws, ROS-vs-offline difference, figures),
 ``<out>/results.json``, ``<out>/figures/``, the bags (``<out>/bags/<law>`` from the ROS graphs,
-``<out>/offline/<law>`` from the offline simulator) and the per-law node parameter files. Progress
-goes to stderr; Ctrl-C stops every process the study started.
+``<out>/offline/<law>`` from the offline simulator), the per-law node parameter files and the
+hosts' logs (``<out>/logs/host<k>.log``). Progress
+goes to stderr. Ctrl-C or SIGTERM stops every process the study started, and leaves no ``<out>``
+of this study: it is moved into place only once complete (:mod:`rov_control.core.outputs`).
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
-import signal
 from typing import Any
 
 from rov_control.cli.errors import CliError
@@ -38,7 +39,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--dofs', nargs='+', choices=DOF_NAMES, default=None,
                         help='DOFs to run (default: the scenario\'s)')
     parser.add_argument('--jobs', type=int, default=None,
-                        help='ROS graphs run at the same time (default: min(2, CPUs))')
+                        help='processes that host the ROS vehicles, one law each, dealt out in '
+                        'turn (default: min(2, CPUs))')
     parser.add_argument('--all-topics', action='store_true',
                         help='record odom and cmd_wrench too (the bags always hold '
                         'controller/error, controller/estimates and reference; ~25%% slower)')
@@ -70,15 +72,8 @@ def run(args: argparse.Namespace) -> int:
                            dofs=tuple(dict.fromkeys(args.dofs)) if args.dofs else None,
                            offline=args.offline, overwrite=args.overwrite,
                            jobs=args.jobs or default_jobs(), all_topics=args.all_topics)
-
-    def terminate(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt             # SIGTERM stops the study as Ctrl-C does
-
-    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         result = run_study(options)
     except StudyError as error:
         raise CliError(str(error)) from None
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     return 0 if all(c.verdict != 'FAIL' for c in result.claims) else 1
