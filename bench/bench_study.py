@@ -12,7 +12,8 @@ before and after the study. The study is ``make demo``'s command, ``rov study --
 ``--cold``: the study starts with an empty ``NUMBA_CACHE_DIR`` (the newcomer's first run: every
 kernel compiled), ``--hogs N``: N busy loops compete for the cores meanwhile.
 
-Usage: ``python -m bench.bench_study [--duration S] [--cold] [--hogs N] [--json out.json]``.
+Usage: ``python -m bench.bench_study [--duration S] [--cold] [--hogs N] [--jobs N]
+[--json out.json]``.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import argparse
 import json
 import os
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -47,14 +49,15 @@ def busy_loops(count: int) -> list[subprocess.Popen[bytes]]:
             for _ in range(count)]
 
 
-def study(out: Path, duration: float | None, cold: bool) -> dict[str, Any]:
+def study(out: Path, duration: float | None, cold: bool, jobs: int | None) -> dict[str, Any]:
     """``rov study`` as ``make demo`` runs it; its timings and the fleet's steps/s."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
     env.pop('ROS_DOMAIN_ID', None)
     if cold:
         env['NUMBA_CACHE_DIR'] = tempfile.mkdtemp(prefix='rov_bench_numba_')
     argv = [sys.executable, '-m', 'rov_control.cli.main', 'study', '--out', str(out),
-            '--overwrite'] + ([] if duration is None else ['--duration', f'{duration:g}'])
+            '--overwrite'] + ([] if duration is None else ['--duration', f'{duration:g}']) + (
+                [] if jobs is None else ['--jobs', str(jobs)])
     before = cpu_times()
     start = time.monotonic()
     done = subprocess.run(argv, env=env, cwd=REPO, capture_output=True, text=True)
@@ -77,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='simulated seconds per law (default: the scenario\'s 600)')
     parser.add_argument('--cold', action='store_true', help='start from an empty numba cache')
     parser.add_argument('--hogs', type=int, default=0, help='busy loops meanwhile')
+    parser.add_argument('--jobs', type=int, default=None,
+                        help='the study\'s --jobs (default: its own default)')
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
     args = parser.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix='rov_bench_study_'))
@@ -86,16 +91,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with harness.Probe('bench_study') as probe:
             before = bare_pair(session, probe, 'before')
-            main_job = study(tmp / 'study', args.duration, args.cold)
+            main_job = study(tmp / 'study', args.duration, args.cold, args.jobs)
             after = bare_pair(session, probe, 'after')
     finally:
         for hog in hogs:
             hog.kill()
             hog.wait()
         session.cleanup()
+        shutil.rmtree(tmp, ignore_errors=True)
     bare = (before + after) / 2
     result = {'machine': {'cpus': os.cpu_count(), 'load_avg': os.getloadavg(),
-                          'hogs': args.hogs, 'cold_numba_cache': args.cold},
+                          'hogs': args.hogs, 'cold_numba_cache': args.cold,
+                          'jobs': args.jobs},
               'bare_pair_steps_per_s': {'before': before, 'after': after},
               'study': main_job,
               'study_steps_per_s_over_bare_pair': main_job['steps_per_s'] / bare}

@@ -64,6 +64,7 @@ ALSO_RECORDED = {'odom': 'nav_msgs/msg/Odometry',
                  'cmd_wrench': 'geometry_msgs/msg/WrenchStamped'}
 HOST_MODULE = 'rov_control.ros.fleet_host'
 STALL_TIMEOUT = 60.0          # [s] wall with no host busy and no simulated progress
+STARTING_NOTE = 10.0          # [s] between the notes of a host still starting
 HOST_WAIT = 900.0             # [s] a host's own bound on its wait for its nodes to match
 STOP_SETTLE = 0.5             # [s] a recorder waits, with every count reached, for stragglers
 STATUS_PERIOD = 1.0           # [s] of the recorders' status on /diagnostics
@@ -175,6 +176,7 @@ class Host:
         self.child = child
         self.started = time.monotonic()
         self.running_since: float | None = None
+        self.next_note = self.started + STARTING_NOTE / 2
         self.wall_s = float('nan')
 
     @property
@@ -270,6 +272,14 @@ class Fleet:
             size = bag_bytes(vehicle.bag)
             if size > self.bag_sizes.get(vehicle.law, 0):
                 self.bag_sizes[vehicle.law], self.last_progress = size, now
+        if host.running_since is None:
+            if now >= host.next_note:
+                host.next_note += STARTING_NOTE
+                self.progress(f'ros {host.name}: starting for {now - host.started:.0f} s '
+                              '(importing the nodes, loading their kernels; on a cold numba '
+                              'cache compiling them, once)')
+            return
+        for vehicle in host.vehicles:
             dofs = ', '.join(vehicle.scenario.dof_names)
             self.progress(f'ros {vehicle.law} [{dofs}]: t = {vehicle.sim_time:6.1f} / '
                           f'{vehicle.scenario.duration:g} s simulated', key=vehicle.law,
