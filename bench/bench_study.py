@@ -13,7 +13,7 @@ before and after the study. The study is ``make demo``'s command, ``rov study --
 kernel compiled), ``--hogs N``: N busy loops compete for the cores meanwhile.
 
 Usage: ``python -m bench.bench_study [--duration S] [--cold] [--hogs N] [--jobs N]
-[--json out.json]``.
+[--json out.json]``; ``--bare-only`` prints the bare pair's steps/s alone.
 """
 
 from __future__ import annotations
@@ -83,10 +83,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--jobs', type=int, default=None,
                         help='the study\'s --jobs (default: its own default)')
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
+    parser.add_argument('--bare-only', action='store_true',
+                        help='only the bare pair\'s lockstep steps/s, one number on stdout '
+                        '(the baseline of bench/demo_runs.sh)')
     args = parser.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix='rov_bench_study_'))
     session = harness.Session(tmp, domain_id=150 + os.getpid() % 50)
     session.apply_to_this_process()
+    if args.bare_only:
+        try:
+            with harness.Probe('bench_study') as probe:
+                print(f'{bare_pair(session, probe, "only"):.0f}')
+        finally:
+            session.cleanup()
+            shutil.rmtree(tmp, ignore_errors=True)
+        return 0
     hogs = busy_loops(args.hogs)
     try:
         with harness.Probe('bench_study') as probe:
