@@ -37,6 +37,7 @@ from bench.bench_nodes import lockstep_run  # noqa: E402
 from bench.machine import cpu_times, steal_pct  # noqa: E402
 
 BARE_STEPS = 10000
+BARE_ROUNDS = 3               # of --bare-only, whose median it prints
 
 
 def bare_pair(session: harness.Session, probe: harness.Probe, label: str) -> float:
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='the study\'s --jobs (default: its own default)')
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
     parser.add_argument('--bare-only', action='store_true',
-                        help='only the bare pair\'s lockstep steps/s, one number on stdout '
+                        help='only the bare pair\'s lockstep steps/s (median of 3 rounds) on stdout '
                         '(the baseline of bench/demo_runs.sh)')
     args = parser.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix='rov_bench_study_'))
@@ -93,7 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.bare_only:
         try:
             with harness.Probe('bench_study') as probe:
-                print(f'{bare_pair(session, probe, "only"):.0f}')
+                rounds = [bare_pair(session, probe, f'only{k}') for k in range(BARE_ROUNDS)]
+                print(f'{sorted(rounds)[BARE_ROUNDS // 2]:.0f}')
         finally:
             session.cleanup()
             shutil.rmtree(tmp, ignore_errors=True)

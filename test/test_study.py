@@ -7,6 +7,7 @@
   of the fleet the study hosts in processes of its own; 10 s is shorter than the three 60 s
   analysis windows the claims need, so every row must say N/A with that reason; the bags are
   complete and agree with the offline simulator to 1e-9.
+- A host that hangs (SIGSTOP) is named within a bounded time: exit 2, no process left.
 - SIGINT while the fleet runs: exit status 130, every process the study started is gone
   (by PID) and no Fast DDS shared-memory file it created is left in /dev/shm.
 """
@@ -188,3 +189,49 @@ def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) 
     # meanwhile may share a file, e.g. a port lock: those still in use are theirs).
     left = (bringup.shm_files() - shm_before) & ours
     assert not (left - bringup.shm_files_in_use()), left
+
+
+STALL_S = 5.0               # [s] the study's STALL_TIMEOUT in the next test (60 s by default)
+STOP_BOUND_S = 10.0 + 2.0   # [s] Fleet.close(): SIGINT, then SIGTERM after 10 s, SIGKILL after 2
+STALLED_STUDY = ('import sys\nfrom rov_control.analysis import study_ros\n'
+                 f'study_ros.STALL_TIMEOUT = {STALL_S}\n'
+                 'from rov_control.cli.main import main\nsys.exit(main(sys.argv[1:]))')
+
+
+def test_a_host_that_hangs_is_named_within_a_bounded_time(tmp_path: Path) -> None:
+    """A host stopped mid-run (SIGSTOP: no CPU, no simulated time, no bag growing) ends the
+    study after STALL_TIMEOUT and the shutdown's bounds, naming the host and its law."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    process = subprocess.Popen(
+        [sys.executable, '-c', STALLED_STUDY, 'study', '--out', str(tmp_path / 's'),
+         '--duration', '600', '--laws', 'el', '--dofs', 'surge'],
+        cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = []
+    host = started = None
+    try:
+        assert process.stderr is not None
+        deadline = time.monotonic() + 120.0
+        for line in process.stderr:            # event driven: each progress line
+            lines.append(line)
+            match = re.search(r'started host1 \(pid (\d+)', line)
+            if match:
+                host = int(match.group(1))
+                started = harness.process_start_time(host)
+            if host and re.search(r'ros el \[surge\]: t = +[0-9.]+ / 600 s simulated', line):
+                break
+            assert time.monotonic() < deadline, ''.join(lines)
+        else:
+            pytest.fail('the study ended before the host was stopped:\n' + ''.join(lines))
+        assert host is not None
+        os.kill(host, signal.SIGSTOP)
+        stopped = time.monotonic()
+        rest = process.communicate(timeout=STALL_S + STOP_BOUND_S + 60.0)[1]
+        elapsed = time.monotonic() - stopped
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert process.returncode == 2, ''.join(lines) + rest
+    assert re.search(rf'ros el: host1 \(pid {host}\) no progress for {STALL_S:g} s', rest), rest
+    assert STALL_S < elapsed < STALL_S + STOP_BOUND_S + 20.0, (elapsed, rest)
+    assert harness.process_start_time(host) != started      # gone, not left stopped
