@@ -85,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='the study\'s --jobs (default: its own default)')
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
     parser.add_argument('--bare-only', action='store_true',
-                        help='only the bare pair\'s lockstep steps/s (median of 3 rounds) on stdout '
-                        '(the baseline of bench/demo_runs.sh)')
+                        help='only the bare pair\'s lockstep steps/s (median of 3 rounds) on '
+                        'stdout (the baseline of bench/demo_runs.sh)')
     args = parser.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix='rov_bench_study_'))
     session = harness.Session(tmp, domain_id=150 + os.getpid() % 50)
