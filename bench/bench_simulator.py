@@ -100,7 +100,7 @@ C_BUILDS = {
 }
 
 # Subprocess body for start-up timing: import, first call (compile or cache load), second call.
-STARTUP_CODE = r'''
+STARTUP_CODE = r"""
 import json, sys, time
 t0 = time.perf_counter()
 from rov_control.sim.scenario import scenarios_from_document
@@ -114,7 +114,7 @@ simulate(scenarios)
 t4 = time.perf_counter()
 print(json.dumps({'import_s': t1 - t0, 'parse_s': t2 - t1, 'first_call_s': t3 - t2,
                   'second_call_s': t4 - t3}))
-'''
+"""
 
 
 def bench_batch(n_runs: int, duration: float) -> list[Scenario]:

@@ -78,14 +78,14 @@ def study(out: Path, duration: float | None, cold: bool, jobs: int | None) -> di
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=None,
-                        help='simulated seconds per law (default: the scenario\'s 600)')
+                        help="simulated seconds per law (default: the scenario's 600)")
     parser.add_argument('--cold', action='store_true', help='start from an empty numba cache')
     parser.add_argument('--hogs', type=int, default=0, help='busy loops meanwhile')
     parser.add_argument('--jobs', type=int, default=None,
-                        help='the study\'s --jobs (default: its own default)')
+                        help="the study's --jobs (default: its own default)")
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
     parser.add_argument('--bare-only', action='store_true',
-                        help='only the bare pair\'s lockstep steps/s (median of 3 rounds) on '
+                        help="only the bare pair's lockstep steps/s (median of 3 rounds) on "
                         'stdout (the baseline of bench/demo_runs.sh)')
     args = parser.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix='rov_bench_study_'))

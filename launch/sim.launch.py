@@ -42,11 +42,11 @@ def generate_launch_description() -> LaunchDescription:
                                 "'.lower() in ('true', '1', 'yes')"])
     # lockstep: step 0 waits for the controller, and for the recorder when there is one
     # (and for the viewer's subscription in lockstep)
-    odom_subscribers = PythonExpression(["(2 if ", recording, " else 1) + (1 if ", viewing,
-                                         " and ", lockstep, " else 0)"])
+    odom_subscribers = PythonExpression(['(2 if ', recording, ' else 1) + (1 if ', viewing,
+                                         ' and ', lockstep, ' else 0)'])
     # the recorder's recording subscription and its use_sim_time clock subscription
-    clock_subscribers = PythonExpression(["(2 if ", recording, " else 0) + (1 if ", viewing,
-                                          " and ", lockstep, " else 0)"])
+    clock_subscribers = PythonExpression(['(2 if ', recording, ' else 0) + (1 if ', viewing,
+                                          ' and ', lockstep, ' else 0)'])
     arguments = [
         DeclareLaunchArgument('namespace', default_value='', description='vehicle namespace'),
         DeclareLaunchArgument('mode', default_value='realtime',

@@ -1,5 +1,6 @@
 """``make lint`` as a test, so that CI (``make test``) keeps the style and the types: flake8
-(ament style, setup.cfg) and mypy (whole package, strict for rov_sim and rov_control.core)."""
+(ament style, setup.cfg, single quotes checked by flake8-quotes) and mypy (whole package,
+strict for rov_sim and rov_control.core)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,15 @@ def test_flake8(tmp_path: Path) -> None:
     out = run('flake8', 'rov_control', 'rov_sim', 'test', 'bench', 'launch', 'setup.py',
               tmp=tmp_path)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_flake8_finds_double_quotes(tmp_path: Path) -> None:
+    """The quote rule is in force: a file with a double-quoted string fails, naming it."""
+    bad = tmp_path / 'bad.py'
+    bad.write_text('NAME = "rov"\n', encoding='utf-8')
+    out = run('flake8', '--config', str(ROOT / 'setup.cfg'), str(bad), tmp=tmp_path)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert 'Q000' in out.stdout, out.stdout
 
 
 def test_mypy(tmp_path: Path) -> None:

@@ -25,7 +25,7 @@ import pytest
 from rov_sim import jit
 
 ROOT = Path(__file__).resolve().parents[1]
-CHILD = '''
+CHILD = """
 import json, os, sys
 import numpy as np
 prefix = sys.argv[1]
@@ -50,14 +50,14 @@ try:
 except RuntimeError as error:
     out['error'] = str(error)
 print(json.dumps(out))
-'''
-PLAIN = '''import numba
+"""
+PLAIN = """import numba
 
 
 @numba.njit(cache=True)
 def plus_one(x):
     return x + 1
-'''
+"""
 
 
 def without_privileges() -> list[str]:

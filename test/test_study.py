@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 import json
 import os
 from pathlib import Path
@@ -22,6 +23,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import Iterator
 
 import pytest
 
@@ -150,37 +152,49 @@ def test_the_main_job_bring_up_at_60_s(tmp_path: Path) -> None:
     assert 'claims PASS' in done.stderr
 
 
-def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) -> None:
-    shm_before = bringup.shm_files()
+Running = tuple[subprocess.Popen[str], list[str], dict[int, str | None]]
+
+
+@contextmanager
+def running_study(out: Path, *prefix: str) -> Iterator[Running]:
+    """``rov study`` of el on surge for 600 s (``prefix``: how Python runs it), in a process
+    group of its own, read until its host simulates: (the process, its lines so far, the pids of
+    the processes it started with their start times). Killed at the end if still running."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
     process = subprocess.Popen(
-        [sys.executable, '-m', 'rov_control.cli.main', 'study', '--out', str(tmp_path / 's'),
+        [sys.executable, *(prefix or ('-m', 'rov_control.cli.main')), 'study', '--out', str(out),
          '--duration', '600', '--laws', 'el', '--dofs', 'surge'],
         cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
     pids: dict[int, str | None] = {}
     lines = []
     try:
         assert process.stderr is not None
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + 120.0
         for line in process.stderr:            # event driven: each progress line
             lines.append(line)
             match = re.search(r'started \w+ \(pid (\d+)', line)
             if match:
                 pid = int(match.group(1))
                 pids[pid] = harness.process_start_time(pid)
-            if re.search(r't = +[0-9.]+ / 600 s simulated', line) and pids:
+            if pids and re.search(r'ros el \[surge\]: t = +[0-9.]+ / 600 s simulated', line):
                 break
             assert time.monotonic() < deadline, ''.join(lines)
         else:
             pytest.fail('the study ended before it was interrupted:\n' + ''.join(lines))
-        ours = bringup.shm_files_in_use(set(pids) | {process.pid})
-        assert ours                            # Fast DDS does use shared memory here
-        process.send_signal(signal.SIGINT)
-        rest = process.communicate(timeout=30.0)[1]
+        yield process, lines, pids
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
+
+
+def test_ctrl_c_stops_every_process_and_leaves_no_shared_memory(tmp_path: Path) -> None:
+    shm_before = bringup.shm_files()
+    with running_study(tmp_path / 's') as (process, lines, pids):
+        ours = bringup.shm_files_in_use(set(pids) | {process.pid})
+        assert ours                            # Fast DDS does use shared memory here
+        process.send_signal(signal.SIGINT)
+        rest = process.communicate(timeout=30.0)[1]
     assert process.returncode == 130, ''.join(lines) + rest
     assert 'interrupted' in rest
     assert all(started is not None for started in pids.values()), pids
@@ -201,36 +215,12 @@ STALLED_STUDY = ('import sys\nfrom rov_control.analysis import study_ros\n'
 def test_a_host_that_hangs_is_named_within_a_bounded_time(tmp_path: Path) -> None:
     """A host stopped mid-run (SIGSTOP: no CPU, no simulated time, no bag growing) ends the
     study after STALL_TIMEOUT and the shutdown's bounds, naming the host and its law."""
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    process = subprocess.Popen(
-        [sys.executable, '-c', STALLED_STUDY, 'study', '--out', str(tmp_path / 's'),
-         '--duration', '600', '--laws', 'el', '--dofs', 'surge'],
-        cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    lines = []
-    host = started = None
-    try:
-        assert process.stderr is not None
-        deadline = time.monotonic() + 120.0
-        for line in process.stderr:            # event driven: each progress line
-            lines.append(line)
-            match = re.search(r'started host1 \(pid (\d+)', line)
-            if match:
-                host = int(match.group(1))
-                started = harness.process_start_time(host)
-            if host and re.search(r'ros el \[surge\]: t = +[0-9.]+ / 600 s simulated', line):
-                break
-            assert time.monotonic() < deadline, ''.join(lines)
-        else:
-            pytest.fail('the study ended before the host was stopped:\n' + ''.join(lines))
-        assert host is not None
+    with running_study(tmp_path / 's', '-c', STALLED_STUDY) as (process, lines, pids):
+        (host, started), = pids.items()
         os.kill(host, signal.SIGSTOP)
         stopped = time.monotonic()
         rest = process.communicate(timeout=STALL_S + STOP_BOUND_S + 60.0)[1]
         elapsed = time.monotonic() - stopped
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
     assert process.returncode == 2, ''.join(lines) + rest
     assert re.search(rf'ros el: host1 \(pid {host}\) no progress for {STALL_S:g} s', rest), rest
     assert STALL_S < elapsed < STALL_S + STOP_BOUND_S + 20.0, (elapsed, rest)

@@ -231,7 +231,7 @@ def pd_lasting_error(ev: Evidence, law: str = 'pd') -> Claim:
     claim = Claim(key, statement, source,
                   'A property of the continuous loop, not of T: halving T leaves the final peak '
                   'error unchanged (to 1%), and it is ≥ 100× the final error of NL at the same T '
-                  '(NL\'s residual is the discretisation floor, first order in T).')
+                  "(NL's residual is the discretisation floor, first order in T).")
     reason = _missing(ev, [law, 'nl'], half=True)
     if reason:
         return _with(claim, _na(key, ev.dof_names, reason))
@@ -261,13 +261,13 @@ def pid_offset(ev: Evidence) -> Claim:
     claim = Claim(key, 'PID: the integral removes the constant offset b/k_p that PD keeps',
                   'Sec. 1.2 (7), Sec. 3.1 (10); beyond Sec. 4',
                   'Averaging the closed loop (10) over whole reference periods of the periodic '
-                  'steady state: m v\' averages to zero, and so does the drag term (the loop '
+                  "steady state: m v' averages to zero, and so does the drag term (the loop "
                   'with buoyancy b is the loop without it shifted by Δx = b/k_p, and that one is '
-                  'half-wave symmetric), so PD\'s mean Δx over the final window is b/k_p: '
-                  'within 2% of it (and b ≠ 0 in the DOF, else N/A). PID\'s integral I is '
+                  "half-wave symmetric), so PD's mean Δx over the final window is b/k_p: "
+                  "within 2% of it (and b ≠ 0 in the DOF, else N/A). PID's integral I is "
                   'periodic there, and its change over whole periods is T Σ Δx_k, so its mean '
                   'Δx is zero: below 1% of |b/k_p|. The RMS Δx of PID over the whole run '
-                  'relative to PD\'s is reported, not judged.')
+                  "relative to PD's is reported, not judged.")
     reason = _missing(ev, BASELINES)
     if reason:
         return _with(claim, _na(key, ev.dof_names, reason))
@@ -330,7 +330,7 @@ def _first_order(ev: Evidence, law: str, key: str, signals: Sequence[str],
 _SYM = {'dx': 'Δx', 'dv': 'Δv'}
 _FIRST_ORDER = ('Sampled data: "→ 0" means the final residual is O(T). Halving T halves it '
                 '(ratio 0.5 ± 0.1 allows for higher-order hold terms; a residual of the '
-                'continuous loop, like PD\'s, gives 1.0), and the transient from rest has gone: '
+                "continuous loop, like PD's, gives 1.0), and the transient from rest has gone: "
                 'final max |Δv| < 1% of |Δv(0)|.')
 
 
@@ -455,7 +455,7 @@ def eanl_position(ev: Evidence) -> Claim:
     claim = Claim(key, 'εANL: Δx → 0', 'Sec. 3.6, Sec. 4, Fig. 6',
                   'The ε Δx term removes the offset c that ANL settles at with the same gains: '
                   'the mean Δx over the final window is < 1% of |c| (at T and T/2), its peak is '
-                  'at or below NL\'s discretisation floor (when NL is in the study), and the '
+                  "at or below NL's discretisation floor (when NL is in the study), and the "
                   'peak |Δx| falls in every window after the first.')
     reason = _missing(ev, ['eanl'], half=True)
     if reason:
@@ -496,8 +496,8 @@ def outperform_pd(ev: Evidence, laws: Sequence[str], key: str, statement: str,
     name = LAW_NAMES[baseline]
     claim = Claim(key, statement, source,
                   'Tracking performance = RMS of Δx and of Δv over the whole run (the transient '
-                  'from rest included, the harder comparison): every listed law\'s must be below '
-                  f'{name}\'s. Setpoint regulation (the paper\'s exception) is not part of this '
+                  "from rest included, the harder comparison): every listed law's must be below "
+                  f"{name}'s. Setpoint regulation (the paper's exception) is not part of this "
                   'scenario.')
     reason = _missing(ev, [baseline, *laws])
     if reason:

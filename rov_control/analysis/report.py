@@ -336,7 +336,7 @@ def write_report(result: StudyResult, path: Path) -> Path:
             lines.append(f'| {LAW_NAMES[law]} | {row["wall_s"]:.1f} | {int(row["steps"])} | '
                          f'{row["steps_per_s"]:.0f} |')
     lines += ['', '## Figures', '',
-              'The paper\'s Figures 1-6 for every DOF (PD, EL, NL: Δv and Δx; AEL, ANL, εANL: '
+              "The paper's Figures 1-6 for every DOF (PD, EL, NL: Δv and Δx; AEL, ANL, εANL: "
               'the estimates m̂, d̂_Q, d̂_L, b̂ with the plant value dashed, Δv and Δx), and the '
               'same Δv and Δx for the PID baseline (7), which the paper does not plot.', '']
     lines += _figures_section(result, out)

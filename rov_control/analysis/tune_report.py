@@ -75,13 +75,13 @@ def write_controller(result: TuneResult, path: Path, command: str) -> Path:
               f'{problem.config.held_out} held-out samples per case J = {held.cost:.4g} vs '
               f'{result.held_out["design rule"].cost:.4g} for the design rule.',
               'Use: ros2 run rov_control controller --ros-args --params-file controller.yaml '
-              '(parameters not listed keep the node\'s defaults, config/controller.yaml).']
+              "(parameters not listed keep the node's defaults, config/controller.yaml)."]
     controller = problem.scenario.controller
     entries = controller_entries(names, problem.law, gains, controller.model,
                                  controller.psi_hat0, comments)
     kinematics = controller.kinematics or problem.scenario.kinematics
     entries.insert(2, Entry('kinematics', kinematics, (
-        f'the errors\' frame the gains were tuned with ({problem.scenario_path.name}); body: '
+        f"the errors' frame the gains were tuned with ({problem.scenario_path.name}); body: "
         'errors rotated by the heading, for a vehicle in the world (needs surge and sway '
         'with yaw); decoupled: per DOF (read-only)')))
     return write_text(path, parameter_file_text('controller', entries, header))
@@ -271,7 +271,7 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
     if 'start' in held:
         lines.append(_row(f'start ({cfg.start:g} x rule)', held['start']))
     side = 'below' if gain >= 0 else 'above'
-    lines += ['', f'Tuned J is {abs(gain):.1%} {side} the design rule\'s.' if math.isfinite(gain)
+    lines += ['', f"Tuned J is {abs(gain):.1%} {side} the design rule's." if math.isfinite(gain)
               else 'The design rule is infeasible on these conditions.', '']
     if not tuned.feasible:
         lines += [f'The tuned gains meet the constraints on the tuned-on samples but not on '

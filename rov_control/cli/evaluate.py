@@ -31,7 +31,7 @@ LINEAR_UNITS = ('m', 'm/s', 'N')
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        'evaluate', help='tracking metrics and the paper\'s figures from bags',
+        'evaluate', help="tracking metrics and the paper's figures from bags",
         description='Evaluate bags (from rov simulate, the recorder, or any rosbag2 MCAP bag '
         'with these message types): per bag and DOF, RMS / max / final-window |dx| and |dv|, '
         'mean |tau|, integral of tau^2, saturation share, final estimates and their drift.')

@@ -59,7 +59,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--mode', choices=('realtime', 'lockstep'), default=None,
                         help='plant mode (default: the one in the plant parameters)')
     parser.add_argument('--namespace', default='', help='namespace of the vehicle (with '
-                        '--vehicles: the prefix of the vehicles\' namespaces, default rov)')
+                        "--vehicles: the prefix of the vehicles' namespaces, default rov)")
     parser.add_argument('--duration', type=float, default=None,
                         help='simulated seconds to run (default: until Ctrl-C)')
     parser.add_argument('--plant-params', type=Path, default=None)

@@ -33,11 +33,11 @@ def register(subparsers: Any) -> None:
                         'circle, survey, diagonal; default: section4)')
     parser.add_argument('--scenario', type=Path, default=None, help='the same, as an option')
     parser.add_argument('--duration', type=float, default=None,
-                        help='simulated seconds per run (default: the scenario\'s)')
+                        help="simulated seconds per run (default: the scenario's)")
     parser.add_argument('--laws', nargs='+', choices=LAW_KEYS, default=None,
-                        help='laws to run (default: the scenario\'s sweep)')
+                        help="laws to run (default: the scenario's sweep)")
     parser.add_argument('--dofs', nargs='+', choices=DOF_NAMES, default=None,
-                        help='DOFs to run (default: the scenario\'s)')
+                        help="DOFs to run (default: the scenario's)")
     parser.add_argument('--jobs', type=int, default=None,
                         help='processes that host the ROS vehicles, one law each, dealt out in '
                         'turn (default: min(2, CPUs))')

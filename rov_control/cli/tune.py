@@ -26,9 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         'tune', help='search the gains of a law (CMA-ES) over Monte Carlo conditions',
         description='Search the gains of LAW (k_p, k_d; k_i for PID; Gamma, eps for the '
-        'adaptive laws) around section4.yaml\'s design rule to minimise the cost of the tune '
+        "adaptive laws) around section4.yaml's design rule to minimise the cost of the tune "
         'file (tracking error + effort, no divergence, bounded saturation) over the '
-        'robustness study\'s conditions, by CMA-ES, one kernel batch per generation. Writes '
+        "robustness study's conditions, by CMA-ES, one kernel batch per generation. Writes "
         'OUT/controller.yaml (for --params-file), report.md (tuned vs design rule on held-out '
         'samples), convergence.png, tradeoff.png and candidates.csv.')
     p.add_argument('scenario', help='scenario file, or a name in config/scenarios (section4)')
@@ -36,11 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--dofs', nargs='+', metavar='DOF', help='tune these DOFs only')
     p.add_argument('--out', type=Path, required=True, help='output directory')
     p.add_argument('--plant', type=Path, metavar='PLANT_YAML',
-                   help='simulate this plant file instead of the scenario\'s (e.g. the '
+                   help="simulate this plant file instead of the scenario's (e.g. the "
                    'plant.yaml of rov identify --write-params)')
     p.add_argument('--config', type=Path, default=None,
                    help='tune file (default config/tune.yaml)')
-    p.add_argument('--seed', type=int, default=None, help="override search.seed (>= 1)")
+    p.add_argument('--seed', type=int, default=None, help='override search.seed (>= 1)')
     p.add_argument('--generations', type=int, default=None, help='override search.generations')
     p.add_argument('--population', type=int, default=None, help='override search.population')
     p.add_argument('--quick', action='store_true',

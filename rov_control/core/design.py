@@ -52,7 +52,7 @@ class DesignRule:
             'kd': f'k_d = 2 zeta omega_n m, zeta = {z:g}, omega_n = {w:g} rad/s',
             'ki': f'k_i = c m omega_n^3, c = {self.ki_factor:.4g} (roots -1/3, -1/3, -4/3 '
                   'omega_n for c = 4/27)',
-            'gamma.mass': f'gamma_m = lambda_m m / rms(vd\')^2, lambda_m = {self.rate_mass:g}'
+            'gamma.mass': f"gamma_m = lambda_m m / rms(vd')^2, lambda_m = {self.rate_mass:g}"
                           ' 1/s',
             'gamma.quadratic_drag': 'gamma_dQ = lambda_dQ m / rms(v_d|v_d|)^2, lambda_dQ = '
                                     f'{self.rate_quadratic_drag:g} 1/s',

@@ -102,7 +102,7 @@ def parameter_specs() -> list[Spec]:
              read_only=True),
         Spec('port', 8765, 'TCP port (0: any free one)', minimum=0, maximum=65535,
              read_only=True),
-        Spec('topics', [], 'topics to serve (empty: the namespace\'s and the root ones)',
+        Spec('topics', [], "topics to serve (empty: the namespace's and the root ones)",
              read_only=True, element=str),
         Spec('topic_types', [], 'NAME=pkg/msg/Type advertised before a publisher exists',
              read_only=True, element=str),

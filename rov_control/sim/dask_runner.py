@@ -171,7 +171,7 @@ class DaskRunner:
                 if progress is not None:
                     progress(i)
         except ImportError as error:      # a worker without this package (or another venv)
-            raise ClusterError(f'a Dask worker of {self.address} cannot import the study\'s '
+            raise ClusterError(f"a Dask worker of {self.address} cannot import the study's "
                                f'code ({error}): install the same commit and requirements on '
                                f'every worker (pip install -e .)') from None
         except (KilledWorker, asyncio.CancelledError, OSError) as error:

@@ -179,7 +179,7 @@ def test_divergence_is_detected_and_not_averaged() -> None:
     assert all(r['diverged_share'] == 1.0 and math.isnan(r['median_rms_dx']) for r in surge)
 
 
-CHILD = r'''
+CHILD = r"""
 import json, sys
 import numpy as np
 from rov_control.sim.scenario import scenarios_from_document
@@ -204,7 +204,7 @@ for name in ('x', 'v', 'tau', 'tau_applied', 'dx', 'dv', 'psi_hat'):
     out[name] = getattr(result, name).tolist()
 out['metrics'] = {k: v.tolist() for k, v in result.metrics.items()}
 json.dump(out, sys.stdout)
-'''
+"""
 
 
 def run_child(no_jit: bool, doc_path: Path) -> dict:

@@ -131,7 +131,7 @@ def test_the_saturation_constraint_can_fail() -> None:
 
 
 BAD = [
-    (lambda d: d.update(speed=1), "speed: unknown key"),
+    (lambda d: d.update(speed=1), 'speed: unknown key'),
     (lambda d: d['search']['gains'].update(pd=['kp', 'ki']), 'search.gains.pd: ki is not a '
      'gain of pd'),
     (lambda d: d['search']['gains'].update(ael=['kp', 'gamma', 'gamma.mass']),

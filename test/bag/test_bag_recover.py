@@ -26,7 +26,7 @@ MS = 1_000_000
 
 # The child writes odometry message i at log time i ms with position (i, 2i, 3i), forever (up to
 # a bound), printing how many messages have reached the file each time that number changes.
-CHILD = r'''
+CHILD = r"""
 import sys, time
 import numpy as np
 from rov_control.bag import BagWriter
@@ -46,7 +46,7 @@ for i in range(10_000_000):
         print(flushed, flush=True)
     if time.monotonic() > deadline:
         break
-'''
+"""
 
 
 def _check_prefix(path: Path, count: int, store: Any) -> None:

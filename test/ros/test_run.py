@@ -112,14 +112,32 @@ def test_rov_run_record_keeps_every_step(ros_session, tmp_path, ns, hog):
 
 
 def test_rov_run_names_what_did_not_come_up(ros_session, tmp_path):
-    """A wait for discovery shorter than the nodes' start-up ends the run with status 1 and
-    names what did not appear (never a hang, never a plant started on an incomplete graph)."""
-    done = subprocess.run(
+    """A node that hangs before it comes up (SIGSTOP at once: no CPU, no publishers) ends the
+    run with status 1 once no process has worked for --discovery-timeout, naming what did not
+    appear (never a hang, never a plant started on an incomplete graph). A node that works
+    meanwhile extends the wait instead: test_startup_waits."""
+    process = subprocess.Popen(
         [sys.executable, '-m', 'rov_control.cli.main', 'run', '--mode', 'lockstep',
          '--duration', '1', '--discovery-timeout', '0.2', '--namespace', 'slow',
          '--domain-id', str(ros_session.domain_id)],
-        env=ros_session.env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 1, done.stderr
-    assert 'not discovered within 0.2 s' in done.stderr, done.stderr
-    assert 'publisher(s) of /slow/cmd_wrench' in done.stderr, done.stderr
-    assert 'started plant' not in done.stderr
+        env=ros_session.env, cwd=tmp_path, stderr=subprocess.PIPE, text=True,
+        start_new_session=True)
+    lines = []
+    try:
+        assert process.stderr is not None
+        for line in process.stderr:            # event driven: each line
+            lines.append(line)
+            match = re.search(r'started controller \(pid (\d+)', line)
+            if match:
+                os.kill(int(match.group(1)), signal.SIGSTOP)
+                break
+        rest = process.communicate(timeout=120)[1]
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    text = ''.join(lines) + rest
+    assert process.returncode == 1, text
+    assert 'no process busy for 0.2 s' in text, text
+    assert 'publisher(s) of /slow/cmd_wrench' in text, text
+    assert 'started plant' not in text

@@ -458,7 +458,7 @@ def test_the_view_parameter_file_lists_every_parameter_with_its_type():
 def test_the_viewer_lowers_every_thread_of_its_process():
     """Niceness is per thread on Linux: ``renice`` lowers the threads that already run (as
     rclpy's DDS threads do when the node starts) and those started after it."""
-    code = '''
+    code = """
 import threading
 from pathlib import Path
 from rov_control.ros.view_node import renice
@@ -472,7 +472,7 @@ after.start()
 print(sorted({int(p.joinpath('stat').read_text().rsplit(')', 1)[1].split()[16])
               for p in Path('/proc/self/task').iterdir()}))
 stop.set()
-'''
+"""
     base = os.getpriority(os.PRIO_PROCESS, 0)
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=120, check=True).stdout

@@ -25,7 +25,7 @@ from rov_control.core.laws import LAW_KEYS
 ROOT = Path(__file__).resolve().parents[2]
 RECORDS = ('t', 'x', 'v', 'tau', 'dx', 'dv', 'psi_hat', 'reference')
 
-CHILD = r'''
+CHILD = r"""
 import json, sys
 import numpy as np
 from rov_control.core.laws import LAW_KEYS
@@ -67,7 +67,7 @@ for stride in (1, 7):
     rec['metrics'] = {name: result.metrics[name].tolist() for name in METRICS}
     out[f'stride{stride}'] = rec
 json.dump(out, sys.stdout)
-'''
+"""
 
 
 def run_child(no_jit: bool) -> dict:

@@ -85,7 +85,7 @@ def controller_comments(rule: DesignRule, dof_names: Sequence[str], source: str,
     a, period = reference
     rules = rule.describe()
     ref = (f'A = {", ".join(f"{v:g}" for v in a)}, P = {", ".join(f"{v:g}" for v in period)} s '
-           f'({DESIGN_SCENARIO}\'s reference)')
+           f"({DESIGN_SCENARIO}'s reference)")
     out = {'dof_names': f'DOFs of {source}',
            'law': 'pd | pid | el | nl | ael | anl | eanl (switchable live)'}
     for name in ('kp', 'kd', 'ki', 'epsilon'):
@@ -128,15 +128,15 @@ def write_identified_params(result: IdentificationResult, out: Path, *, source: 
                                    reference)
     controller_header = header_common + [
         'Use: ros2 run rov_control controller --ros-args --params-file controller.yaml '
-        '(parameters not listed keep the node\'s defaults, config/controller.yaml). '
-        'The gains follow section4.yaml\'s design rule (rov_control.core.design) of the '
+        "(parameters not listed keep the node's defaults, config/controller.yaml). "
+        "The gains follow section4.yaml's design rule (rov_control.core.design) of the "
         'identified masses; `rov tune` searches better ones.']
     controller = parameter_file_text('controller', controller_entries(
         names, law, gains, plant.psi, plant.psi, comments), controller_header)
     plant_header = header_common + [
         'Use: ros2 run rov_control plant --ros-args --params-file plant.yaml, or '
         '`plant: plant.yaml` in a scenario (rov simulate, rov tune). Layout and units as '
-        'config/jhu_rov.yaml; the other parameters keep the node\'s defaults.']
+        "config/jhu_rov.yaml; the other parameters keep the node's defaults."]
     plant_text = parameter_file_text('plant', plant_entries(
         plant, {'dof_names': f'DOFs of {source}', **model_comment}), plant_header)
     return {'controller': write_text(out / 'controller.yaml', controller),
