@@ -1,6 +1,6 @@
 # make demo   - create .venv if needed, then run the paper's Section 4 study over ROS (study/)
 # make test   - create .venv if needed, then run the test suite
-# make lint   - flake8 (ament style) and mypy (setup.cfg: strict for rov_sim and rov_control.core)
+# make lint   - flake8 (ament style, quotes checked) and mypy (setup.cfg: strict below rov_control.ros)
 # make bench  - benchmarks (simulator vs C, nodes vs bare rclpy, bags, fleet): numbers only
 PYTHON ?= python3
 VENV ?= .venv

@@ -1,6 +1,6 @@
 """``make lint`` as a test, so that CI (``make test``) keeps the style and the types: flake8
 (ament style, setup.cfg, single quotes checked by flake8-quotes) and mypy (whole package,
-strict for rov_sim and rov_control.core)."""
+strict for every layer below rov_control.ros)."""
 
 from __future__ import annotations
 

@@ -49,7 +49,7 @@ _INDEX_HEADER = struct.Struct('<BQHI')  # opcode, record length, channel, record
 def _record(rec: McapRecord) -> bytes:
     builder = RecordBuilder()
     rec.write(builder)
-    return builder.end()
+    return bytes(builder.end())
 
 
 def compressor(compression: str) -> tuple[str, Callable[[bytes], bytes] | None]:

@@ -493,7 +493,7 @@ class BagReader:
         if not 8 <= summary_start <= footer_pos:
             return False
         self._stream.seek(summary_start)
-        return zlib.crc32(self._stream.read(footer_pos + 25 - summary_start)) == crc
+        return bool(zlib.crc32(self._stream.read(footer_pos + 25 - summary_start)) == crc)
 
     def _chunk_ref(self, offset: int, length: int) -> ChunkRef:
         self._stream.seek(offset)

@@ -44,12 +44,11 @@ import json
 import os
 from pathlib import Path
 import re
-import signal
 import sys
 import time
 from typing import Any, Mapping, Sequence
 
-from rov_control.cli import run_support as single
+from rov_control.cli import run_support
 from rov_control.cli.errors import CliError
 from rov_control.core import stopping
 from rov_control.core.paths import config_file
@@ -183,16 +182,16 @@ def run(args: argparse.Namespace) -> int:
     for path in files.values():
         if not Path(path).is_file():
             raise CliError(f'no such parameter file: {path}')
-    mode = single.plant_mode(files['plant'], args.mode)
-    rate = single.plant_rate(files['plant'])
+    mode = run_support.plant_mode(files['plant'], args.mode)
+    rate = run_support.plant_rate(files['plant'])
     if args.duration is not None and not args.duration > 0:
         raise CliError('--duration must be > 0')
     layout = args.layout or ('fleet' if args.processes else default_layout(mode))
     names = namespaces(args.namespace, args.vehicles)
-    plant = single.plant_parameters(mode)
+    plant = run_support.plant_parameters(mode)
     if args.duration is not None:
         plant['duration'] = float(args.duration)
-    controller = single.controller_parameters(mode, rate)
+    controller = run_support.controller_parameters(mode, rate)
     recorder: dict[str, object] | None = None
     recorded: list[str] = []
     bag = Path()
@@ -207,11 +206,11 @@ def run(args: argparse.Namespace) -> int:
         early = [entry.partition('=')[0] for entry in types]
         recorder = {'output': str(bag), 'topics': recorded, 'topic_types': types,
                     'nodes': nodes, 'use_sim_time': False, 'qos_depth': RECORDED_DEPTH,
-                    'topic_types_reliability': single.loop_reliability(mode)}
+                    'topic_types_reliability': run_support.loop_reliability(mode)}
         if mode == 'lockstep' and args.duration is not None:
-            n = single.lockstep_steps(args.duration, rate)
+            n = run_support.lockstep_steps(args.duration, rate)
             expected = {t: n for ns in names for t in (vehicle_topic(x, ns)
-                                                       for x in single.STEPPED)
+                                                       for x in run_support.STEPPED)
                         if t in recorded}
             # one message per step (odom and cmd_wrench may repeat one: a retransmission)
             exact = [t for t in expected if t.endswith(('/controller/error',
@@ -231,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
     def body(closing: list[Any]) -> int:
         drivers: list[bringup.Child] = []
         with stopping.deferred():           # a watch made is a watch closed at the end
-            watch = single.watch_graph(env, '')
+            watch = run_support.watch_graph(env, '')
             closing.append(watch)
         if recorder is not None:
             _start(graph, 'recorder', bringup.node_argv(
@@ -243,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             if recorder is not None:     # the recorder listens before any vehicle starts
                 watch.wait_for({}, {t: 1 for t in early}, args.discovery_timeout,
-                               alive=lambda: single.alive(graph),
+                               alive=lambda: run_support.alive(graph),
                                busy=bringup.CpuWatch(graph.running))
             for k, group in enumerate(groups(names, layout, args.processes)):
                 spec = host_spec(group, files, controller, per_vehicle, recorded,
@@ -256,10 +255,13 @@ def run(args: argparse.Namespace) -> int:
             print(f'rov run: every plant of the fleet of {len(names)} finished; stopping the '
                   'others', file=sys.stderr)
             if recorder is not None:
-                status = _finish_recording(graph, bag, watch, bool(expected))
+                status = run_support.finish_recording(
+                    graph, bag, watch, bool(expected),
+                    publishers=[c for c in graph.children if c.name != 'recorder'],
+                    quiet_reports=run_support.SETTLED + STOP_SETTLE)
         return status
 
-    return single.supervise(graph, body, bag, expected)
+    return run_support.supervise(graph, body, bag, expected)
 
 
 def vehicle_parameters(ns: str, plant: Mapping[str, object], recorded: Sequence[str],
@@ -321,7 +323,7 @@ def _start_node_layout(graph: bringup.NodeGraph, watch: Any, names: Sequence[str
             pubs[f'{ns}/{topic}'] = 1
         for topic in ('odom', 'reference'):
             subs[f'{ns}/{topic}'] = subs.get(f'{ns}/{topic}', 0) + 1
-    watch.wait_for(pubs, subs, timeout, alive=lambda: single.alive(graph),
+    watch.wait_for(pubs, subs, timeout, alive=lambda: run_support.alive(graph),
                    busy=bringup.CpuWatch(graph.running))
     return [_start(graph, f'{ns.strip("/")}/plant',
                    _node_argv('plant', ns, files['plant'], per_vehicle[ns])) for ns in names]
@@ -356,41 +358,3 @@ def _wait_drivers(graph: bringup.NodeGraph, drivers: Sequence[bringup.Child],
         if all(d.returncode() == 0 for d in drivers):
             return 0
         time.sleep(0.05)
-
-
-def _finish_recording(graph: bringup.NodeGraph, bag: Path, watch: Any, counted: bool) -> int:
-    """After the plants (:func:`rov_control.cli.run._finish_recording`, for a fleet): counted,
-    the recorder stops by itself (stopped if its counts stay the same for SETTLED + STOP_SETTLE
-    s, or after DRAIN_TIMEOUT); realtime, every other process is stopped first, then the
-    recorder once the bag has stopped growing."""
-    recorder = next(c for c in graph.children if c.name == 'recorder')
-    if not counted:
-        others = [c for c in graph.children if c is not recorder]
-        for child in others:
-            if child.returncode() is None:
-                os.kill(child.pid, signal.SIGINT)
-        graph.wait(10.0, others)
-    deadline = time.monotonic() + single.DRAIN_TIMEOUT
-    size, grown = -1, time.monotonic()
-    counts, reports = dict(watch.recorded), watch.reports
-    while recorder.returncode() is None and time.monotonic() < deadline:
-        watch.spin(0.1)
-        if counted:
-            if watch.recorded != counts:
-                counts, reports = dict(watch.recorded), watch.reports
-            elif counts and watch.reports - reports > single.SETTLED + STOP_SETTLE:
-                break
-        else:
-            now_size = single.bag_bytes(bag)
-            if now_size != size:
-                size, grown = now_size, time.monotonic()
-            elif time.monotonic() - grown > single.SETTLED:
-                break
-    if recorder.returncode() is None:
-        os.kill(recorder.pid, signal.SIGINT)
-        graph.wait(30.0, [recorder])
-    code = recorder.returncode()
-    if code not in (0, None):
-        print(f'rov run: recorder exited with status {code}', file=sys.stderr)
-        return 1
-    return 0

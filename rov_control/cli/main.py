@@ -86,6 +86,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print('rov: interrupted', file=sys.stderr)
             return stopping.exit_status()
+        except Exception as error:
+            if not stopping.caused_by_stop(error):    # the stop, turned into another exception
+                raise
+            print('rov: interrupted', file=sys.stderr)
+            return stopping.exit_status()
 
 
 def _run(argv: Sequence[str] | None) -> int:
@@ -97,7 +102,7 @@ def _run(argv: Sequence[str] | None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except Exception as error:  # noqa: BLE001 - re-raised below unless it is the user's to fix
-        if not is_user_error(error):
+        if stopping.caused_by_stop(error) or not is_user_error(error):
             raise
         message = ' '.join(str(error).split()) or type(error).__name__
         print(f'rov {args.command}: error: {message}', file=sys.stderr)
@@ -110,6 +115,14 @@ def entry() -> NoReturn:
     output)."""
     with stopping.handling(final=True):
         status = main()
+        stopped = stopping.requested() is not None
+    if stopped:
+        # The command has stopped what it started. CPython ends a process in which a
+        # KeyboardInterrupt once left a C extension's call into Python (PyRun_*, at import) by
+        # SIGINT after finalizing, whatever the status: end now, with the stop's status.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
     raise SystemExit(status)
 
 

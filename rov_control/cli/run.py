@@ -29,23 +29,18 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import os
 from pathlib import Path
-import signal
 import sys
-import time
 from typing import Any, Mapping
 
 from rov_control.ros import bringup
 from rov_control.ros import recording
 from rov_control.cli import fleet, view
-from rov_control.cli.run_support import (alive as _alive, bag_bytes as _bag_bytes,
-                                         controller_parameters, loop_reliability,
-                                         plant_parameters,
-                                         supervise as _supervise,
-                                         DRAIN_TIMEOUT, lockstep_steps, plant_mode as _mode,
-                                         plant_rate as _plant_rate, SETTLED, STEPPED,
-                                         watch_graph as _watch)
+from rov_control.cli.run_support import (alive as _alive, controller_parameters,
+                                         finish_recording, lockstep_steps, loop_reliability,
+                                         plant_mode as _mode, plant_parameters,
+                                         plant_rate as _plant_rate, STEPPED,
+                                         supervise as _supervise, watch_graph as _watch)
 from rov_control.cli.errors import CliError
 from rov_control.core import stopping
 from rov_control.core.paths import config_file
@@ -200,7 +195,9 @@ def run(args: argparse.Namespace) -> int:
         if ended is plant and code == 0:
             print('rov run: the plant finished; stopping the others', file=sys.stderr)
             if 'recorder' in modules:
-                return _finish_recording(graph, bag, watch, bool(expected))
+                publishers = [c for c in graph.children if c.name in ('controller', 'reference')]
+                return finish_recording(graph, bag, watch, bool(expected),
+                                        publishers=publishers)
         else:
             print(f'rov run: {ended.name if ended else "?"} exited with status {code}',
                   file=sys.stderr)
@@ -216,44 +213,3 @@ def _start(graph: bringup.NodeGraph, name: str, module: str, ns: str, file: Path
                              params_files=[file] if file else [], parameters=parameters)
     child = graph.start(name, argv)
     print(f'rov run: started {name} (pid {child.pid})', file=sys.stderr)
-
-
-def _finish_recording(graph: bringup.NodeGraph, bag: Path, watch: Any, counted: bool) -> int:
-    """After the plant: let the recorder write what is still queued, then close the bag.
-
-    ``counted`` (lockstep): the recorder stops by itself at its ``stop_after`` counts; it is
-    stopped early only if its own status reports the same counts for SETTLED s (it is alive and
-    nothing more arrives: messages were lost), or after DRAIN_TIMEOUT. Realtime: the publishers
-    are stopped first, then the recorder once its bag has stopped growing for SETTLED s.
-    """
-    recorder = next(c for c in graph.children if c.name == 'recorder')
-    if not counted:                  # realtime: no more messages once the publishers stop
-        others = [c for c in graph.children if c.name in ('controller', 'reference')]
-        for child in others:
-            if child.returncode() is None:
-                os.kill(child.pid, signal.SIGINT)
-        graph.wait(10.0, others)
-    deadline = time.monotonic() + DRAIN_TIMEOUT
-    size, grown = -1, time.monotonic()
-    counts, reports = dict(watch.recorded), watch.reports
-    while recorder.returncode() is None and time.monotonic() < deadline:
-        watch.spin(0.1)
-        if counted:
-            if watch.recorded != counts:
-                counts, reports = dict(watch.recorded), watch.reports
-            elif counts and watch.reports - reports > SETTLED:   # status every 1 s
-                break
-        else:
-            now_size = _bag_bytes(bag)
-            if now_size != size:
-                size, grown = now_size, time.monotonic()
-            elif time.monotonic() - grown > SETTLED:
-                break
-    if recorder.returncode() is None:
-        os.kill(recorder.pid, signal.SIGINT)
-        graph.wait(30.0, [recorder])
-    code = recorder.returncode()
-    if code not in (0, None):
-        print(f'rov run: recorder exited with status {code}', file=sys.stderr)
-        return 1
-    return 0

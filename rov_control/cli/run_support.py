@@ -7,7 +7,8 @@ import os
 from pathlib import Path
 import signal
 import sys
-from typing import Any, Callable, Mapping
+import time
+from typing import Any, Callable, Mapping, Sequence
 
 from rov_control.cli.errors import CliError
 from rov_control.core import stopping
@@ -119,6 +120,48 @@ def check_steps(bag: Path, expected: Mapping[str, int]) -> int:
         return 1
     print(f'rov run: recorded every step ({n}) of {", ".join(expected)} in {bag}',
           file=sys.stderr)
+    return 0
+
+
+def finish_recording(graph: bringup.NodeGraph, bag: Path, watch: Any, counted: bool, *,
+                     publishers: Sequence[bringup.Child], quiet_reports: float = SETTLED) -> int:
+    """After the plant(s): let the recorder write what is still queued, then close the bag.
+
+    ``counted`` (lockstep): the recorder stops by itself at its ``stop_after`` counts; it is
+    stopped early only if its own status reports the same counts for ``quiet_reports`` s (it is
+    alive and nothing more arrives: messages were lost), or after DRAIN_TIMEOUT. Realtime: the
+    ``publishers`` are stopped first, then the recorder once its bag has stopped growing for
+    SETTLED s.
+    """
+    recorder = next(c for c in graph.children if c.name == 'recorder')
+    if not counted:                  # realtime: no more messages once the publishers stop
+        for child in publishers:
+            if child.returncode() is None:
+                os.kill(child.pid, signal.SIGINT)
+        graph.wait(10.0, list(publishers))
+    deadline = time.monotonic() + DRAIN_TIMEOUT
+    size, grown = -1, time.monotonic()
+    counts, reports = dict(watch.recorded), watch.reports
+    while recorder.returncode() is None and time.monotonic() < deadline:
+        watch.spin(0.1)
+        if counted:
+            if watch.recorded != counts:
+                counts, reports = dict(watch.recorded), watch.reports
+            elif counts and watch.reports - reports > quiet_reports:   # status every 1 s
+                break
+        else:
+            now_size = bag_bytes(bag)
+            if now_size != size:
+                size, grown = now_size, time.monotonic()
+            elif time.monotonic() - grown > SETTLED:
+                break
+    if recorder.returncode() is None:
+        os.kill(recorder.pid, signal.SIGINT)
+        graph.wait(30.0, [recorder])
+    code = recorder.returncode()
+    if code not in (0, None):
+        print(f'rov run: recorder exited with status {code}', file=sys.stderr)
+        return 1
     return 0
 
 

@@ -53,7 +53,7 @@ def _octets(data: Bytes, pos: int, n: int, scratch: FloatArray) -> ByteArray:
 
 @jit
 def _f64(data: Bytes, pos: int, scratch: FloatArray) -> float:
-    return _octets(data, pos, 8, scratch).view(np.float64)[0]
+    return float(_octets(data, pos, 8, scratch).view(np.float64)[0])
 
 
 @jit

@@ -17,7 +17,7 @@ Two levels, the second built on the first:
 from __future__ import annotations
 
 import struct
-from typing import NamedTuple, TYPE_CHECKING
+from typing import Any, NamedTuple, TYPE_CHECKING
 
 import numpy as np
 
@@ -99,7 +99,7 @@ class _Reader:
         self.data = data
         self.pos = HEADER
 
-    def unpack(self, fmt: str) -> tuple[object, ...]:
+    def unpack(self, fmt: str) -> tuple[Any, ...]:
         self.pos = aligned(self.pos, struct.calcsize('<' + fmt.lstrip('0123456789')[0]))
         size = struct.calcsize('<' + fmt)
         if self.pos + size > len(self.data):
@@ -110,9 +110,9 @@ class _Reader:
 
     def count(self) -> int:
         (value,) = self.unpack('I')
-        if int(value) > len(self.data):  # type: ignore[call-overload]
+        if int(value) > len(self.data):
             raise CdrFormatError(f'CDR sequence count {value} exceeds payload size')
-        return int(value)  # type: ignore[call-overload]
+        return int(value)
 
     def string(self) -> str:
         raw = self.count()
@@ -124,7 +124,7 @@ class _Reader:
 
     def time(self) -> int:
         sec, nanosec = self.unpack('iI')
-        return int(sec) * NS_PER_S + int(nanosec)  # type: ignore[call-overload]
+        return int(sec) * NS_PER_S + int(nanosec)
 
 
 def encode_multidof_trajectory(

@@ -47,7 +47,7 @@ def _offset_of(data: bytes | bytearray, value: float) -> int:
 def _after_string(data: bytes, pos: int) -> int:
     """Position after the CDR string whose length field is at the 4-aligned ``pos``."""
     pos += (-(pos - 4)) % 4
-    return pos + 4 + _U4.unpack_from(data, pos)[0]
+    return pos + 4 + int(_U4.unpack_from(data, pos)[0])
 
 
 def _doubles_at(pos: int) -> int:

@@ -106,6 +106,23 @@ def exit_status() -> int:
     return 128 + (signum if signum is not None else signal.SIGINT)
 
 
+def caused_by_stop(error: BaseException) -> bool:
+    """Whether ``error`` comes from the stop: a stop signal was received and a KeyboardInterrupt
+    is in its chain of causes. A C extension whose module initialisation the interrupt cut
+    (matplotlib's Agg backend compiles regular expressions there) raises ``ImportError:
+    initialization failed`` from it; that is the stop, not a failure of the command."""
+    if requested() is None:
+        return False
+    seen: set[int] = set()
+    cause: BaseException | None = error
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
+
+
 def on_signal(callback: Callable[[int], None]) -> Callable[[], None]:
     """Call ``callback(signum)`` on every stop signal (it must be quick and must not raise);
     returns the function that unregisters it."""

@@ -139,7 +139,7 @@ class DaskRunner:
     @property
     def slots(self) -> int:
         """Tasks the cluster runs at once now: the threads of all its workers."""
-        return max(1, sum(self.client.nthreads().values()))
+        return max(1, int(sum(self.client.nthreads().values())))
 
     def map(self, tasks: Sequence[BatchTask], progress: Progress | None = None
             ) -> list[Metrics]:

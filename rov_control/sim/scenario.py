@@ -212,7 +212,7 @@ def _label(key: str, value: Any, *, only: bool) -> str:
     return text if only else f'{leaf}-{text}'
 
 
-def _set_dotted(doc: dict, key: str, value: Any) -> None:
+def _set_dotted(doc: dict[str, Any], key: str, value: Any) -> None:
     parts = str(key).split('.')
     node = doc
     for part in parts[:-1]:

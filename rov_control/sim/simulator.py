@@ -44,12 +44,12 @@ class SimulationResult:
 
     @property
     def diverged(self) -> np.ndarray:
-        return self.metrics['diverged_at'] > 0
+        return np.asarray(self.metrics['diverged_at'] > 0)
 
     def rms(self, name: str, final: bool = False) -> np.ndarray:
         key = f'final_sum_{name}2' if final else f'sum_{name}2'
         steps = self.metrics['final_steps'] if final else self.metrics['steps']
-        return np.sqrt(self.metrics[key] / np.maximum(steps, 1))
+        return np.asarray(np.sqrt(self.metrics[key] / np.maximum(steps, 1)))
 
 
 def check_batch(scenarios: Sequence[Scenario]) -> None:

@@ -19,7 +19,6 @@ import json
 import os
 from pathlib import Path
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -28,12 +27,15 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 import pytest
 
-from rov_control.analysis.robustness import (base_scales, load_robustness, RobustnessConfig,
-                                             run_robustness, study_batches)
-from rov_control.sim import dask_runner
-from rov_control.sim.batches import (BatchTask, join, LocalRunner, Metrics, metrics_equal,
-                                     Progress, split)
-from rov_control.sim.dask_runner import ClusterError, DaskRunner
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'ros'))
+
+import harness  # noqa: E402
+from rov_control.analysis.robustness import (base_scales, load_robustness,  # noqa: E402
+                                             RobustnessConfig, run_robustness, study_batches)
+from rov_control.sim import dask_runner  # noqa: E402
+from rov_control.sim.batches import (BatchTask, join, LocalRunner, Metrics,  # noqa: E402
+                                     metrics_equal, Progress, split)
+from rov_control.sim.dask_runner import ClusterError, DaskRunner  # noqa: E402
 
 distributed = pytest.importorskip('distributed')
 
@@ -254,14 +256,8 @@ def test_a_worker_with_other_code_is_refused(cluster, tasks, monkeypatch) -> Non
             runner.map([piece])
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(('127.0.0.1', 0))
-        return int(sock.getsockname()[1])
-
-
 def test_an_unreachable_scheduler_is_a_one_line_error_within_10_s(tmp_path) -> None:
-    address = f'tcp://127.0.0.1:{free_port()}'            # nobody listens there
+    address = f'tcp://127.0.0.1:{harness.free_port()}'            # nobody listens there
     out = tmp_path / 'out'
     env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
         p for p in (str(ROOT), os.environ.get('PYTHONPATH')) if p)}

@@ -93,3 +93,25 @@ def test_final_leaves_the_signals_ignored() -> None:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+def failed_import_cut_by(interrupt: BaseException) -> ImportError:
+    """What a C extension raises when an interrupt cuts its module initialisation."""
+    try:
+        try:
+            raise interrupt
+        except BaseException as cause:
+            raise ImportError('initialization failed') from cause
+    except ImportError as error:
+        return error
+
+
+def test_an_exception_caused_by_the_stop_is_the_stop() -> None:
+    with stopping.handling():
+        with pytest.raises(KeyboardInterrupt):
+            interrupt_self(signal.SIGTERM)
+        assert stopping.caused_by_stop(failed_import_cut_by(KeyboardInterrupt()))
+        assert not stopping.caused_by_stop(failed_import_cut_by(ValueError('bad')))
+        assert not stopping.caused_by_stop(ValueError('no cause'))
+    # without a stop signal, a KeyboardInterrupt in the chain is not a stop of the command
+    assert not stopping.caused_by_stop(failed_import_cut_by(KeyboardInterrupt()))

@@ -32,7 +32,6 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
 import harness
@@ -178,17 +177,12 @@ def test_controller_killed_plant_goes_to_zero_thrust(ros_session, probe, ledger)
 
 
 def read_bag(bag: Path) -> dict[str, list[int]]:
-    """With rosbags: topic -> header stamps [ns] of its messages."""
-    out: dict[str, list[int]] = {}
-    with AnyReader([bag]) as reader:
-        for conn in reader.connections:
-            out.setdefault(conn.topic, [])
-        for conn, _, raw in reader.messages():
-            if conn.msgtype in ('nav_msgs/msg/Odometry', 'geometry_msgs/msg/WrenchStamped',
-                                'sensor_msgs/msg/JointState'):
-                msg = reader.deserialize(raw, conn.msgtype)
-                out[conn.topic].append(msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec)
-    return out
+    """Topic -> header stamps [ns] of its stamped messages (read with rosbags)."""
+    stamped = ('nav_msgs/msg/Odometry', 'geometry_msgs/msg/WrenchStamped',
+               'sensor_msgs/msg/JointState')
+    return {topic: [stamp_to_ns(msg.header.stamp) for _, msg in messages]
+            if msgtype in stamped else [] for topic, (msgtype, messages) in
+            harness.read_bag(bag).items()}
 
 
 def recorder(graph: Any, ns: str, bag: Path, wrapper: list[str] | None = None,
@@ -202,12 +196,6 @@ def recorder(graph: Any, ns: str, bag: Path, wrapper: list[str] | None = None,
     return graph.start(f'{ns}-recorder', (wrapper or []) + argv)
 
 
-def wait_output(probe: harness.Probe, child: Any, text: str, timeout: float) -> None:
-    probe.wait_for(lambda: text in child.output() or child.returncode() is not None, timeout,
-                   f'{text!r} in the output of {child.name}')
-    assert text in child.output(), child.output()
-
-
 def test_recorder_sigkill_then_recover_loses_at_most_the_last_second(
         ros_session, probe, ledger, tmp_path):
     fault = ledger.inject('recorder_kill')
@@ -219,7 +207,7 @@ def test_recorder_sigkill_then_recover_loses_at_most_the_last_second(
     with ros_session.graph('fault-recorder') as graph:
         start_loop(graph, probe, ns, params)
         rec = recorder(graph, ns, bag)
-        wait_output(probe, rec, 'subscribed /fault_rec/controller/error', 40.0)
+        harness.wait_output(probe, rec, 'subscribed /fault_rec/controller/error', 40.0)
         start_plant(graph, ns, params)
         probe.wait_for(lambda: len(seen['odom']) > 300, 30.0, '3 s of the loop')
         t_kill = time.time_ns()
@@ -264,7 +252,7 @@ def test_disk_full_under_the_recorder_closes_the_bag(ros_session, probe, ledger,
             start_loop(graph, probe, ns, params)
             rec = recorder(graph, ns, bag, wrapper=wrapper, compression='none',
                            chunk_size=32768, reserve_bytes=131072, flush_period=0.2)
-            wait_output(probe, rec, 'subscribed /fault_disk/controller/error', 40.0)
+            harness.wait_output(probe, rec, 'subscribed /fault_disk/controller/error', 40.0)
             start_plant(graph, ns, params)
             status = probe.wait_exit(rec, 90.0)
             output = rec.output()

@@ -16,6 +16,7 @@ from contextlib import contextmanager
 import os
 from pathlib import Path
 import random
+import socket
 import sys
 import time
 from typing import Any, Callable, Iterator, Sequence, TypeVar
@@ -249,3 +250,29 @@ def wait_exit(child: bringup.Child, timeout: float) -> int:
         return child.process.wait(timeout)
     except Exception as error:  # subprocess.TimeoutExpired
         raise AssertionError(f'{child.name} still running after {timeout} s') from error
+
+
+def wait_output(probe: Probe, child: Any, text: str, timeout: float) -> None:
+    """Until ``text`` is in the output of ``child`` (a bringup.Child), or it has exited."""
+    probe.wait_for(lambda: text in child.output() or child.returncode() is not None, timeout,
+                   f'{text!r} in the output of {child.name}')
+    assert text in child.output(), child.output()
+
+
+def read_bag(bag: Path) -> dict[str, Any]:
+    """With rosbags (an independent reader): {topic: (msgtype, [(log_ns, msg), ...])}."""
+    from rosbags.highlevel import AnyReader
+    out: dict[str, Any] = {}
+    with AnyReader([bag]) as reader:
+        for conn in reader.connections:
+            out.setdefault(conn.topic, (conn.msgtype, []))
+        for conn, log, raw in reader.messages():
+            out[conn.topic][1].append((log, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket() as sock:
+        sock.bind(('127.0.0.1', 0))
+        return int(sock.getsockname()[1])

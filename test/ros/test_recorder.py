@@ -19,7 +19,6 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosbags.highlevel import AnyReader
 import yaml
 
 import harness
@@ -59,23 +58,6 @@ def recorded(diagnostics: list[DiagnosticArray], recorder: str, topic: str) -> i
     return 0
 
 
-def wait_output(probe: harness.Probe, child: Any, text: str, timeout: float) -> None:
-    probe.wait_for(lambda: text in child.output() or child.returncode() is not None, timeout,
-                   f'{text!r} in the output of {child.name}')
-    assert text in child.output(), child.output()
-
-
-def read_bag(bag: Path) -> dict[str, Any]:
-    """With rosbags: {topic: (msgtype, [(log_ns, msg), ...])}."""
-    out: dict[str, Any] = {}
-    with AnyReader([bag]) as reader:
-        for conn in reader.connections:
-            out.setdefault(conn.topic, (conn.msgtype, []))
-        for conn, log, raw in reader.messages():
-            out[conn.topic][1].append((log, reader.deserialize(raw, conn.msgtype)))
-    return out
-
-
 def bag_records(bag: Path) -> dict[str, dict[str, str]]:
     from mcap.reader import make_reader
     mcap = next(bag.glob('*.mcap'))
@@ -98,7 +80,7 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
         diagnostics = probe.collect(DiagnosticArray, '/diagnostics', 100)
         rec = recorder(graph, ns, bag, discovery_period=0.1,
                        scenario=str(scenario_file), executor=executor)
-        wait_output(probe, rec, 'recording', 40.0)
+        harness.wait_output(probe, rec, 'recording', 40.0)
         harness.node(graph, 'rov_control.ros.reference_node', name='reference', namespace=ns,
                      parameters=params['reference'])
         harness.node(graph, 'rov_control.ros.controller_node', name='controller',
@@ -107,13 +89,13 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
                      parameters=params['plant'])
         for topic in ('odom', 'cmd_wrench', 'reference', 'controller/error',
                       'controller/estimates'):
-            wait_output(probe, rec, f'subscribed /{ns}/{topic} ', 30.0)
-        wait_output(probe, rec, f'parameters of /{ns}/controller', 20.0)
-        wait_output(probe, rec, f'parameters of /{ns}/plant', 20.0)
-        wait_output(probe, rec, f'parameters of /{ns}/reference', 20.0)
+            harness.wait_output(probe, rec, f'subscribed /{ns}/{topic} ', 30.0)
+        harness.wait_output(probe, rec, f'parameters of /{ns}/controller', 20.0)
+        harness.wait_output(probe, rec, f'parameters of /{ns}/plant', 20.0)
+        harness.wait_output(probe, rec, f'parameters of /{ns}/reference', 20.0)
         result = probe.set_parameters(f'/{ns}/controller', {'kp': [321.0]})
         assert result[0].successful, result[0].reason
-        wait_output(probe, rec, f"parameters of /{ns}/controller changed: ['kp']", 30.0)
+        harness.wait_output(probe, rec, f"parameters of /{ns}/controller changed: ['kp']", 30.0)
         probe.wait_for(lambda: recorded(diagnostics, f'/{ns}/recorder', f'/{ns}/odom') >= 50,
                        30.0, '50 odometry messages recorded')
         rec.process.send_signal(signal.SIGTERM)
@@ -121,7 +103,7 @@ def test_records_the_graph_and_closes_on_sigterm(ros_session, probe, scenario_pa
         publications = graph.children[1].output().count('reference: published')
     assert (bag / 'metadata.yaml').is_file()
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    data = read_bag(bag)
+    data = harness.read_bag(bag)
     types = {topic: msgtype for topic, (msgtype, _) in data.items()}
     assert types[f'/{ns}/odom'] == 'nav_msgs/msg/Odometry'
     assert types[f'/{ns}/cmd_wrench'] == 'geometry_msgs/msg/WrenchStamped'
@@ -180,7 +162,7 @@ def test_existing_output_is_refused(ros_session, probe, tmp_path):
     assert sorted(p.name for p in bag.iterdir()) == ['keep.txt']
     with ros_session.graph('recorder-overwrite') as graph:
         rec = recorder(graph, 'rec_exists', bag, overwrite=True)
-        wait_output(probe, rec, 'recording', 40.0)
+        harness.wait_output(probe, rec, 'recording', 40.0)
         rec.process.send_signal(signal.SIGINT)
         assert harness.wait_exit(rec, 20.0) == 0, rec.output()
     assert not (bag / 'keep.txt').exists() and (bag / 'metadata.yaml').is_file()
@@ -204,7 +186,7 @@ def test_sigkill_then_recover_loses_at_most_one_second(ros_session, probe, tmp_p
     with ros_session.graph('recorder-kill') as graph:
         rec = recorder(graph, ns, bag, topics=BENCH_TOPICS, topic_types=BENCH_TYPES,
                        flush_period=0.5)
-        wait_output(probe, rec, 'recording', 40.0)
+        harness.wait_output(probe, rec, 'recording', 40.0)
         seen = probe.collect(Odometry, f'/{ns}/odom', QoSProfile(
             depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         pub = publisher(graph, ns, counts, duration=20.0)
@@ -222,7 +204,7 @@ def test_sigkill_then_recover_loses_at_most_one_second(ros_session, probe, tmp_p
     result = subprocess.run([sys.executable, '-m', 'rov_control.cli.main', 'bag', 'recover',
                              str(bag)], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stdout + result.stderr
-    data = read_bag(bag)
+    data = harness.read_bag(bag)
     lost_s = {}
     for topic in BENCH_TOPICS:
         name = topic if topic.startswith('/') else f'/{ns}/{topic}'
@@ -271,12 +253,12 @@ def test_write_error_closes_a_readable_bag(ros_session, probe, tmp_path, fault):
             rec = recorder(graph, ns, bag, wrapper=wrapper, topics=BENCH_TOPICS,
                            topic_types=BENCH_TYPES, compression='none', chunk_size=65536,
                            reserve_bytes=262144)
-            wait_output(probe, rec, 'recording', 40.0)
+            harness.wait_output(probe, rec, 'recording', 40.0)
             publisher(graph, ns, counts, duration=30.0)
             status = harness.wait_exit(rec, 40.0)
             assert status == 1, rec.output()
             assert 'cannot write' in rec.output() and 'Traceback' not in rec.output()
-        data = read_bag(bag)
+        data = harness.read_bag(bag)
         total = sum(len(messages) for _, messages in data.values())
         assert total > 1000
         info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

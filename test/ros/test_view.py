@@ -26,7 +26,6 @@ from pathlib import Path
 import re
 import shutil
 import signal
-import socket
 import os
 import subprocess
 import sys
@@ -73,12 +72,6 @@ def client_script() -> Path:
         assert done.returncode == 0, done.stdout + done.stderr
         installed.write_bytes(lock)
     return cache / 'client.mjs'
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return int(s.getsockname()[1])
 
 
 def client(script: Path, port: int, topics: list[str], *, count: int = 50,
@@ -144,7 +137,7 @@ def recorded(bag: Path, topic: str) -> dict[int, tuple[bytes, Any]]:
 
 def test_a_foxglove_client_sees_the_lockstep_run_as_recorded(ros_session, client_script,
                                                              processes, tmp_path):
-    port, bag, steps = free_port(), tmp_path / 'bag', 2000
+    port, bag, steps = harness.free_port(), tmp_path / 'bag', 2000
     run = rov_run(ros_session, tmp_path, '--mode', 'lockstep', '--duration', '20', '--record',
                   str(bag), '--view', '--view-port', str(port))
     processes.append(run)
@@ -198,7 +191,7 @@ def test_a_client_that_stops_reading_does_not_slow_the_lockstep_run(ros_session,
     duration = '100'            # 10,000 steps: far more than the socket buffers and backlog
     walls = {}
     for case in ('alone', 'stalled'):
-        port, out = free_port(), tmp_path / case
+        port, out = harness.free_port(), tmp_path / case
         out.mkdir()
         run = rov_run(ros_session, out, '--mode', 'lockstep', '--duration', duration,
                       '--view', '--view-port', str(port), '--view-max-rate', '0')
@@ -235,7 +228,7 @@ GARBAGE_LOG = {'json': r'dropped client 127\.0\.0\.1:\d+: key must be a string',
 
 def test_a_client_that_breaks_the_protocol_is_dropped_and_the_rest_go_on(
         ros_session, client_script, processes, tmp_path):
-    port = free_port()
+    port = harness.free_port()
     run = rov_run(ros_session, tmp_path, '--mode', 'realtime', '--view', '--view-port',
                   str(port), '--namespace', 'viewbad')
     processes.append(run)
@@ -350,7 +343,7 @@ def replay_to_client(session: harness.Session, script: Path,
                      count: int) -> tuple[dict[str, Any], str]:
     """``rov replay BAG --view`` (every message forwarded) to a client of ``topic`` until it
     has ``count`` messages: (the client's result, the replay's output; it exited 0)."""
-    port = free_port()
+    port = harness.free_port()
     replay = subprocess.Popen(
         [sys.executable, '-m', 'rov_control.cli.main', 'replay', str(bag), '--view',
          '--view-port', str(port), '--view-max-rate', '0', '--delay', '3'],
