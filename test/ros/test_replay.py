@@ -224,16 +224,15 @@ def test_controller_driven_by_a_replay_matches_the_original(ros_session, probe, 
                      namespace='orig', parameters=params['reference'])
         probe.wait_for(lambda: _count(diagnostics, '/orig/recorder', '/orig/reference') >= 1,
                        30.0, 'the recorder to hold the reference')
-        # The controller first, its error writer in the graph, then the plant that starts the
-        # loop: else the first errors can go out before DDS has matched that writer with the
-        # recorder's reader (volatile QoS), and 2 s simulated take a tenth of a second of wall
-        # time. The plant's start-up (over a second of imports) leaves time for the match.
-        harness.node(graph, 'rov_control.ros.controller_node', name='controller',
-                     namespace='orig', parameters=params['controller'])
-        probe.wait_for_publishers('/orig/controller/error', timeout=60.0)
         plant = harness.node(graph, 'rov_control.ros.plant_node', name='plant', namespace='orig',
                              parameters=params['plant'])
+        probe.wait_for(lambda: _count(diagnostics, '/orig/recorder', '/orig/odom') >= 1, 30.0,
+                       'the recorder to receive the first odometry')
+        harness.node(graph, 'rov_control.ros.controller_node', name='controller',
+                     namespace='orig', parameters=params['controller'])
         assert harness.wait_exit(plant, 60.0) == 0, plant.output()
+        # the first few errors may go out before DDS has matched the controller's new writer
+        # with the recorder's reader (volatile QoS): those are not the recorder's to keep
         n = int(round(2.0 / scenario.control_period)) - 10
         probe.wait_for(lambda: _count(diagnostics, '/orig/recorder', '/orig/controller/error')
                        >= n, 20.0, f'{n} errors recorded')
