@@ -62,7 +62,7 @@ N_DOFS = 4
 TOLERANCE = 1e-9
 SINGLE_TARGET_S = 0.3
 RATIO_TARGET = 0.5
-BODY_TARGET = 0.8       # issue 12: the body kernel at >= 0.8 of the decoupled one
+BODY_TARGET = 0.8       # issue 12: runs in the world at >= 0.8 of decoupled ones
 LANES_TARGET = 2.0      # issue 13: one core in lanes >= 2x the scalar C loop (batch >= 1000)
 FLOPS_PER_SUBSTEP = 52  # RK4 of (4): 4 accelerations x 7 (one division) + 24 for the stages
 FLOPS_PER_CONTROL = 42  # (27) + (31) + the metrics, as counted in bench/c/sampled_anl_rk4.c

@@ -96,7 +96,7 @@ def _planar_rk4(x: FloatArray, v: FloatArray, tau_a: FloatArray, u: FloatArray, 
                 lag: FloatArray, iu: int, iv: int, ir: int, h: float) -> None:
     """One RK4 step of length h of the coupled DOFs (surge iu, sway iv, yaw ir), in place: the
     velocity stages of (4) per DOF, the pose stages T(x_w) v at the stage heading. Scalars
-    throughout (this is the body kernel's inner loop)."""
+    throughout (this is the kernel's inner loop in the world)."""
     pu, pv, psi = x[iu], x[iv], x[ir]
     su, sv, sr = v[iu], v[iv], v[ir]
     au, av, ar = tau_a[iu], tau_a[iv], tau_a[ir]

@@ -9,7 +9,6 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from rov_control.core.config import stack_controllers
-from rov_control.batch.body_kernel import simulate_body_kernel
 from rov_control.core.loop_arrays import Controller, Loop, Safeguards, Thrusters
 from rov_control.batch.kernel import simulate_kernel
 from rov_control.batch.kernel_types import (Disturbance, Kinematics, Plant, Records, Reference,
@@ -113,12 +112,11 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
                ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Run the kernels on prepared arrays; returns (records, named metrics).
 
-    Runs in which neither the plant nor the errors rotate with the heading (``plant_axes`` and
-    ``error_axes`` (B, 3) all -1, or absent) go to the per-DOF kernel
-    (:func:`rov_control.batch.kernel.simulate_kernel`), the others to
-    :func:`rov_control.batch.body_kernel.simulate_body_kernel`. Per-DOF calls without records
-    run their RK4 sub-steps in SIMD lanes (:mod:`rov_control.batch.lanes_kernel`, the same
-    numbers; ``lanes=False``: not) where :func:`rov_control.batch.lanes_kernel.eligible` says.
+    The kernel is :func:`rov_control.batch.kernel.simulate_kernel`. Runs in which neither the
+    plant nor the errors rotate with the heading (``plant_axes`` and ``error_axes`` (B, 3) all
+    -1, or absent) and that keep no records run their RK4 sub-steps in SIMD lanes
+    (:mod:`rov_control.batch.lanes_kernel`, the same numbers; ``lanes=False``: not) where
+    :func:`rov_control.batch.lanes_kernel.eligible` says.
     """
     n_b, n_d = arrays['law'].shape
     n_steps = ref.shape[0]
@@ -130,44 +128,20 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
     no_axes = np.full((n_b, 3), -1, dtype=np.int64)
     axes = Kinematics(np.asarray(arrays.get('plant_axes', no_axes), dtype=np.int64),
                       np.asarray(arrays.get('error_axes', no_axes), dtype=np.int64))
-    body = (axes.plant_axes[:, 0] >= 0) | (axes.error_axes[:, 0] >= 0)
+    decoupled = not np.any((axes.plant_axes[:, 0] >= 0) | (axes.error_axes[:, 0] >= 0))
     timing = Timing(period, substeps, stride, final_steps)
-    for runs in (np.flatnonzero(~body), np.flatnonzero(body)):
-        if runs.size == 0:
-            continue
-        whole = runs.size == n_b
-        part = arrays if whole else _rows(arrays, runs, n_b)
-        part_ref = ref if whole or ref.shape[1] == 1 else ref[:, runs]
-        part_records = records if whole else Records(*(r[:, runs] for r in records))
-        part_metrics = metrics if whole else metrics[runs]
-        reference = Reference(np.ascontiguousarray(part_ref), np.ascontiguousarray(is_angle))
-        loop, groups = kernel_groups(part, period, divergence)
-        if body[runs[0]]:
-            simulate_body_kernel(loop, _group(Plant, part), reference,
-                                 Kinematics(np.ascontiguousarray(axes.plant_axes[runs]),
-                                            np.ascontiguousarray(axes.error_axes[runs])),
-                                 timing, *groups, part_records, part_metrics)
-        elif lanes and eligible(loop.thrusters, groups[0], groups[1], loop.safeguards,
-                                substeps, record):
-            simulate_lanes_kernel(loop, _group(Plant, part), reference, timing, *groups,
-                                  part_metrics)
-        else:
-            simulate_kernel(loop, _group(Plant, part), reference, timing, *groups,
-                            part_records, part_metrics)
-        if not whole:
-            for full, piece in zip(records, part_records):
-                full[:, runs] = piece
-            metrics[runs] = part_metrics
+    reference = Reference(np.ascontiguousarray(ref), np.ascontiguousarray(is_angle))
+    loop, groups = kernel_groups(arrays, period, divergence)
+    if decoupled and lanes and eligible(loop.thrusters, groups[0], groups[1], loop.safeguards,
+                                        substeps, record):
+        simulate_lanes_kernel(loop, _group(Plant, arrays), reference, timing, *groups, metrics)
+    else:
+        simulate_kernel(loop, _group(Plant, arrays), reference,
+                        Kinematics(*(np.ascontiguousarray(a) for a in axes)), timing, *groups,
+                        records, metrics)
     named = {name: metrics[..., c] for c, name in enumerate(ALL_METRICS)}
     named['final_steps'] = np.minimum(named['steps'], final_steps)
     return records._asdict(), named
-
-
-def _rows(arrays: Mapping[str, np.ndarray], runs: np.ndarray, n_b: int
-          ) -> dict[str, np.ndarray]:
-    """The per-run arrays (first axis B) of ``runs``; the others (scalars) as they are."""
-    return {k: np.ascontiguousarray(a[runs]) if np.ndim(a) and len(a) == n_b else a
-            for k, a in arrays.items()}
 
 
 def same_reference(a: object, b: object) -> bool:

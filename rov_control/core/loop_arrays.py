@@ -8,7 +8,7 @@ field names are the keys of the simulator's dict of arrays
 ``Group(**{k: arrays[k] for k in Group._fields})`` builds one.
 
 The per-loop state (:class:`LoopState`) is indexed by a slot s of the caller's choosing: the
-DOF in the node and the body kernel, the lane in the lanes kernel, 0 in the per-DOF kernel.
+DOF in the node and the kernel, the lane in the lanes kernel.
 """
 
 from __future__ import annotations

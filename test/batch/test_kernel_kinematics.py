@@ -1,10 +1,7 @@
-"""The body kernel (sample loop outside the DOF loop, joint RK4 of pose and velocity) against
-the per-DOF kernel, and body kinematics in closed loop.
+"""The kernel's runs in the world (body kinematics: joint RK4 of pose and velocity) against
+decoupled ones, and body kinematics in closed loop.
 
-- With (-1, -1, -1) axes the body kernel is the decoupled model: with every option on (noise,
-  delay, position-only sensing, thruster limit, rate, lag and dead band, a constant and a
-  Gauss-Markov current, the safeguards) its records and metrics equal the per-DOF kernel's bit
-  for bit, for every law. So the options in the new loop are the old ones.
+- A decoupled DOF stops alone when it diverges; the DOFs of a run in the world stop together.
 - With body axes the same runs differ (the check is not vacuous), and a body plant under the
   naive controller (world-frame errors) tracks worse than under the errors of (7).
 """
@@ -15,12 +12,8 @@ import numpy as np
 import pytest
 
 from rov_control.core.laws import LAW_KEYS
-from rov_control.batch.body_kernel import simulate_body_kernel
-from rov_control.batch.steps import ALL_METRICS
-from rov_control.batch.kernel_types import Kinematics
 from rov_control.batch.scenario import scenarios_from_document
-from rov_control.batch import simulator
-from rov_control.batch.simulator import scenario_arrays, simulate
+from rov_control.batch.simulator import simulate
 
 PSI = ('mass', 'quadratic_drag', 'linear_drag', 'buoyancy')
 
@@ -60,47 +53,29 @@ ALL_OPTIONS = {
 }
 
 
-def run(kernel: str, scenarios: list, record: bool = True) -> tuple[dict, dict]:
-    """Records and metrics of one kernel, both fed the decoupled arrays of ``scenarios``."""
-    first = scenarios[0]
-    arrays = scenario_arrays(scenarios)
-    arrays.pop('plant_axes')
-    arrays.pop('error_axes')
-    ref = simulator.sample_references(scenarios, np.arange(first.n_steps) * first.control_period)
-    if kernel == 'decoupled':
-        return simulator.run_arrays(arrays, ref, first.is_angle, period=first.control_period,
-                                    substeps=first.plant_substeps, final_steps=100,
-                                    divergence=1e6, record=record)
-    n_b, n_d = arrays['law'].shape
-    n_rec = first.n_steps if record else 0
-    records = simulator.Records(**{name: np.full((n_rec, n_b, n_d, 4) if name == 'psi_hat'
-                                                 else (n_rec, n_b, n_d), np.nan)
-                                   for name in simulator.Records._fields})
-    metrics = np.zeros((n_b, n_d, len(ALL_METRICS)))
-    no_axes = np.full((n_b, 3), -1, dtype=np.int64)
-    g = simulator._group
-    loop, groups = simulator.kernel_groups(arrays, first.control_period, 1e6)
-    simulate_body_kernel(
-        loop, g(simulator.Plant, arrays), simulator.Reference(ref, first.is_angle),
-        Kinematics(no_axes, no_axes.copy()),
-        simulator.Timing(first.control_period, first.plant_substeps, 1, 100), *groups,
-        records, metrics)
-    return records._asdict(), {name: metrics[..., c] for c, name in enumerate(ALL_METRICS)}
-
-
-@pytest.mark.parametrize('options', [{}, ALL_OPTIONS,
-                                     {'sensing': {'velocity_from_position': {'cutoff_hz': 3.0}}}],
-                         ids=['paper', 'all-options', 'position-only'])
-def test_body_kernel_without_rotation_is_the_per_dof_kernel_bit_for_bit(options) -> None:
-    scenarios = scenarios_from_document(document('decoupled', **options))
-    per_dof, per_dof_metrics = run('decoupled', scenarios)
-    body, body_metrics = run('body', scenarios)
-    for name, values in per_dof.items():
-        np.testing.assert_array_equal(body[name], values, err_msg=name)
-    for name, values in per_dof_metrics.items():
-        if name != 'final_steps':
-            np.testing.assert_array_equal(body_metrics[name], values, err_msg=name)
-    assert np.all(np.isfinite(per_dof['x'])) and per_dof_metrics['sum_dx2'].min() > 0
+@pytest.mark.parametrize('options', [{}, ALL_OPTIONS], ids=['paper', 'all-options'])
+def test_a_decoupled_dof_that_diverges_stops_alone_a_coupled_one_stops_its_run(options) -> None:
+    """The error limit stops a loop. Decoupled, the other DOFs of the run go on and their
+    records and metrics are those of the run without the limit; in the world (body kinematics)
+    the DOFs are coupled and the whole run stops at that sample."""
+    limit = 0.35
+    for kinematics in ('decoupled', 'body'):
+        scenarios = scenarios_from_document(document(kinematics, **options))
+        free = simulate(scenarios)
+        stopped = simulate(scenarios, error_limit=limit)
+        at = stopped.metrics['diverged_at']
+        assert np.any(at > 0), kinematics
+        for i, j in zip(*np.nonzero(at)):
+            assert np.all(np.isnan(stopped.x[int(at[i, j]):, i, j]))
+        if kinematics == 'decoupled':
+            went_on = at == 0
+            assert np.any(went_on & np.any(at > 0, axis=1)[:, None])
+            np.testing.assert_array_equal(stopped.x[:, went_on], free.x[:, went_on])
+            np.testing.assert_array_equal(stopped.metrics['sum_dx2'][went_on],
+                                          free.metrics['sum_dx2'][went_on])
+        else:
+            runs = np.any(at > 0, axis=1)
+            assert np.all(at[runs] == at[runs, :1])
 
 
 def test_body_kinematics_changes_the_runs_and_the_naive_controller_tracks_worse() -> None:
