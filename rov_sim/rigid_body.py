@@ -43,6 +43,8 @@ P, Q, NU, F = 0, 3, 7, 13
 """Offsets of the position, quaternion, velocity and thrust in the state s."""
 STATE_SIZE = 13
 """Length of s without the thrusts (s has STATE_SIZE + n entries)."""
+Wrench = tuple[float, float, float, float, float, float]
+"""tau as six scalars [N | N m]."""
 _WORK_ROWS = 7                  # stage state, k1..k4, the lag's targets and rates
 
 
@@ -128,15 +130,15 @@ def acceleration(body: RigidBody, q: FloatArray, nu: FloatArray, nu_c: FloatArra
     wrench tau (6,) [N | N m]."""
     out = np.empty(6)
     _nu_dot(body, q[0], q[1], q[2], q[3], nu[0], nu[1], nu[2], nu[3], nu[4], nu[5],
-            nu_c[0], nu_c[1], nu_c[2], nu_c[3], nu_c[4], nu_c[5], tau, out, 0)
+            nu_c[0], nu_c[1], nu_c[2], nu_c[3], nu_c[4], nu_c[5],
+            (tau[0], tau[1], tau[2], tau[3], tau[4], tau[5]), out, 0)
     return out
 
 
-@jit
+@jit_inline
 def _nu_dot(body: RigidBody, qw: float, qx: float, qy: float, qz: float, u: float, v: float,
             w: float, p: float, r_q: float, r: float, cu: float, cv: float, cw: float,
-            cp: float, cq: float, cr: float, tau: FloatArray, out: FloatArray,
-            at: int) -> None:
+            cp: float, cq: float, cr: float, tau: Wrench, out: FloatArray, at: int) -> None:
     """nu' into out[at:at + 6] (scalars in, so the RK4 stages need no arrays)."""
     m = body.mass
     rg = body.r_g
@@ -200,11 +202,12 @@ def thrust(bank: ThrusterBank, f: FloatArray) -> FloatArray:
     return out
 
 
-@jit
+@jit_inline
 def _derivative(body: RigidBody, bank: ThrusterBank, y: FloatArray, target: FloatArray,
-                rate: FloatArray, current: FloatArray, dy: FloatArray, tau: FloatArray) -> None:
+                rate: FloatArray, current: FloatArray, dy: FloatArray) -> None:
     """s' of the state y into dy: kinematics, kinetics and the thruster lag f' = (target - f)
-    rate, rate = 1 / T_th (0 without lag); tau is scratch."""
+    rate, rate = 1 / T_th (0 without lag). Compiled into rk4_step: a call would pass the
+    arrays of ``body`` and ``bank`` field by field, which costs more than the arithmetic."""
     qw, qx, qy, qz = y[3], y[4], y[5], y[6]
     u, v, w, p, r_q, r = y[7], y[8], y[9], y[10], y[11], y[12]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
@@ -218,15 +221,18 @@ def _derivative(body: RigidBody, bank: ThrusterBank, y: FloatArray, target: Floa
     cv = r01 * cn + r11 * ce + r21 * cd
     cw = r02 * cn + r12 * ce + r22 * cd
     t = bank.T
-    n = target.shape[0]
-    for i in range(6):
-        tau[i] = 0.0
-    for j in range(n):
+    t0 = t1 = t2 = t3 = t4 = t5 = 0.0          # tau = T f, in registers
+    for j in range(target.shape[0]):
         fj = y[F + j]
-        for i in range(6):
-            tau[i] += t[i, j] * fj
+        t0 += t[0, j] * fj
+        t1 += t[1, j] * fj
+        t2 += t[2, j] * fj
+        t3 += t[3, j] * fj
+        t4 += t[4, j] * fj
+        t5 += t[5, j] * fj
         dy[F + j] = (target[j] - fj) * rate[j]
-    _nu_dot(body, qw, qx, qy, qz, u, v, w, p, r_q, r, cu, cv, cw, 0.0, 0.0, 0.0, tau, dy, NU)
+    _nu_dot(body, qw, qx, qy, qz, u, v, w, p, r_q, r, cu, cv, cw, 0.0, 0.0, 0.0,
+            (t0, t1, t2, t3, t4, t5), dy, NU)
 
 
 @jit
@@ -246,7 +252,6 @@ def rk4_step(body: RigidBody, bank: ThrusterBank, s: FloatArray, f_cmd: FloatArr
     work = np.empty((_WORK_ROWS, size))
     y, k1, k2, k3, k4 = work[0], work[1], work[2], work[3], work[4]
     target, rate = work[5, :n], work[6, :n]
-    tau = np.empty(6)
     for i in range(size):
         out[i] = s[i]
     for j in range(n):
@@ -263,16 +268,16 @@ def rk4_step(body: RigidBody, bank: ThrusterBank, s: FloatArray, f_cmd: FloatArr
     half = 0.5 * dt
     sixth = dt / 6.0
     for _ in range(substeps):
-        _derivative(body, bank, out, target, rate, current, k1, tau)
+        _derivative(body, bank, out, target, rate, current, k1)
         for i in range(size):
             y[i] = out[i] + half * k1[i]
-        _derivative(body, bank, y, target, rate, current, k2, tau)
+        _derivative(body, bank, y, target, rate, current, k2)
         for i in range(size):
             y[i] = out[i] + half * k2[i]
-        _derivative(body, bank, y, target, rate, current, k3, tau)
+        _derivative(body, bank, y, target, rate, current, k3)
         for i in range(size):
             y[i] = out[i] + dt * k3[i]
-        _derivative(body, bank, y, target, rate, current, k4, tau)
+        _derivative(body, bank, y, target, rate, current, k4)
         for i in range(size):
             out[i] += sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         norm = math.sqrt(out[3] * out[3] + out[4] * out[4] + out[5] * out[5] + out[6] * out[6])
