@@ -33,11 +33,12 @@ from typing import NamedTuple
 import numpy as np
 
 from rov_control.batch.steps import accumulate, ALL_METRICS, DIVERGED, Observed
-from rov_control.core.allocation import allocate_clipped, allocate_scaled
-from rov_control.core.body_errors import body_errors, dof_errors, N_DOFS
+from rov_control.core.allocation import allocate, Allocation
+from rov_control.core.body_errors import dof_errors, N_DOFS
 from rov_control.core.loop_arrays import (Controller, Loop, new_state, Safeguards,
                                           Thrusters)
-from rov_control.core.sampled_data import control_samples, new_samples, set_errors, start_loop
+from rov_control.core.sampled_data import new_samples, start_loop
+from rov_control.core.vehicle_loop import vehicle_control_sample
 from rov_sim.jit import jit, jit_parallel, prange
 from rov_sim.rigid_body import rk4_step, thrust
 from rov_sim.vehicle import RigidBody, ThrusterBank
@@ -77,16 +78,6 @@ class VehicleMetrics(NamedTuple):
     dofs: np.ndarray         # (B, 6, len(ALL_METRICS))
     runs: np.ndarray         # (B, len(RUN_METRICS))
     thrusters: np.ndarray    # (B, n, len(THRUSTER_METRICS))
-
-
-class Allocation(NamedTuple):
-    """The allocation every run uses (one vehicle and thruster set per batch)."""
-
-    t: np.ndarray            # (6, n) T (columns of failed thrusters zero)
-    t_pinv: np.ndarray       # (n, 6) T⁺ of the healthy columns, failed rows zero
-    f_min: np.ndarray        # (n,) the thrusters' limits [N]
-    f_max: np.ndarray        # (n,)
-    scaled: bool             # scaled into the limits (else the pseudo-inverse clipped)
 
 
 @jit
@@ -140,24 +131,15 @@ def _run(i: int, controller: Controller, thrusters: Thrusters, safeguards: Safeg
         start_loop(loop, state, i, j, j)
     for k in range(n_steps):
         p, q, nu = s[0:3], s[3:POSE], s[POSE:STATE_HEAD]
-        body_errors(p, q, nu, ref[k], out)                     # 2. the errors
         recording = n_rec > 0 and k % stride == 0
         m = k // stride
         if recording:
             for j in range(N_DOFS):
                 for c in range(4):
                     records.psi_hat[m, i, j, c] = state.psi[j, c]
-        for j in range(N_DOFS):
-            set_errors(samples, j, out[j, 0], nu[j], out[j, 1], out[j, 2])
-        control_samples(loop, state, samples)                  # 3. the control samples
-        for j in range(N_DOFS):
-            tau_c[j] = samples.u[j]
-        if allocation.scaled:                                  # 4. the allocation
-            saturated = allocate_scaled(allocation.t_pinv, allocation.f_min, allocation.f_max,
-                                        tau_c, f_cmd) < 1.0
-        else:
-            saturated = allocate_clipped(allocation.t_pinv, allocation.f_min,
-                                         allocation.f_max, tau_c, f_cmd) > 0
+        # 2.-3. the errors and the control samples (rov_control.core.vehicle_loop)
+        vehicle_control_sample(loop, state, samples, p, q, nu, ref[k], out, tau_c)
+        saturated = allocate(allocation, tau_c, f_cmd)         # 4. the allocation
         tau_a = thrust(bank, s[STATE_HEAD:])
         residual = 0.0
         for j in range(N_DOFS):

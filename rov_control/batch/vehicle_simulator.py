@@ -17,11 +17,11 @@ import numpy as np
 from rov_control.batch.scenario import ScenarioError
 from rov_control.batch.simulator import DIVERGENCE_LIMIT, kernel_groups, same_reference
 from rov_control.batch.steps import ALL_METRICS
-from rov_control.batch.vehicle_kernel import (Allocation, new_metrics, new_records,
-                                              RUN_METRICS, simulate_vehicle_kernel,
-                                              THRUSTER_METRICS, VehicleTiming)
+from rov_control.batch.vehicle_kernel import (new_metrics, new_records, RUN_METRICS,
+                                              simulate_vehicle_kernel, THRUSTER_METRICS,
+                                              VehicleTiming)
 from rov_control.batch.vehicle_scenario import VehicleScenario
-from rov_control.core.allocation import Method, method_from_name, pseudo_inverse
+from rov_control.core import allocation as alloc
 from rov_control.core.config import stack_controllers
 from rov_control.core.loop_arrays import no_safeguards, no_thrusters
 from rov_sim.t200 import pwm_from_thrust_array
@@ -73,17 +73,13 @@ def check_vehicle_batch(scenarios: Sequence[VehicleScenario]) -> None:
                                     'runs of one batch must share it')
 
 
-def allocation_arrays(scenario: VehicleScenario) -> Allocation:
+def allocation_arrays(scenario: VehicleScenario) -> alloc.Allocation:
     """T from the thrusters' positions and directions with the failed columns zero, the T⁺ of
     the healthy ones (:func:`rov_control.core.allocation.pseudo_inverse`), the limits."""
     bank = thruster_arrays(scenario.vehicle)
-    t = np.array(bank.T, dtype=float)
-    t[:, scenario.failed] = 0.0
-    t_pinv = pseudo_inverse(np.asarray(bank.T, dtype=float), scenario.failed)
-    method = method_from_name(scenario.allocation)
-    return Allocation(np.ascontiguousarray(t), t_pinv,
-                      np.ascontiguousarray(bank.f_min, dtype=float),
-                      np.ascontiguousarray(bank.f_max, dtype=float), method == Method.SCALED)
+    return alloc.allocation_arrays(
+        bank.T, bank.f_min, bank.f_max, scenario.failed,
+        alloc.method_from_name(scenario.allocation) == alloc.Method.SCALED)
 
 
 def thruster_pwm(vehicle: Vehicle, f: np.ndarray) -> np.ndarray:

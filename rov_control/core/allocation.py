@@ -46,8 +46,9 @@ from rov_sim.arrays import BoolArray, FloatArray
 from rov_sim.jit import jit, jit_inline
 from rov_sim.vehicle import allocation_matrix
 
-__all__ = ['allocate_clipped', 'allocate_scaled', 'allocation_matrix', 'AllocationWeights',
-           'Allocator', 'Method', 'method_from_name', 'pseudo_inverse']
+__all__ = ['allocate', 'allocate_clipped', 'allocate_scaled', 'Allocation',
+           'allocation_arrays', 'allocation_matrix', 'AllocationWeights', 'Allocator', 'Method',
+           'method_from_name', 'pseudo_inverse']
 
 
 class Method(IntEnum):
@@ -143,6 +144,38 @@ def allocate_clipped(T_pinv: FloatArray, f_min: FloatArray, f_max: FloatArray, t
             clipped += 1
         out[j] = fj
     return clipped
+
+
+class Allocation(NamedTuple):
+    """The compiled pseudo-inverse allocation of one thruster set (:func:`allocation_arrays`),
+    what :func:`allocate` takes: the offline vehicle kernel and the controller node alike."""
+
+    t: FloatArray            # (6, n) T, the columns of failed thrusters zero
+    t_pinv: FloatArray       # (n, 6) T^+ of the healthy columns, failed rows zero
+    f_min: FloatArray        # (n,) the thrusters' limits [N]
+    f_max: FloatArray        # (n,)
+    scaled: bool             # SCALED into the limits (else PSEUDO_INVERSE, clipped)
+
+
+def allocation_arrays(T: Any, f_min: Any, f_max: Any, failed: Any, scaled: bool) -> Allocation:
+    """The :class:`Allocation` of T (6, n) with the thrusters ``failed`` (n,) taken out."""
+    mask = np.asarray(failed, dtype=bool)
+    t = np.array(T, dtype=float)
+    t[:, mask] = 0.0
+    return Allocation(np.ascontiguousarray(t), pseudo_inverse(np.asarray(T, dtype=float), mask),
+                      np.ascontiguousarray(f_min, dtype=float),
+                      np.ascontiguousarray(f_max, dtype=float), bool(scaled))
+
+
+@jit
+def allocate(allocation: Allocation, tau: FloatArray, out: FloatArray) -> bool:
+    """out (n,) [N] the SCALED or the PSEUDO_INVERSE (clipped) thrusts of tau (6,) [N | N m];
+    returns whether the thrusters could not give tau (scaled down, or a thrust clipped)."""
+    if allocation.scaled:
+        return allocate_scaled(allocation.t_pinv, allocation.f_min, allocation.f_max, tau,
+                               out) < 1.0
+    return allocate_clipped(allocation.t_pinv, allocation.f_min, allocation.f_max, tau,
+                            out) > 0
 
 
 @jit

@@ -118,24 +118,42 @@ def node_sample(loop: Loop, state: LoopState, frame: Frame, estimator: Estimator
             v_read[j] = v[j]
     tracking_errors(x, v_read, ref, frame, out.errors)
     samples = out.samples
+    keep_state(state, out, n)
+    for j in range(n):
+        set_errors(samples, j, out.errors[j, 0], v_read[j], out.errors[j, 1], out.errors[j, 2])
+    control_samples(loop, state, samples)
+    for j in range(n):
+        out.tau[j] = samples.tau[j]
+        out.dx[j] = samples.errors[j, DX]
+        out.dv[j] = samples.errors[j, DV]
+    return finish_sample(state, out, n, out.tau)
+
+
+@jit
+def keep_state(state: LoopState, out: Outputs, n: int) -> None:
+    """Ψ̂_k, I_k and u_{k-1} of the n slots into ``out`` (``psi_hat``, ``kept``): what the
+    sample's outputs report and what a hold restores."""
     for j in range(n):
         for p in range(4):
             out.psi_hat[j, p] = state.psi[j, p]
         out.kept[j, 0] = state.integral[j]
         out.kept[j, 1] = state.u_prev[j]
-        set_errors(samples, j, out.errors[j, 0], v_read[j], out.errors[j, 1], out.errors[j, 2])
-    control_samples(loop, state, samples)
+
+
+@jit
+def finish_sample(state: LoopState, out: Outputs, n: int, tau: FloatArray) -> tuple[bool, bool]:
+    """Step 4 after the control samples of ``out.samples``: if any DOF's law or Euler step was
+    not finite, τ (n,) = 0 and the state kept by :func:`keep_state` restored; returns (held,
+    clipped)."""
+    samples = out.samples
     finite = True
     clipped = False
     for j in range(n):
-        out.tau[j] = samples.tau[j]
-        out.dx[j] = samples.errors[j, DX]
-        out.dv[j] = samples.errors[j, DV]
         finite = finite and samples.finite[j]
         clipped = clipped or samples.clipped[j]
     if not finite:
         for j in range(n):
-            out.tau[j] = 0.0
+            tau[j] = 0.0
             for p in range(4):
                 state.psi[j, p] = out.psi_hat[j, p]
             state.integral[j] = out.kept[j, 0]
