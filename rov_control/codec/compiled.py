@@ -17,6 +17,8 @@ received ``bytes`` as they are (numba reads a buffer: no array is made of them).
   ``scratch[0]`` tells what was found (:func:`fault`), and
   :func:`rov_control.ros.message_checks.odometry_rejection` (``wrench_rejection``) words it. The
   stamp's order is the caller's (it needs the node's state).
+- :func:`read_vehicle_odometry` and :func:`write_vehicle_odometry`: the coupled vehicle's
+  whole pose (p, the quaternion) and twist (six velocities), checked as :func:`read_odometry`.
 - :func:`write_odometry` and :func:`write_controller_outputs` fill the stamp and values of
   preallocated messages (:mod:`rov_control.codec.views`).
 - sensor_msgs/JointState, one codec for the controller's error and the thrusters' setpoint and
@@ -190,6 +192,47 @@ def _bounded(data: Bytes, pos: int, n: int, bound: float, field: int, beyond: in
 
 
 @jit
+def _checked_odometry(data: Bytes, world: ByteArray, body: ByteArray, max_position: float,
+                      max_velocity: float, tolerance: float,
+                      scratch: FloatArray) -> tuple[int, int, int, int]:
+    """(code, stamp [ns], the pose's byte, the twist's byte) of a serialized Odometry, checked
+    as :func:`read_odometry` says."""
+    n = len(data)
+    header = 12
+    end = _string_end(data, header, scratch)
+    if end > n:
+        return _fault(Fault.DECODE, 0, end, scratch), 0, 0, 0
+    child = _aligned(end, 4)
+    end = _string_end(data, child, scratch)
+    if end > n:
+        return _fault(Fault.DECODE, 1, end, scratch), 0, 0, 0
+    pose = _aligned(end, 8)
+    twist = pose + TWIST_AFTER_POSE
+    if twist + ODOMETRY_AFTER_TWIST > n:
+        return _fault(Fault.DECODE, 2, twist + ODOMETRY_AFTER_TWIST, scratch), 0, 0, 0
+    ns = _stamp(data, scratch)
+    code = _bounded(data, pose, 3, max_position, _POSITION, Fault.POSITION_BOUND, scratch)
+    if code != OK:
+        return code, ns, pose, twist
+    qx, qy = _f64(data, pose + 24, scratch), _f64(data, pose + 32, scratch)
+    qz, qw = _f64(data, pose + 40, scratch), _f64(data, pose + 48, scratch)
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not abs(norm - 1.0) <= tolerance:     # NaN passes none
+        code = _bounded(data, pose + 24, 4, _FINITE, _ORIENTATION, Fault.NON_FINITE, scratch)
+        if code != OK:
+            return code, ns, pose, twist
+        return _fault(Fault.QUATERNION, _ORIENTATION, norm, scratch), ns, pose, twist
+    code = _bounded(data, twist, 6, max_velocity, _TWIST, Fault.VELOCITY_BOUND, scratch)
+    if code != OK:
+        return code, ns, pose, twist
+    if not _is_frame(data, header, world, scratch):
+        return _fault(Fault.FRAME, 0, header, scratch), ns, pose, twist
+    if not _is_frame(data, child, body, scratch):
+        return _fault(Fault.FRAME, 1, child, scratch), ns, pose, twist
+    return OK, ns, pose, twist
+
+
+@jit
 def read_odometry(data: Bytes, world: ByteArray, body: ByteArray, max_position: float,
                   max_velocity: float, tolerance: float, slots: IntArray, x: FloatArray,
                   v: FloatArray, scratch: FloatArray) -> tuple[int, int]:
@@ -200,38 +243,12 @@ def read_odometry(data: Bytes, world: ByteArray, body: ByteArray, max_position: 
     read too) finite and |.| <= max_velocity, frames ``world`` and ``body`` (checked in this
     order; the module docstring has the codes). The stamp is 0 if the code is DECODE.
     ``scratch``: any float64 array of one element."""
-    n = len(data)
-    header = 12
-    end = _string_end(data, header, scratch)
-    if end > n:
-        return _fault(Fault.DECODE, 0, end, scratch), 0
-    child = _aligned(end, 4)
-    end = _string_end(data, child, scratch)
-    if end > n:
-        return _fault(Fault.DECODE, 1, end, scratch), 0
-    pose = _aligned(end, 8)
-    twist = pose + TWIST_AFTER_POSE
-    if twist + ODOMETRY_AFTER_TWIST > n:
-        return _fault(Fault.DECODE, 2, twist + ODOMETRY_AFTER_TWIST, scratch), 0
-    ns = _stamp(data, scratch)
-    code = _bounded(data, pose, 3, max_position, _POSITION, Fault.POSITION_BOUND, scratch)
+    code, ns, pose, twist = _checked_odometry(data, world, body, max_position, max_velocity,
+                                              tolerance, scratch)
     if code != OK:
         return code, ns
     qx, qy = _f64(data, pose + 24, scratch), _f64(data, pose + 32, scratch)
     qz, qw = _f64(data, pose + 40, scratch), _f64(data, pose + 48, scratch)
-    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    if not abs(norm - 1.0) <= tolerance:     # NaN passes none
-        code = _bounded(data, pose + 24, 4, _FINITE, _ORIENTATION, Fault.NON_FINITE, scratch)
-        if code != OK:
-            return code, ns
-        return _fault(Fault.QUATERNION, _ORIENTATION, norm, scratch), ns
-    code = _bounded(data, twist, 6, max_velocity, _TWIST, Fault.VELOCITY_BOUND, scratch)
-    if code != OK:
-        return code, ns
-    if not _is_frame(data, header, world, scratch):
-        return _fault(Fault.FRAME, 0, header, scratch), ns
-    if not _is_frame(data, child, body, scratch):
-        return _fault(Fault.FRAME, 1, child, scratch), ns
     for j in range(slots.size):
         slot = slots[j]
         if slot == YAW_SLOT:     # frames.quaternion_to_yaw_scalar
@@ -240,6 +257,27 @@ def read_odometry(data: Bytes, world: ByteArray, body: ByteArray, max_position: 
         else:
             x[j] = _f64(data, pose + 8 * slot, scratch)
             v[j] = _f64(data, twist + 8 * slot, scratch)
+    return OK, ns
+
+
+@jit
+def read_vehicle_odometry(data: Bytes, world: ByteArray, body: ByteArray, max_position: float,
+                          max_velocity: float, tolerance: float, pose: FloatArray,
+                          nu: FloatArray, scratch: FloatArray) -> tuple[int, int]:
+    """(code, stamp [ns]) of a serialized nav_msgs/Odometry of the coupled vehicle, checked as
+    :func:`read_odometry`; if OK, ``pose`` (7,) holds p [m] and q [w, x, y, z] (the state's
+    order, :mod:`rov_sim.rigid_body`) and ``nu`` (6,) the twist [u v w p q r]."""
+    code, ns, at, twist = _checked_odometry(data, world, body, max_position, max_velocity,
+                                            tolerance, scratch)
+    if code != OK:
+        return code, ns
+    for c in range(3):
+        pose[c] = _f64(data, at + 8 * c, scratch)
+    pose[3] = _f64(data, at + 48, scratch)
+    for c in range(3):
+        pose[4 + c] = _f64(data, at + 24 + 8 * c, scratch)
+    for c in range(6):
+        nu[c] = _f64(data, twist + 8 * c, scratch)
     return OK, ns
 
 
@@ -309,6 +347,22 @@ def write_odometry(buf: ByteArray, pose: int, twist: int, ns: int, slots: IntArr
         else:
             _put_f64(buf, pose + 8 * slot, x[j], scratch)
             _put_f64(buf, twist + 8 * slot, v[j], scratch)
+
+
+@jit
+def write_vehicle_odometry(buf: ByteArray, pose: int, twist: int, ns: int, s: FloatArray,
+                           scratch: FloatArray) -> None:
+    """Stamp ``ns`` [ns] and the vehicle's state s = [p, q (w, x, y, z), nu, ...]
+    (:mod:`rov_sim.rigid_body`) into a serialized Odometry: position p [m], orientation q (as
+    x, y, z, w), twist nu [u v w p q r] [m/s | rad/s] (REP-105: pose in the world frame, twist
+    in the body frame)."""
+    _put_stamp(buf, ns)
+    for c in range(3):
+        _put_f64(buf, pose + 8 * c, s[c], scratch)
+        _put_f64(buf, pose + 24 + 8 * c, s[4 + c], scratch)
+    _put_f64(buf, pose + 48, s[3], scratch)
+    for c in range(6):
+        _put_f64(buf, twist + 8 * c, s[7 + c], scratch)
 
 
 @jit

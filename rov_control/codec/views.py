@@ -61,6 +61,13 @@ class OdometryCdr:
                                 self._scratch)
         return bytes(self._buf)
 
+    def encode_vehicle(self, ns: int, s: np.ndarray) -> bytes:
+        """The coupled vehicle's odometry stamped ``ns`` [ns] from its state s (13 + n,)
+        [p, q, nu, f] (:func:`rov_control.codec.compiled.write_vehicle_odometry`)."""
+        compiled.write_vehicle_odometry(self._array, self._pose, self._twist, int(ns), s,
+                                        self._scratch)
+        return bytes(self._buf)
+
 
 class ControllerOutputs:
     """The controller's three messages of one control sample, preallocated: cmd_wrench

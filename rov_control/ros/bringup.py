@@ -378,7 +378,6 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
     for the reference (the lockstep plant waits for the controller), so the trajectory starts
     at simulated time 0 exactly as in the offline simulator.
     """
-    from rov_control.core.reference import Knots, Setpoint, Sinusoid
     from rov_sim.params import PARAM_NAMES
 
     s = scenario
@@ -415,8 +414,19 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
         from rov_sim import plant_options
         plant_params.update(plant_options.options_parameters(options))
         controller.update(controller_options.options_parameters(options))
+    reference = reference_parameters(s, names, knot_spacing)
+    return {'plant': plant_params, 'controller': controller, 'reference': reference}
+
+
+def reference_parameters(scenario: object, names: Sequence[str],
+                         knot_spacing: float | None = None) -> dict[str, object]:
+    """The reference node's parameters of a scenario's reference on the DOFs ``names`` (as
+    :func:`scenario_node_parameters` says)."""
+    from rov_control.core.reference import Knots, Setpoint, Sinusoid
+
+    s = scenario
     ref = s.reference  # type: ignore[attr-defined]
-    reference: dict[str, object] = {'dof_names': names}
+    reference: dict[str, object] = {'dof_names': list(names)}
     if isinstance(ref, Sinusoid):
         reference.update(type='sinusoid', amplitude=[float(v) for v in ref.amplitude],
                          period=[float(v) for v in ref.period],
@@ -435,7 +445,62 @@ def scenario_node_parameters(scenario: object, *, mode: str = 'lockstep',
                          positions=[float(v) for v in ref.positions.ravel()])
     else:
         raise ValueError(f'reference {type(ref).__name__} cannot be sent to the reference node')
-    return {'plant': plant_params, 'controller': controller, 'reference': reference}
+    return reference
+
+
+def vehicle_node_parameters(scenario: object, *, mode: str = 'lockstep',
+                            knot_spacing: float | None = None
+                            ) -> dict[str, dict[str, object]]:
+    """ROS parameters of plant, controller and reference that reproduce a VehicleScenario
+    (:mod:`rov_control.batch.vehicle_scenario`) over ROS: the plant and the controller get
+    its ``vehicle_file``, the controller its six DOFs' laws, gains and model, the allocation and
+    the failed thrusters, the plant the initial state and the current; the reference (north,
+    east, down, heading: the reference node's surge, sway, heave, yaw) is sent as
+    :func:`scenario_node_parameters` sends a four-DOF one (knots one control period apart)."""
+    from rov_control.batch.vehicle_scenario import VehicleScenario
+    from rov_sim.params import DOF_NAMES, PARAM_NAMES
+
+    if not isinstance(scenario, VehicleScenario):
+        raise ValueError(f'not a vehicle scenario: {type(scenario).__name__}')
+    s = scenario
+    vehicle_file = str(s.vehicle_file.resolve())
+    failed = [name for name, f in zip(s.vehicle.thruster_names, s.failed) if f]
+    euler = _euler(s.initial_attitude)
+    plant: dict[str, object] = {
+        'vehicle_file': vehicle_file, 'mode': mode, 'rate': 1.0 / s.control_period,
+        'substeps': int(s.plant_substeps), 'duration': float(s.duration),
+        'initial_state.position': [float(v) for v in s.initial_position],
+        'initial_state.attitude': euler,
+        'initial_state.velocity': [float(v) for v in s.initial_velocity],
+        'water_current': [float(v) for v in s.current]}
+    if failed:
+        plant['failed_thrusters'] = failed
+    ctl = s.controller
+    controller: dict[str, object] = {
+        'vehicle_file': vehicle_file, 'allocation': s.allocation, 'law': ctl.laws[0].key,
+        'law_per_dof': ([''] * 6 if len(set(ctl.laws)) == 1 else [law.key for law in ctl.laws]),
+        'kp': [float(v) for v in ctl.kp], 'kd': [float(v) for v in ctl.kd],
+        'ki': [float(v) for v in ctl.ki], 'epsilon': [float(v) for v in ctl.epsilon],
+        'control_period': float(s.control_period), 'wait_for_reference': mode == 'lockstep',
+        **({'odom_timeout': 0.0} if mode == 'lockstep' else {})}
+    if failed:
+        controller['failed_thrusters'] = failed
+    for p, name in enumerate(PARAM_NAMES):
+        for key, table in (('model', ctl.model), ('gamma', ctl.gamma),
+                           ('psi_hat0', ctl.psi_hat0)):
+            controller[f'{key}.{name}'] = [float(v) for v in table[:, p]]
+    return {'plant': plant, 'controller': controller,
+            'reference': reference_parameters(s, DOF_NAMES, knot_spacing)}
+
+
+def _euler(q: Sequence[float]) -> list[float]:
+    """ZYX roll, pitch, yaw [rad] of q [w, x, y, z] (the inverse of the vehicle scenarios'
+    quaternion_from_euler)."""
+    import math
+    w, x, y, z = (float(v) for v in q)
+    return [math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+            math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
+            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))]
 
 
 TRACK_TYPES = ('circle', 'survey')

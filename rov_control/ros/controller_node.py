@@ -48,6 +48,17 @@ message stamps only, never from the wall clock, so a lockstep run is determinist
   backwards (lockstep); a realtime plant's wall-clock stamps just continue.
 - The time from process start to the first command published is logged once (info); numba
   loading (or, with a cold cache, compiling) the kernels takes most of it.
+- ``vehicle_file`` (read-only; empty: the per-DOF controller above): the coupled 6-DOF vehicle
+  of that file. The DOFs are surge, sway, heave, roll, pitch, yaw (every per-DOF parameter has
+  six entries); each cycle is one compiled call (:mod:`rov_control.ros.vehicle_cycle`): the
+  errors in body coordinates with R(q), the six control samples and the allocation, exactly
+  the offline vehicle kernel's sample. It publishes, besides cmd_wrench (all six components)
+  and controller/*, ``thrusters/setpoint`` (sensor_msgs/JointState: effort the allocated
+  thrust [N], position its PWM [us]) stamped like the odometry, first (the vehicle plant waits
+  for it). ``allocation`` (live) is ``scaled``, ``pseudo_inverse`` (both compiled) or ``qp``
+  (DAQP, from Python); ``failed_thrusters`` (live, names of the vehicle file; an unknown one is
+  refused) are left out of the allocation and get 0 N. Zero wrench (a rejected or stale
+  odometry) comes with a zero setpoint. Position-only sensing is not used on the vehicle.
 """
 
 from __future__ import annotations
@@ -73,13 +84,17 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from rov_control.core import defaults
 from rov_control.core.config import controller_from_mapping, ControllerConfig
 from rov_control.core.laws import LAW_KEYS
+from rov_control.core.allocation import allocation_arrays, Allocator
 from rov_control.core.loop import ControlLoop
+from rov_control.core.vehicle_loop import vehicle_is_angle
 from rov_control.core.reference import Knots, reference_arrays, UNANCHORED
 from rov_control.codec import compiled, views
 from rov_control.codec.errors import CdrFormatError
 from rov_control.codec.trajectory import decode_multidof_trajectory, knots_from_points
 from rov_control.ros import controller_cycle as cycle
 from rov_control.ros import controller_options
+from rov_control.ros import vehicle_cycle as vcycle
+from rov_control.ros import vehicle_params as vparams
 from rov_control.ros import conversions as conv
 from rov_control.ros import diagnostics as diag
 from rov_control.ros import process
@@ -89,10 +104,11 @@ from rov_control.ros.vehicle_path import VehiclePath
 from rov_control.ros.qos import (CONTROLLER_OUTPUT_DEPTH as OUTPUT_DEPTH, loop_publisher_qos,
                                  LOOP_SUBSCRIPTION_QOS, parse_reliability, REFERENCE_QOS,
                                  RELIABILITIES)
-from rov_sim.kinematics import BODY, body_axes, KINEMATICS
+from rov_sim.kinematics import BODY, body_axes, KINEMATICS, NO_AXES
 from rov_sim.jit import CompiledCall
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, TABLE3
 from rov_sim.config_values import as_float, ConfigError, float_list
+from rov_sim.vehicle import bank_curve, DOF_NAMES_6, thruster_arrays
 
 REFERENCE_GRACE = 10.0   # [s] of odometry without a reference before it is a warning
 
@@ -123,15 +139,17 @@ class ControllerNodeConfig:
 
 
 def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
-    """Every parameter of the node; per-DOF defaults for the DOFs in ``dof_names``."""
+    """Every parameter of the node; per-DOF defaults for the DOFs in ``dof_names`` (the
+    vehicle's roll and pitch take yaw's: an angle)."""
     n = len(dof_names)
+    named = [name if name in DOF_NAMES else 'yaw' for name in dof_names]
     specs = [
         Spec('law', 'el', f'control law for every DOF, one of {list(LAW_KEYS)}'),
         Spec('law_per_dof', [], "optional per-DOF override of law ('' keeps law)",
              element=str),
-        Spec('kp', defaults.per_dof(defaults.KP, dof_names),
+        Spec('kp', defaults.per_dof(defaults.KP, named),
              'position gain k_p per DOF [N/m | N m/rad], > 0'),
-        Spec('kd', defaults.per_dof(defaults.KD, dof_names),
+        Spec('kd', defaults.per_dof(defaults.KD, named),
              'velocity gain k_d per DOF [N s/m | N m s/rad], > 0'),
         Spec('ki', [0.0] * n, 'PID (7) integral gain K_i per DOF [N/(m s) | N m/(rad s)], >= 0'),
         Spec('kinematics', BODY, f'frame of the errors, one of {list(KINEMATICS)}: body (odom '
@@ -166,7 +184,7 @@ def parameter_specs(dof_names: Sequence[str]) -> list[Spec]:
              'writer costs CPU every cycle; rov run --mode realtime sets it)', read_only=True),
     ]
     for name in PARAM_NAMES:
-        specs.append(Spec(f'model.{name}', defaults.per_dof(TABLE3[name], dof_names),
+        specs.append(Spec(f'model.{name}', defaults.per_dof(TABLE3[name], named),
                           f'{name} per DOF believed by EL/NL (Table 3 units)'))
         specs.append(Spec(f'gamma.{name}', [0.0] * n,
                           f'adaptation gain gamma for {name} per DOF, >= 0'))
@@ -209,28 +227,44 @@ class ControllerNode(Node):
                  odom_topic: str = 'odom', cmd_topic: str = 'cmd_wrench',
                  reference_topic: str = 'reference', error_topic: str = 'controller/error',
                  estimates_topic: str = 'controller/estimates', path_topic: str = 'path',
-                 **kwargs: Any) -> None:
+                 setpoint_topic: str = 'thrusters/setpoint', **kwargs: Any) -> None:
         super().__init__(node_name, context=context, **kwargs)
+        vehicle = vparams.vehicle_from_parameter(str(self.declare_parameter(
+            'vehicle_file', '', vparams.VEHICLE_FILE.descriptor()).value))
+        all_names = list(DOF_NAMES if vehicle is None else DOF_NAMES_6)
         names = self.declare_parameter(
-            'dof_names', list(DOF_NAMES), Spec('dof_names', list(DOF_NAMES),
-                                               'controlled DOFs (others get zero wrench)',
-                                               read_only=True).descriptor()).value
-        conv.dof_slots(names)
+            'dof_names', all_names, Spec('dof_names', all_names, 'controlled DOFs (others get '
+                                         'zero wrench; with vehicle_file all six)',
+                                         read_only=True).descriptor()).value
+        if vehicle is None:
+            conv.dof_slots(names)
+        elif list(names) != all_names:
+            raise ConfigError('dof_names', f'the vehicle has the DOFs {all_names} (got {names})')
+        self._vehicle = vehicle
         values = declare(self, parameter_specs(names))
         option_values = declare(self, [Spec(*row) for row in controller_options.parameter_rows(
             len(names))])    # safeguards, velocity from position: nodes.controller_options
         self._params = Validated(self, values, lambda v: parse_config(v, names), self._apply)
         cfg = self._params.config
         n = len(names)
-        self._slots = cfg.slots
-        self._is_angle = np.array([name == 'yaw' for name in names])
         # the per-sample step and its state (Psi^, options): rov_control.core.loop; the
         # cycle's state (last pose and stamp, held pose): rov_control.ros.controller_cycle
-        self._loop = ControlLoop(cfg.controller, cfg.control_period, cfg.max_thrust,
-                                 self._is_angle, cfg.axes)
-        self._cycle = cycle.new_cycle(n, -1)
-        self._x = self._cycle.x                  # the odometry, converted
-        zeros = np.zeros((2, n))
+        # (the vehicle: rov_control.ros.vehicle_cycle; the reference's DOFs north, east, down
+        # and heading are the slots of surge, sway, heave and yaw)
+        if vehicle is None:
+            self._slots = cfg.slots
+            self._is_angle = np.array([name == 'yaw' for name in names])
+            self._loop = ControlLoop(cfg.controller, cfg.control_period, cfg.max_thrust,
+                                     self._is_angle, cfg.axes)
+            self._cycle: Any = cycle.new_cycle(n, -1)
+        else:
+            self._slots = vcycle.REFERENCE_SLOTS
+            self._is_angle = vehicle_is_angle()
+            self._loop = ControlLoop(cfg.controller, cfg.control_period, cfg.max_thrust,
+                                     self._is_angle, NO_AXES)
+            self._cycle = vcycle.new_cycle(-1)
+        self._x = self._cycle.x                  # the odometry, converted (the path's pose)
+        zeros = np.zeros((2, len(self._slots)))
         self._reference = reference_arrays(Knots(np.arange(2.0), zeros, zeros, zeros), 0)
         self._on_receipt = False                 # the reference starts at its first odometry
         self._prev_ns = -1                       # last accepted stamp, kept across staleness
@@ -247,20 +281,32 @@ class ControllerNode(Node):
         self._warm_up()
         self._zero_cmd = conv.wrench_message(cfg.body_frame)
         self._zeros = np.zeros(n)
+        self._zero_slots = np.zeros(len(self._slots))
         # hot path in CDR: odometry taken raw into a reused view, outputs published as bytes
         # (rclpy's conversion of an Odometry to Python costs more than the cycle)
-        self._outputs = views.ControllerOutputs(cfg.body_frame, names, self._slots)
+        self._outputs = views.ControllerOutputs(
+            cfg.body_frame, names, self._slots,
+            columns=None if vehicle is None else np.arange(6, dtype=np.int64))
         self._messages = cycle.Messages(*self._outputs.targets())
         # the last outputs as published (a retransmitted odometry gets the same command)
         self._cmd_bytes, self._error_bytes, self._estimates_bytes = self._outputs.encode(
             -1, self._zeros, self._zeros, self._zeros, self._loop.psi_hat[0])
         self._odometry_format()
         self._update_fast()
-        self._controller_cycle = CompiledCall(cycle.controller_cycle)
+        self._setpoint_bytes = b''
+        if vehicle is None:
+            self._controller_cycle = CompiledCall(cycle.controller_cycle)
+            self._respond: Any = cycle.respond
+        else:
+            self._vehicle_setup(vehicle, cfg.body_frame)
+            self._controller_cycle = CompiledCall(vcycle.vehicle_cycle)
+            self._respond = vcycle.respond
         if process.stop_requested() is None:        # load the compiled cycle now
             self._controller_cycle(b'', self._format, self._reference, self._control_parts,
                                    self._messages, self._cycle)
         outputs = loop_publisher_qos(cfg.reliability, OUTPUT_DEPTH)
+        if vehicle is not None:
+            self._setpoint_pub = self.create_publisher(JointState, setpoint_topic, outputs)
         self._cmd_pub = self.create_publisher(WrenchStamped, cmd_topic, outputs)
         self._error_pub = self.create_publisher(JointState, error_topic, outputs)
         self._estimates_pub = self.create_publisher(Float64MultiArray, estimates_topic, outputs)
@@ -275,8 +321,8 @@ class ControllerNode(Node):
         self._path: VehiclePath | None = None
         spacing = float(values['path_spacing'])
         if spacing > 0:
-            self._path = VehiclePath(names, cfg.world_frame, conv.seconds_to_ns(spacing),
-                                     int(values['path_length']))
+            self._path = VehiclePath(names if vehicle is None else DOF_NAMES, cfg.world_frame,
+                                     conv.seconds_to_ns(spacing), int(values['path_length']))
             self._path_pub = self.create_publisher(Path, path_topic, 1)
             self.create_timer(1.0, self._publish_path, clock=self._steady)
         self.publish_status = diag.attach(self, self._status, before=self._status_values)
@@ -291,7 +337,7 @@ class ControllerNode(Node):
             name.startswith('psi_hat0.') for name in changed))
         self._wait = cfg.wait_for_reference
         self._cfg = cfg
-        self._control_parts = self._loop.parts
+        self._install_parts()
         if hasattr(self, '_cycle'):                 # a live change
             self._odometry_format()
             self._update_fast()
@@ -305,10 +351,51 @@ class ControllerNode(Node):
         whenever psi_hat0 is set (after :meth:`_apply` reset Psi^ to it)."""
         self._loop.set_options(options, project=not changed or any(
             name.startswith('psi_hat0.') for name in changed))
-        self._control_parts = self._loop.parts
+        self._install_parts()
         changed = [name for name in changed if name in controller_options.PARAMETER_NAMES]
         if changed:
             self.get_logger().info(f'options {changed} applied')
+
+    def _install_parts(self) -> None:
+        """What the compiled cycle takes besides the message (after any configuration)."""
+        if self._vehicle is None:
+            self._control_parts: Any = self._loop.parts
+        elif hasattr(self, '_thrusters'):
+            self._control_parts = vcycle.VehicleControl(self._loop.parts, self._thrusters)
+
+    def _vehicle_setup(self, vehicle: Any, body_frame: str) -> None:
+        """The vehicle's allocation parameters, thrusters/setpoint message and state."""
+        bank = thruster_arrays(vehicle)
+        self._bank = bank
+        n = len(vehicle.thruster_names)
+        buf, at = views.joint_state_buffer(body_frame, vehicle.thruster_names,
+                                           (True, False, True))
+        self._setpoint_buf = buf
+        self._thrusters = vcycle.Thrusters(
+            allocation_arrays(bank.T, bank.f_min, bank.f_max, np.zeros(n, bool), True),
+            bank_curve(bank), np.ones(1, np.bool_), np.zeros(n), np.zeros(n),
+            np.zeros(1, np.bool_), np.frombuffer(buf, np.uint8), at, np.zeros(1))
+        values = declare(self, vparams.controller_specs())
+        self._allocation = Validated(self, values, lambda v: vparams.parse_allocation(
+            v, vehicle), self._apply_allocation)
+        self._apply_allocation(self._allocation.config, ())
+        self._setpoint_bytes = bytes(buf)
+
+    def _apply_allocation(self, config: vparams.AllocationConfig,
+                          changed: Sequence[str]) -> None:
+        """Post-set of ``allocation`` and ``failed_thrusters``: T+ of the healthy thrusters
+        (compiled methods) or the QP's allocator."""
+        bank = self._bank
+        self._failed = config.failed
+        self._qp = (Allocator(bank.T, bank.f_min, bank.f_max, 'qp')
+                    if config.method == 'qp' else None)
+        self._thrusters = self._thrusters._replace(allocation=allocation_arrays(
+            bank.T, bank.f_min, bank.f_max, config.failed, config.method == 'scaled'))
+        self._thrusters.compiled[0] = self._qp is None
+        self._install_parts()
+        if changed:
+            failed = [name for name, f in zip(self._vehicle.thruster_names, config.failed) if f]
+            self.get_logger().info(f'allocation {config.method}, failed thrusters {failed}')
 
     def _warm_up(self) -> None:
         """Load the compiled kernels now, not in the first control cycle (not at all if the
@@ -376,6 +463,7 @@ class ControllerNode(Node):
             self._status.count('odom')
             self._publish(held, clipped)
         elif status == cycle.REPEAT:                # retransmission: same answer, no new step
+            self._publish_setpoint()
             self._cmd_pub.publish(self._cmd_bytes)
         elif status == cycle.CHECK:
             self._check_and_control(ns)
@@ -392,6 +480,7 @@ class ControllerNode(Node):
         cfg = self._cfg
         decoded = compiled.fault(code)[0] != compiled.Fault.DECODE
         if decoded and ns == self._cycle.last_ns[0]:
+            self._publish_setpoint()
             self._cmd_pub.publish(self._cmd_bytes)
             return
         rejection = checks.odometry_rejection(code, data, float(self._messages.scratch[0]),
@@ -407,7 +496,8 @@ class ControllerNode(Node):
         if rejection is None:        # cannot happen: check_stamp refuses what is out of order
             rejection = checks.Rejection(checks.STAMP_ORDER, f'stamp {ns} out of order')
         diag.reject(self, self._status, self._odom_topic, rejection)
-        conv.write_wrench(self._zero_cmd, ns, self._slots, self._zeros)
+        self._zero_setpoint(ns)
+        conv.write_wrench(self._zero_cmd, ns, self._slots, self._zero_slots)
         self._cmd_pub.publish(self._zero_cmd)
 
     def _log_reference_wait(self) -> None:
@@ -447,7 +537,7 @@ class ControllerNode(Node):
         if self._wait and not self.has_reference:
             self._log_reference_wait()
             return
-        held, clipped = cycle.respond(ns, self._reference, self._control_parts,
+        held, clipped = self._respond(ns, self._reference, self._control_parts,
                                       self._messages, self._cycle)
         self._publish(held, clipped)
 
@@ -461,6 +551,8 @@ class ControllerNode(Node):
             self._status.count('tau_clipped')
         self._status.count('cmd_wrench')
         self._cmd_bytes, self._error_bytes, self._estimates_bytes = self._outputs.messages()
+        if self._vehicle is not None:       # first: the vehicle plant waits for it
+            self._allocated(int(self._cycle.last_ns[0]))
         self._cmd_pub.publish(self._cmd_bytes)
         if self._first_cmd_s is None:
             self._first_cmd_s = process.seconds_since_start()
@@ -470,6 +562,33 @@ class ControllerNode(Node):
         self._estimates_pub.publish(self._estimates_bytes)
         if self._path is not None:
             self._path.add(int(self._cycle.last_ns[0]), self._x)
+
+    def _allocated(self, ns: int) -> None:
+        """The vehicle's thrusters/setpoint of the sample just completed (stamped ``ns``
+        [ns]): allocated in the compiled cycle, or here by the QP; published."""
+        th = self._thrusters
+        if self._qp is not None:
+            f, _ = self._qp.allocate(self._loop.out.tau, self._failed)
+            th.f_cmd[:] = f
+            vcycle.write_setpoint(th, ns)
+        elif th.saturated[0]:
+            self._status.count('thrust_saturated')
+        self._setpoint_bytes = bytes(self._setpoint_buf)
+        self._publish_setpoint()
+
+    def _publish_setpoint(self) -> None:
+        """The last thrusters/setpoint again (the vehicle; a retransmitted odometry)."""
+        if self._vehicle is not None:
+            self._setpoint_pub.publish(self._setpoint_bytes)
+
+    def _zero_setpoint(self, ns: int) -> None:
+        """The vehicle: zero thrust on every thruster, stamped ``ns`` [ns], published."""
+        if self._vehicle is None:
+            return
+        self._thrusters.f_cmd[:] = 0.0
+        vcycle.write_setpoint(self._thrusters, ns)
+        self._setpoint_bytes = bytes(self._setpoint_buf)
+        self._publish_setpoint()
 
     def _publish_path(self) -> None:
         data = self._path.take() if self._path is not None else None
@@ -491,8 +610,9 @@ class ControllerNode(Node):
             self._cycle.last_ns[0] = -1         # a restarted plant may restart its stamps
             self._update_fast()
             self.publish_status()
-        conv.write_wrench(self._zero_cmd, self.get_clock().now().nanoseconds, self._slots,
-                          self._zeros)
+        now_ns = self.get_clock().now().nanoseconds
+        self._zero_setpoint(now_ns)
+        conv.write_wrench(self._zero_cmd, now_ns, self._slots, self._zero_slots)
         self._cmd_pub.publish(self._zero_cmd)
         self._status.count('zero_wrench_stale')
 

@@ -136,6 +136,21 @@ def wrench_rejection(code: int, data: bytes, value: float, *, body_frame: str,
     return _rejection(fault, compiled.WRENCH_FIELDS[field], value, data, body_frame, bound)
 
 
+def joint_state_rejection(code: int, data: bytes, value: float, *, count: int,
+                          bound: float) -> Rejection:
+    """Why :func:`rov_control.codec.compiled.read_joint_state` refused ``data`` (the thrusters'
+    setpoint of ``count`` thrusters) with ``code``, ``value`` its ``scratch[0]``."""
+    fault, field = compiled.fault(code)
+    name = compiled.JOINT_STATE_FIELDS[field]
+    if fault == compiled.Fault.DECODE:
+        if field == 0:
+            return Rejection(DECODE, f'cannot decode: {len(data)} bytes, too short for the '
+                             f'header ({int(value)} needed)')
+        return Rejection(ARRAY_LENGTH, f'{name} has {int(value)} entries, expected {count} '
+                         'thrusters' + ('' if field == 1 else ' (or none)'))
+    return _rejection(fault, name, value, data, '', f'N > {bound:g} (max_setpoint)')
+
+
 def check_trajectory(points: Any, *, world_frame: str, limits: Limits = Limits()
                      ) -> Rejection | None:
     """None if a decoded trajectory (:class:`rov_control.codec.trajectory.TrajectoryPoints`) is

@@ -43,6 +43,16 @@ The state advances with tau held, ``substeps`` RK4 per period.
 - Beyond the paper, off by default (:mod:`rov_sim.plant_options`): thrusters (``thrust_*``),
   noisy and delayed odometry (``position_noise``, ``velocity_noise``, ``noise_seed``,
   ``measurement_delay_steps``) and a current (``current``, ``current_sigma``, ...).
+- ``vehicle_file`` (read-only; empty: the JHU ROV above): the coupled 6-DOF vehicle of that
+  file (:mod:`rov_sim.vehicle_plant`, the offline vehicle kernel's RK4 step with the
+  thrusters' lag and saturation). It takes ``thrusters/setpoint`` (sensor_msgs/JointState,
+  effort [N] per thruster of the file, in its order) instead of ``cmd_wrench``, publishes
+  ``odom`` with the whole attitude quaternion and the six body velocities, and after it
+  ``thrusters/thrust`` (effort: the thrust produced [N]); lockstep and realtime as above. A
+  setpoint that is malformed (a count other than the vehicle's thrusters), non-finite or beyond
+  ``max_setpoint`` is rejected with its reason and counted, the held setpoint stays (so the
+  state stays finite). ``failed_thrusters`` (live; unknown names refused) produce 0 N. The
+  per-DOF parameters and the options are not used (:mod:`rov_control.ros.vehicle_params`).
 """
 
 from __future__ import annotations
@@ -62,6 +72,7 @@ import numpy as np
 from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from rov_control.codec import compiled, views
@@ -71,6 +82,7 @@ from rov_control.ros.latency import LatencyHistogram
 from rov_control.ros import process
 from rov_control.ros import message_checks as checks
 from rov_control.ros.params import declare, nested, run_node, Spec, Validated
+from rov_control.ros import vehicle_params as vparams
 from rov_control.ros.qos import (LOOP_DEPTH, loop_publisher_qos, LOOP_SUBSCRIPTION_QOS,
                                  parse_reliability, RELIABILITIES)
 from rov_sim import plant_options
@@ -78,6 +90,7 @@ from rov_sim.dynamics import advance_batch
 from rov_sim.kinematics import advance_body, BODY, body_axes, KINEMATICS
 from rov_sim.params import DOF_NAMES, PARAM_NAMES, PlantParameters
 from rov_sim.config_values import as_float, as_int, ConfigError, float_list
+from rov_sim.vehicle_plant import VehiclePlant
 
 MODES = ('realtime', 'lockstep')
 START_GRACE = 5.0   # [s] lockstep: how often the wait for the first command is reported
@@ -202,8 +215,12 @@ class PlantNode(Node):
 
     def __init__(self, *, context: Context | None = None, node_name: str = 'plant',
                  odom_topic: str = 'odom', cmd_topic: str = 'cmd_wrench',
-                 status_topic: str = 'plant/status', **kwargs: Any) -> None:
+                 status_topic: str = 'plant/status', setpoint_topic: str = 'thrusters/setpoint',
+                 thrust_topic: str = 'thrusters/thrust', **kwargs: Any) -> None:
         super().__init__(node_name, context=context, **kwargs)
+        vehicle_file = self.declare_parameter('vehicle_file', '',
+                                              vparams.VEHICLE_FILE.descriptor()).value
+        vehicle = vparams.vehicle_from_parameter(str(vehicle_file))
         names = self.declare_parameter('dof_names', list(DOF_NAMES), Spec(
             'dof_names', list(DOF_NAMES), 'simulated DOFs', read_only=True).descriptor()).value
         self._slots = conv.dof_slots(names)
@@ -220,6 +237,15 @@ class PlantNode(Node):
                                   lambda v: plant_options.parse_node_options(v, len(names)),
                                   self._apply_options)
         self._apply_options(self._options.config, ())
+        self._vehicle: VehiclePlant | None = None
+        if vehicle is not None:         # the coupled vehicle (rov_control.ros.vehicle_params)
+            vehicle_values = declare(self, vparams.plant_specs())
+            self._vehicle_params = Validated(self, vehicle_values,
+                                             lambda v: vparams.parse_plant(v, vehicle),
+                                             self._apply_vehicle)
+            vcfg = self._vehicle_params.config
+            self._vehicle = VehiclePlant(vehicle, vcfg.s0, vcfg.current)
+            self._apply_vehicle(vcfg, ())
         self._x = cfg.initial_position[None].copy()
         self._v = cfg.initial_velocity[None].copy()
         n = len(names)
@@ -229,7 +255,9 @@ class PlantNode(Node):
         self._no_lag, self._no_limit = np.zeros(n), np.full(n, np.inf)
         self._no_tau_a, self._no_current = np.zeros(n), np.zeros(n)
         if process.stop_requested() is None:     # load the compiled kernel before the first step
-            if self._body:
+            if self._vehicle is not None:
+                VehiclePlant(self._vehicle.vehicle, self._vehicle.s0).advance(0.01, 1)
+            elif self._body:
                 advance_body(self._x[0].copy(), self._v[0].copy(), np.zeros(n), np.zeros(n),
                              np.zeros(n), self._m[0], self._dq[0], self._dl[0], self._b[0],
                              self._no_lag, self._no_limit, self._axes, 0.01, 1)
@@ -267,9 +295,25 @@ class PlantNode(Node):
             cfg.reliability, cfg.history_depth))
         self._status_pub = self.create_publisher(DiagnosticArray, status_topic, 10)
         self._cmd_topic = cmd_topic
-        # cmd_wrench taken best effort, whatever the controller offers (rov_control.ros.qos)
-        self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr,
-                                 LOOP_SUBSCRIPTION_QOS, raw=True)
+        self._cmd_key = 'cmd_wrench' if self._vehicle is None else 'thrusters/setpoint'
+        if self._vehicle is None:
+            # cmd_wrench taken best effort, whatever the controller offers (rov_control.ros.qos)
+            self.create_subscription(WrenchStamped, cmd_topic, self._on_cmd_cdr,
+                                     LOOP_SUBSCRIPTION_QOS, raw=True)
+        else:
+            self._cmd_topic = setpoint_topic
+            names = list(self._vehicle.vehicle.thruster_names)
+            self._thrust_cdr = views.JointStateCdr(cfg.body_frame, names)
+            self._setpoint = np.zeros(len(names))     # a setpoint's thrust, before its checks
+            self._setpoint_pwm = np.zeros(len(names))
+            if process.stop_requested() is None:    # load the compiled reader now
+                compiled.read_joint_state(b'', len(names), 1.0, self._setpoint_pwm,
+                                          self._setpoint, self._scratch)
+            self._thrust_pub = self.create_publisher(JointState, thrust_topic,
+                                                     loop_publisher_qos(cfg.reliability,
+                                                                        cfg.history_depth))
+            self.create_subscription(JointState, setpoint_topic, self._on_setpoint_cdr,
+                                     LOOP_SUBSCRIPTION_QOS, raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/reset_stats', self._on_reset_stats)
         self.create_timer(1.0, self._publish_status)
@@ -290,7 +334,9 @@ class PlantNode(Node):
             self._timed_out = False
             self._wall0: int | None = None     # monotonic [ns] of the first tick
             self.create_timer(1.0 / cfg.rate, self._on_tick)
-        self.get_logger().info(f'plant: {cfg.mode} at {cfg.rate:g} Hz on {list(names)}')
+        self.get_logger().info(f'plant: {cfg.mode} at {cfg.rate:g} Hz on ' + (
+            f'{list(names)}' if self._vehicle is None else
+            f'the vehicle {vehicle_file} ({len(names)} thrusters)'))
 
     def _apply(self, cfg: PlantConfig, changed: Sequence[str]) -> None:
         psi = cfg.plant.psi[None]
@@ -314,6 +360,36 @@ class PlantNode(Node):
         if changed:
             self.get_logger().info(f'options {changed} applied')
 
+    def _apply_vehicle(self, cfg: vparams.VehiclePlantConfig, changed: Sequence[str]) -> None:
+        """Post-set of the vehicle's parameters: the failed thrusters (the others are read-only
+        or read per message)."""
+        assert self._vehicle is not None
+        self._vehicle.set_failed(cfg.failed)
+        self._vehicle_cfg = cfg
+        if changed:
+            names = [n for n, f in zip(self._vehicle.vehicle.thruster_names, cfg.failed) if f]
+            self.get_logger().info(f'failed thrusters now {names}')
+
+    def _odometry(self, stamp: int) -> bytes:
+        """The odometry to publish at ``stamp`` [ns]."""
+        if self._vehicle is not None:
+            return self._odom_cdr.encode_vehicle(stamp, self._vehicle.s)
+        return self._odom_cdr.encode(stamp, self._slots, *self._reading())
+
+    def _publish_thrust(self, stamp: int) -> None:
+        """The vehicle's thrusters/thrust at ``stamp`` [ns]: the thrust produced [N]."""
+        if self._vehicle is not None:
+            self._thrust_pub.publish(self._thrust_cdr.encode(stamp, effort=self._vehicle.thrust))
+
+    def _hold_command(self, zero: bool = False) -> None:
+        """The command just read becomes the held one (``zero``: zero thrust instead)."""
+        if self._vehicle is not None:
+            self._vehicle.f_cmd[:] = 0.0 if zero else self._setpoint
+        elif zero:
+            self._tau[:] = 0.0
+        else:
+            self._tau[0] = self._cmd_tau
+
     def _reading(self) -> tuple[np.ndarray, np.ndarray]:
         """(x, v) published as odom: the true state, or the noisy, delayed reading."""
         if self._opts is None:
@@ -323,7 +399,9 @@ class PlantNode(Node):
     def _advance(self) -> None:
         """One period with tau held: finite and within +-max_thrust, since it is only ever
         zeroed, read from an accepted command, or clipped when max_thrust is lowered."""
-        if self._opts is not None:          # thrusters and current (rov_sim.plant_options)
+        if self._vehicle is not None:       # the coupled vehicle (rov_sim.vehicle_plant)
+            self._vehicle.advance(self._period_ns / conv.NS_PER_S, self._substeps)
+        elif self._opts is not None:        # thrusters and current (rov_sim.plant_options)
             self._x, self._v = self._opts.advance(
                 self._k, self._x, self._v, self._tau, self._m, self._dq, self._dl, self._b,
                 self._period_ns / conv.NS_PER_S, self._substeps, self._axes)
@@ -350,8 +428,9 @@ class PlantNode(Node):
 
     # --- lockstep -----------------------------------------------------------------------------
     def _publish_step(self) -> None:
-        self._odom_bytes = self._odom_cdr.encode(self._t_ns, self._slots, *self._reading())
+        self._odom_bytes = self._odometry(self._t_ns)
         self._odom_pub.publish(self._odom_bytes)    # first: the controller is waiting for it
+        self._publish_thrust(self._t_ns)
         if self._clock_pub.get_subscription_count():   # no reader (rov study): no message
             self._clock_pub.publish(self._clock_cdr.encode(self._t_ns))
         self._sent_wall = self._step_wall = time.monotonic()
@@ -429,6 +508,26 @@ class PlantNode(Node):
             return
         self._command(ns, now, rejection)
 
+    def _on_setpoint_cdr(self, data: bytes, now: int | None = None) -> None:
+        """Serialized thrusters/setpoint (the vehicle) received at the monotonic time ``now``
+        [ns]: read and checked (the vehicle's count of thrusters, finite, within
+        max_setpoint) in one compiled call, then :meth:`_command`."""
+        now = time.monotonic_ns() if now is None else now
+        assert self._vehicle is not None
+        bound = self._vehicle_cfg.max_setpoint
+        code, ns = compiled.read_joint_state(data, self._vehicle.n, bound, self._setpoint_pwm,
+                                             self._setpoint, self._scratch)
+        self._arrived(now)
+        if code == compiled.OK:
+            self._command(ns, now, None)
+            return
+        rejection = checks.joint_state_rejection(code, data, float(self._scratch[0]),
+                                                 count=self._vehicle.n, bound=bound)
+        if compiled.fault(code)[0] == compiled.Fault.DECODE:
+            diag.reject(self, self._status, self._cmd_key, rejection)
+            return
+        self._command(ns, now, rejection)
+
     def _arrived(self, now: int) -> None:
         """A cmd_wrench (valid or not) arrived at the monotonic time ``now`` [ns]: the first
         one starts the command watchdog and is logged."""
@@ -450,10 +549,10 @@ class PlantNode(Node):
                 self._started, self._first_wall = True, time.monotonic()
             self._commands += 1
             if refused is None:
-                self._status.count('cmd_wrench')
-                self._tau[0] = self._cmd_tau
+                self._status.count(self._cmd_key)
+                self._hold_command()
             else:
-                diag.reject(self, self._status, 'cmd_wrench', refused)
+                diag.reject(self, self._status, self._cmd_key, refused)
             self._advance()                 # rejected: the step advances with the held tau
             if not self.done:
                 self._publish_step()
@@ -462,10 +561,10 @@ class PlantNode(Node):
         rejection = refused or checks.check_stamp(ns, last_ns=self._last_cmd_ns, now_ns=now_ns,
                                                   max_skew=self._cfg.max_clock_skew)
         if rejection is not None:
-            diag.reject(self, self._status, 'cmd_wrench', rejection)
+            diag.reject(self, self._status, self._cmd_key, rejection)
             return
-        self._status.count('cmd_wrench')
-        self._tau[0] = self._cmd_tau
+        self._status.count(self._cmd_key)
+        self._hold_command()
         self._last_cmd_ns = ns
         self._latency.add((now_ns - ns) * 1e-3)
         if ns == self._sent_ns:
@@ -516,7 +615,7 @@ class PlantNode(Node):
                                   f'{timeout:g} s: zero thrust')
             self.publish_diagnostics()
         if self._timed_out or last is None:
-            self._tau[:] = 0.0
+            self._hold_command(zero=True)
         for step in range(steps):
             if self.done:
                 return
@@ -526,7 +625,8 @@ class PlantNode(Node):
         if self.done:
             return
         stamp = self._now_ns().nanoseconds
-        self._odom_pub.publish(self._odom_cdr.encode(stamp, self._slots, *self._reading()))
+        self._odom_pub.publish(self._odometry(stamp))
+        self._publish_thrust(stamp)
         self._sent_ns = stamp
 
     def _status_values(self, status: diag.NodeStatus) -> None:
@@ -552,6 +652,8 @@ class PlantNode(Node):
         self._tau[:] = 0.0
         if self._opts is not None:
             self._opts.reset()
+        if self._vehicle is not None:
+            self._vehicle.reset()
         response.success, response.message = True, 'state reset to the initial state'
         return response
 
