@@ -35,7 +35,7 @@ from typing import Any, Mapping
 
 from rov_control.ros import bringup
 from rov_control.ros import recording
-from rov_control.cli import fleet, view
+from rov_control.cli import fleet, run_vehicle, view
 from rov_control.cli.run_support import (alive as _alive, controller_parameters,
                                          finish_recording, lockstep_steps, loop_reliability,
                                          plant_mode as _mode, plant_parameters,
@@ -78,16 +78,22 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--autopilot-params', type=Path, default=None,
                         help="the bridge's parameters (default config/autopilot.yaml)")
     fleet.add_arguments(parser)
+    run_vehicle.add_arguments(parser)
     parser.set_defaults(func=run)
 
 
 DISCOVERY_TIMEOUT = 60.0   # [s] wall with no node busy (a cold numba compile keeps one busy)
 
 
-def _recorder_topics(path: Path, namespace: str) -> tuple[list[str], set[str]]:
-    """(recorded topics, those subscribed before a publisher exists), resolved names."""
+def _recorder_topics(path: Path, namespace: str, vehicle: bool = False
+                     ) -> tuple[list[str], set[str]]:
+    """(recorded topics, those subscribed before a publisher exists), resolved names;
+    ``vehicle``: with the thrusters' topics (:func:`rov_control.cli.run_vehicle.
+    recorder_overrides`)."""
     params = ros_parameters(load_yaml_file(path))
     params = params if isinstance(params, dict) else {}
+    if vehicle:
+        params = {**params, **run_vehicle.recorder_overrides(params)}
     try:
         topics = [recording.resolve_name(t, namespace)
                   for t in params.get('topics', recording.DEFAULT_TOPICS)]
@@ -103,27 +109,36 @@ def run(args: argparse.Namespace) -> int:
         from rov_control.cli import run_autopilot
         return run_autopilot.run(args)
     fleet.check_arguments(args)
+    run_vehicle.check_arguments(args)
     if args.vehicles is not None:       # rov_control.cli.fleet: N vehicles, one recorder
         return fleet.run(args)
-    files = {
+    vehicle = args.vehicle_file is not None     # rov_control.cli.run_vehicle
+    files: dict[str, Path | None] = {
         'plant': args.plant_params or config_file('jhu_rov.yaml'),
-        'controller': args.controller_params or config_file('controller.yaml'),
-        'reference': args.reference_params or config_file('reference.yaml'),
+        'controller': args.controller_params or (None if vehicle
+                                                 else config_file('controller.yaml')),
+        'reference': args.reference_params or (None if vehicle
+                                               else config_file('reference.yaml')),
     }
     for path in files.values():
-        if not Path(path).is_file():
+        if path is not None and not Path(path).is_file():
             raise CliError(f'no such parameter file: {path}')
-    mode = _mode(files['plant'], args.mode)
-    rate = _plant_rate(files['plant'])
+    plant_file = Path(str(files['plant']))
+    mode = _mode(plant_file, args.mode)
+    rate = _plant_rate(plant_file)
+    own: dict[str, dict[str, Any]] = {'plant': {}, 'controller': {}, 'reference': {}}
+    if vehicle:     # the scenario's parameters first; the files given, then ours, win
+        own = run_vehicle.vehicle_parameters(args, mode)
+        rate = float(own['plant']['rate'])  # type: ignore[arg-type]
     if args.duration is not None and not args.duration > 0:
         raise CliError('--duration must be > 0')
-    plant_params = plant_parameters(mode)
+    plant_params = {**own['plant'], **plant_parameters(mode)}
     if args.duration is not None:
         plant_params['duration'] = float(args.duration)
     overrides: dict[str, dict[str, Any]] = {
         'plant': plant_params,
-        'controller': controller_parameters(mode, rate),
-        'reference': {},
+        'controller': {**own['controller'], **controller_parameters(mode, rate)},
+        'reference': own['reference'],
     }
     modules = {'plant': 'rov_control.ros.plant_node',
                'controller': 'rov_control.ros.controller_node',
@@ -143,7 +158,10 @@ def run(args: argparse.Namespace) -> int:
         files['recorder'] = args.recorder_params or config_file('recorder.yaml')
         if not Path(files['recorder']).is_file():
             raise CliError(f'no such parameter file: {files["recorder"]}')
-        recorded, early = _recorder_topics(Path(files['recorder']), ns)
+        recorded, early = _recorder_topics(Path(str(files['recorder'])), ns, vehicle)
+        if vehicle:
+            overrides['recorder'].update(run_vehicle.recorder_overrides(ros_parameters(
+                load_yaml_file(Path(str(files['recorder'])))) or {}))
         if mode == 'lockstep':
             overrides['recorder']['use_sim_time'] = True
             plant_params['lockstep_wait_odom'] = 1 + (recording.resolve_name('odom', ns)
@@ -152,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
             plant_params['lockstep_wait_clock'] = 2 if '/clock' in early else 1
             if args.duration is not None:
                 n = lockstep_steps(args.duration, rate)
-                expected = {t: n for t in (recording.resolve_name(x, ns) for x in STEPPED)
+                stepped = STEPPED + (tuple(run_vehicle.THRUSTER_TOPICS) if vehicle else ())
+                expected = {t: n for t in (recording.resolve_name(x, ns) for x in stepped)
                             if t in recorded}
                 exact = [t for t in expected if t.endswith(('/controller/error',
                                                            '/controller/estimates'))]
@@ -170,7 +189,8 @@ def run(args: argparse.Namespace) -> int:
                 plant_params[key] = (wait if isinstance(wait, int) else alone) + 1
     from rov_control.ros.param_files import check_parameter_file
     for name in ('plant', 'controller', 'reference'):   # one line and status 2, not a dead node
-        check_parameter_file(name, files[name], overrides[name])
+        if not vehicle:         # the per-DOF checks: the vehicle's nodes check their own
+            check_parameter_file(name, str(files[name]), overrides[name])
     env = bringup.ros_environment(domain_id=args.domain_id)
     graph = bringup.NodeGraph(env=env, cwd=Path.cwd())
     graph.forward_signals()
@@ -183,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
             watch = _watch(env, ns)
             closing.append(watch)
         pubs = {'reference': 1, 'cmd_wrench': 1, 'controller/error': 1,
-                'controller/estimates': 1}
+                'controller/estimates': 1, **({'thrusters/setpoint': 1} if vehicle else {})}
         subs = {'odom': 1, 'reference': 1}
         for topic in early if 'recorder' in modules else ():
             subs[topic] = subs.get(topic, 0) + 1

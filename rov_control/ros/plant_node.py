@@ -535,7 +535,7 @@ class PlantNode(Node):
             return
         self._first_cmd_s = process.seconds_since_start()
         self._cmd_wall_ns = now
-        self.get_logger().info(f'first cmd_wrench received {self._first_cmd_s:.3f} s after '
+        self.get_logger().info(f'first {self._cmd_key} received {self._first_cmd_s:.3f} s after '
                                'process start')
 
     def _command(self, ns: int, now: int, refused: checks.Rejection | None) -> None:

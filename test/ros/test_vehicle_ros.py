@@ -9,12 +9,16 @@
   a reason and both nodes keep running.
 - A thrusters/setpoint with a NaN is rejected (counted on /diagnostics by its reason); the
   vehicle's odometry stays finite and the plant runs on.
+- ``rov run --vehicle-file`` (lockstep, ``--record``): a bag with every step of the vehicle's
+  topics, the scenario's track as the reference.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
 import math
+import subprocess
+import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -164,3 +168,35 @@ def test_nan_setpoint_rejected_state_finite(ros_session, probe):
                                                   t.linear.y, t.linear.z, t.angular.x,
                                                   t.angular.y, t.angular.z))
         assert plant.returncode() is None
+
+
+def test_rov_run_vehicle_file_records_the_vehicle(ros_session, tmp_path):
+    """``rov run --vehicle-file`` in lockstep with ``--record``: every step of the vehicle's
+    topics in the bag (read by rosbags), the wrench with all six components, the scenario's
+    track as the reference and its initial state as the first pose."""
+    scenario = _scenario('pd', 1.0)
+    n = scenario.n_steps
+    bag = tmp_path / 'bag'
+    argv = [sys.executable, '-m', 'rov_control.cli.main', 'run', '--vehicle-file',
+            str(scenario.vehicle_file), '--mode', 'lockstep', '--duration', '1',
+            '--record', str(bag), '--domain-id', str(ros_session.domain_id)]
+    done = subprocess.run(argv, env=ros_session.env, cwd=tmp_path, capture_output=True,
+                          text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    topics = harness.read_bag(bag)
+    for topic in ('/odom', '/cmd_wrench', '/controller/error', '/thrusters/setpoint',
+                  '/thrusters/thrust'):
+        stamps = {stamp_to_ns(m.header.stamp) for _, m in topics[topic][1]}
+        assert stamps == set(range(0, n * 10_000_000, 10_000_000)), topic
+    first = min(topics['/odom'][1], key=lambda item: stamp_to_ns(item[1].header.stamp))[1]
+    p = first.pose.pose.position
+    np.testing.assert_allclose([p.x, p.y, p.z], scenario.initial_position, atol=1e-12)
+    torques = np.array([[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z]
+                        for _, m in topics['/cmd_wrench'][1]])
+    assert np.all(np.abs(torques).max(axis=0) > 1e-3)    # roll, pitch and yaw commanded
+    points = topics['/reference'][1][-1][1].points
+    times = np.array([pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+                      for pt in points[:101:50]])
+    xyz = np.array([[pt.transforms[0].translation.x, pt.transforms[0].translation.y,
+                     pt.transforms[0].translation.z] for pt in points[:101:50]])
+    np.testing.assert_allclose(xyz, scenario.reference.sample(times)[:, :3, 0], atol=1e-9)
