@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
     own: dict[str, dict[str, Any]] = {'plant': {}, 'controller': {}, 'reference': {}}
     if vehicle:     # the scenario's parameters first; the files given, then ours, win
         own = run_vehicle.vehicle_parameters(args, mode)
-        rate = float(own['plant']['rate'])  # type: ignore[arg-type]
+        rate = float(own['plant']['rate'])
     if args.duration is not None and not args.duration > 0:
         raise CliError('--duration must be > 0')
     plant_params = {**own['plant'], **plant_parameters(mode)}
@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     expected: dict[str, int] = {}
     if 'recorder' in modules:
         files['recorder'] = args.recorder_params or config_file('recorder.yaml')
-        if not Path(files['recorder']).is_file():
+        if not Path(str(files['recorder'])).is_file():
             raise CliError(f'no such parameter file: {files["recorder"]}')
         recorded, early = _recorder_topics(Path(str(files['recorder'])), ns, vehicle)
         if vehicle:

@@ -493,7 +493,7 @@ def vehicle_node_parameters(scenario: object, *, mode: str = 'lockstep',
             'reference': reference_parameters(s, DOF_NAMES, knot_spacing)}
 
 
-def _euler(q: Sequence[float]) -> list[float]:
+def _euler(q: Sequence[float] | np.ndarray) -> list[float]:
     """ZYX roll, pitch, yaw [rad] of q [w, x, y, z] (the inverse of the vehicle scenarios'
     quaternion_from_euler)."""
     import math

@@ -393,7 +393,7 @@ class ControllerNode(Node):
             bank.T, bank.f_min, bank.f_max, config.failed, config.method == 'scaled'))
         self._thrusters.compiled[0] = self._qp is None
         self._install_parts()
-        if changed:
+        if changed and self._vehicle is not None:
             failed = [name for name, f in zip(self._vehicle.thruster_names, config.failed) if f]
             self.get_logger().info(f'allocation {config.method}, failed thrusters {failed}')
 
