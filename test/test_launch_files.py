@@ -120,6 +120,51 @@ def test_sim_launch_builds(launch_api: None) -> None:
                                              'plant']
 
 
+def sim_vehicle_launch(**values: str) -> tuple[list[Node], list[Node]]:
+    """(the static nodes, the OpaqueFunction's nodes) of sim.launch.py with ``values`` over
+    its declared defaults."""
+    description = load('sim.launch.py').generate_launch_description()
+    declared = {e.name: e.default_value for e in description.entities
+                if isinstance(e, DeclareLaunchArgument)}
+    assert set(values) <= set(declared), set(values) - set(declared)
+    opaque = [e for e in description.entities if isinstance(e, OpaqueFunction)]
+    assert len(opaque) == 1
+    static = [e for e in description.entities if isinstance(e, Node)]
+    return static, opaque[0].function(LaunchContext({**declared, **values}))
+
+
+def test_sim_launch_without_a_vehicle_file_is_the_jhu_rov(launch_api: None) -> None:
+    static, vehicle = sim_vehicle_launch(mode='lockstep', record='true')
+    assert vehicle == []
+    plant = next(n for n in static if n.executable == 'plant')
+    assert plant.condition is not None         # the JHU nodes yield to a vehicle file
+    assert plant.parameters[1]['mode'].name == 'mode'
+
+
+def test_sim_launch_with_a_vehicle_file(launch_api: None) -> None:
+    """``vehicle_file:=`` starts the coupled vehicle's reference, controller, recorder and
+    plant with the scenario's parameters; the recorder takes the thrusters' topics."""
+    vehicle_file = str(ROOT / 'config' / 'vehicles' / 'bluerov2_heavy.yaml')
+    _, nodes = sim_vehicle_launch(vehicle_file=vehicle_file, mode='lockstep', record='true',
+                                  namespace='rov1')
+    assert [n.executable for n in nodes] == ['reference', 'controller', 'recorder', 'plant']
+    assert all(n.namespace == 'rov1' for n in nodes)
+    reference, controller, recorder, plant = (n.parameters[-1] for n in nodes)
+    assert reference['type'] == 'sinusoid' and len(reference['amplitude']) == 4
+    assert controller['vehicle_file'] == vehicle_file and len(controller['kp']) == 6
+    assert controller['wait_for_reference'] is True and controller['odom_timeout'] == 0.0
+    assert plant['vehicle_file'] == vehicle_file and plant['mode'] == 'lockstep'
+    assert plant['lockstep_wait_odom'] == 2 and plant['lockstep_wait_clock'] == 2
+    assert 'duration' not in plant
+    assert Path(nodes[3].parameters[0]).is_file()       # the plant's shared settings
+    assert {'thrusters/setpoint', 'thrusters/thrust'} <= set(recorder['topics'])
+    assert 'thrusters/thrust=sensor_msgs/msg/JointState' in recorder['topic_types']
+    assert 'odom=nav_msgs/msg/Odometry' in recorder['topic_types']
+    _, realtime = sim_vehicle_launch(vehicle_file=vehicle_file)
+    assert [n.executable for n in realtime] == ['reference', 'controller', 'plant']
+    assert realtime[2].parameters[-1]['reliability'] == 'best_effort'
+
+
 def test_fleet_launch_one_process_per_node(launch_api: None) -> None:
     nodes = fleet_launch(vehicles='3', layout='node', mode='lockstep', record='true',
                          duration='5')

@@ -58,18 +58,24 @@ def check_arguments(args: argparse.Namespace) -> None:
 def vehicle_parameters(args: argparse.Namespace, mode: str) -> dict[str, dict[str, Any]]:
     """The plant's, controller's and reference's parameters of the run (the scenario's, with
     the vehicle FILE); the plant runs until ``--duration`` or Ctrl-C, not the scenario's."""
+    return scenario_parameters(args.vehicle_file, args.vehicle_scenario, mode)
+
+
+def scenario_parameters(vehicle_file: str | Path, scenario: str | Path | None,
+                        mode: str) -> dict[str, dict[str, Any]]:
+    """:func:`vehicle_parameters` of a vehicle file and a vehicle scenario (None: the
+    default); also what ``sim.launch.py vehicle_file:=...`` starts."""
     from rov_control.ros.bringup import vehicle_node_parameters
-    path = args.vehicle_scenario or config_file('scenarios/bluerov2_heavy.yaml')
+    path = Path(scenario or config_file('scenarios/bluerov2_heavy.yaml'))
     try:
-        doc = load_yaml_file(Path(path))
+        doc = load_yaml_file(path)
         if not isinstance(doc, dict):
             raise ConfigError('<root>', 'must be a mapping')
-        doc = {**doc, 'vehicle': str(Path(args.vehicle_file).resolve())}
-        scenario = vehicle_scenarios_from_document(doc, base_dir=Path(path).parent,
-                                                   name=Path(path).stem)[0]
+        doc = {**doc, 'vehicle': str(Path(vehicle_file).resolve())}
+        run = vehicle_scenarios_from_document(doc, base_dir=path.parent, name=path.stem)[0]
     except (ConfigError, ScenarioError) as error:
         raise CliError(f'{path}: {error}') from None
-    params = vehicle_node_parameters(scenario, mode=mode)
+    params = vehicle_node_parameters(run, mode=mode)
     params['plant'].pop('duration')
     return params
 
