@@ -82,12 +82,12 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.core import defaults
+from rov_control.core.allocation import allocation_arrays, Allocator
 from rov_control.core.config import controller_from_mapping, ControllerConfig
 from rov_control.core.laws import LAW_KEYS
-from rov_control.core.allocation import allocation_arrays, Allocator
 from rov_control.core.loop import ControlLoop
-from rov_control.core.vehicle_loop import vehicle_is_angle
 from rov_control.core.reference import Knots, reference_arrays, UNANCHORED
+from rov_control.core.vehicle_loop import vehicle_is_angle
 from rov_control.codec import compiled, views
 from rov_control.codec.errors import CdrFormatError
 from rov_control.codec.trajectory import decode_multidof_trajectory, knots_from_points

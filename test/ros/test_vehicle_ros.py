@@ -6,7 +6,8 @@
   BlueROV2 Heavy scenario (every DOF moves: the vehicle starts off the track and tilted).
 - ``failed_thrusters`` set live: on the plant the thruster's produced thrust goes to 0, on the
   controller its setpoint goes to 0 and the others re-allocate; an unknown name is refused with
-  a reason and both nodes keep running.
+  a reason and both nodes keep running. Then ``allocation: qp`` live: the failed thruster stays
+  out and T f = tau on the others.
 - A thrusters/setpoint with a NaN is rejected (counted on /diagnostics by its reason); the
   vehicle's odometry stays finite and the plant runs on.
 - ``rov run --vehicle-file`` (lockstep, ``--record``): a bag with every step of the vehicle's
@@ -21,6 +22,7 @@ import subprocess
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -31,6 +33,7 @@ from rov_control.batch.vehicle_simulator import simulate_vehicle, thruster_pwm
 from rov_control.core.paths import config_file
 from rov_control.ros.bringup import vehicle_node_parameters
 from rov_control.ros.conversions import stamp_to_ns
+from rov_sim.vehicle import thruster_arrays
 
 TOLERANCE = 1e-9
 DEPTH = 5000
@@ -112,6 +115,7 @@ def test_failed_thrusters_live(ros_session, probe):
     ns = 'veh_fail'
     setpoint = probe.collect(JointState, f'/{ns}/thrusters/setpoint', harness.BEST_EFFORT)
     thrust = probe.collect(JointState, f'/{ns}/thrusters/thrust', harness.BEST_EFFORT)
+    wrench = probe.collect(WrenchStamped, f'/{ns}/cmd_wrench', harness.BEST_EFFORT)
     with ros_session.graph(ns) as graph:
         scenario, plant, controller = _start_vehicle(ros_session, probe, graph, ns)
         names = list(scenario.vehicle.thruster_names)
@@ -130,6 +134,26 @@ def test_failed_thrusters_live(ros_session, probe):
         assert all(m.effort[0] == 0.0 for m in setpoint[mark[1] + 3:])
         others = np.array([m.effort[1:] for m in setpoint[mark[1] + 3:]])
         assert np.abs(others).max() > 0.5            # the healthy thrusters carry on
+        # the QP, live: still without the failed thruster, and T f = tau on the others
+        refused = probe.set_parameters(f'/{ns}/controller', {'allocation': 'lp'})
+        assert not refused[0].successful and 'qp' in refused[0].reason
+        done = probe.set_parameters(f'/{ns}/controller', {'allocation': 'qp'})
+        assert done[0].successful, done[0].reason
+        mark = len(setpoint), len(wrench)
+        probe.wait_for(lambda: len(setpoint) > mark[0] + 20, 20.0, 'setpoints of the QP')
+        taus = {stamp_to_ns(m.header.stamp): m.wrench for m in wrench[mark[1]:]}
+        T = thruster_arrays(scenario.vehicle).T
+        checked = 0
+        for m in setpoint[mark[0] + 3:]:
+            w = taus.get(stamp_to_ns(m.header.stamp))
+            if w is None:
+                continue
+            tau = np.array([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y,
+                            w.torque.z])
+            assert m.effort[0] == 0.0
+            np.testing.assert_allclose(T @ np.array(m.effort), tau, atol=1e-3)
+            checked += 1
+        assert checked > 10
         assert plant.returncode() is None and controller.returncode() is None
 
 
