@@ -122,3 +122,44 @@ def test_the_coupled_vehicles_cmd_wrench_carries_all_six_components(store: Any) 
                                     np.full(6, 100.0), columns, back, np.zeros(1))
     assert (code, ns) == (compiled.OK, 7)
     np.testing.assert_array_equal(back, tau)
+
+
+def _vehicle_odometry(ns: int, p: np.ndarray, q: np.ndarray, nu: np.ndarray) -> Any:
+    nav_msgs = pytest.importorskip('nav_msgs.msg')
+    msg = nav_msgs.Odometry()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 10**9)
+    msg.header.frame_id, msg.child_frame_id = 'odom_ned', 'base_link_fsd'
+    pose, twist = msg.pose.pose, msg.twist.twist
+    pose.position.x, pose.position.y, pose.position.z = p.tolist()
+    pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = q.tolist()
+    twist.linear.x, twist.linear.y, twist.linear.z = nu[:3].tolist()
+    twist.angular.x, twist.angular.y, twist.angular.z = nu[3:].tolist()
+    return msg
+
+
+def test_the_vehicles_odometry_is_what_rclpy_serializes_and_reads_back(store: Any) -> None:
+    """The whole pose (p, the quaternion of a rolled, pitched and turned vehicle) and the six
+    velocities: written from the state s = [p, q, nu, f] as rclpy serializes the message, and
+    read back by the vehicle's reader; a non-unit quaternion is refused."""
+    rng = np.random.default_rng(3)
+    message = views.OdometryCdr('odom_ned', 'base_link_fsd')
+    world, body = compiled.frame_bytes('odom_ned'), compiled.frame_bytes('base_link_fsd')
+    pose, nu_back, scratch = np.zeros(7), np.zeros(6), np.zeros(1)
+    for _ in range(4):
+        ns = int(rng.integers(0, 10**12))
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        p, nu = rng.uniform(-5, 5, 3), rng.uniform(-1, 1, 6)
+        s = np.concatenate([p, q, nu, rng.uniform(-40, 50, 8)])
+        data = message.encode_vehicle(ns, s)
+        assert data == _canonical(store, _vehicle_odometry(ns, p, q, nu),
+                                  'nav_msgs/msg/Odometry')
+        assert compiled.read_vehicle_odometry(data, world, body, 1e4, 50.0, 1e-6, pose,
+                                              nu_back, scratch) == (compiled.OK, ns)
+        np.testing.assert_array_equal(pose, s[:7])
+        np.testing.assert_array_equal(nu_back, nu)
+    bad = rclpy_serialization.serialize_message(_vehicle_odometry(
+        5, np.zeros(3), np.array([0.9, 0.0, 0.0, 0.0]), np.zeros(6)))
+    code, _ = compiled.read_vehicle_odometry(bad, world, body, 1e4, 50.0, 1e-6, pose, nu_back,
+                                             scratch)
+    assert compiled.fault(code)[0] == compiled.Fault.QUATERNION
