@@ -352,6 +352,9 @@ class ControllerNode(Node):
         self._loop.set_options(options, project=not changed or any(
             name.startswith('psi_hat0.') for name in changed))
         self._install_parts()
+        if self._vehicle is not None and options.cutoff_hz > 0:
+            self.get_logger().warn('position-only sensing is not used on the vehicle of '
+                                   'vehicle_file: the odometry twist is')
         changed = [name for name in changed if name in controller_options.PARAMETER_NAMES]
         if changed:
             self.get_logger().info(f'options {changed} applied')

@@ -246,6 +246,9 @@ class PlantNode(Node):
             vcfg = self._vehicle_params.config
             self._vehicle = VehiclePlant(vehicle, vcfg.s0, vcfg.current)
             self._apply_vehicle(vcfg, ())
+            if self._opts is not None:
+                self.get_logger().warn('the plant options (thrust_*, sensing, current) do not '
+                                       'apply to the vehicle of vehicle_file: not used')
         self._x = cfg.initial_position[None].copy()
         self._v = cfg.initial_velocity[None].copy()
         n = len(names)

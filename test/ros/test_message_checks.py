@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
 
 from rov_control.codec import compiled
 from rov_control.codec.trajectory import (decode_multidof_trajectory, encode_multidof_trajectory,
@@ -360,3 +361,22 @@ def test_validation_module_has_no_ros_client_library() -> None:
     imported |= {node.module.split('.')[0] for node in ast.walk(ast.parse(source))
                  if isinstance(node, ast.ImportFrom) and node.module}
     assert 'rclpy' not in imported
+
+
+@pytest.mark.parametrize('count, effort, reason, words', [
+    (7, [1.0] * 7, checks.ARRAY_LENGTH, 'name has 7 entries, expected 8'),
+    (8, [float('nan')] + [1.0] * 7, checks.NON_FINITE, 'effort = nan'),
+    (8, [2000.0] + [1.0] * 7, checks.OUT_OF_BOUNDS, 'max_setpoint'),
+])
+def test_a_thrusters_setpoint_is_refused_for_its_reason(count: int, effort: list[float],
+                                                        reason: str, words: str) -> None:
+    """The vehicle plant's setpoint (sensor_msgs/JointState of its eight thrusters): the
+    reader's code worded with the reason the plant counts."""
+    msg = JointState(name=[f'thruster{k}' for k in range(1, count + 1)], effort=effort)
+    data = serialize_message(msg)
+    position, f, scratch = np.zeros(8), np.zeros(8), np.zeros(1)
+    code, _ = compiled.read_joint_state(data, 8, 1000.0, position, f, scratch)
+    assert code != compiled.OK
+    rejection = checks.joint_state_rejection(code, data, float(scratch[0]), count=8,
+                                             bound=1000.0)
+    assert rejection.reason == reason and words in rejection.detail, rejection

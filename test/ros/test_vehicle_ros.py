@@ -25,6 +25,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+import pytest
 from sensor_msgs.msg import JointState
 
 import harness
@@ -52,11 +53,18 @@ def _by_stamp(messages: list) -> dict[int, object]:
     return out
 
 
-def test_vehicle_lockstep_matches_offline(ros_session, probe):
-    scenario = _scenario('anl', 2.0)
+@pytest.mark.parametrize('law, allocation, failed', [
+    ('anl', 'scaled', False), ('pid', 'pseudo_inverse', True)])
+def test_vehicle_lockstep_matches_offline(ros_session, probe, law, allocation, failed):
+    """ANL with the scaled allocation; PID with the clipped pseudo-inverse and thruster3
+    failed (from the scenario, on both nodes)."""
+    scenario = replace(_scenario(law, 2.0), allocation=allocation)
+    if failed:
+        scenario = replace(scenario, failed=np.array(
+            [name == 'thruster3' for name in scenario.vehicle.thruster_names]))
     offline = simulate_vehicle(scenario)
     n = scenario.n_steps
-    ns = 'veh_lock'
+    ns = f'veh_lock_{law}'
     odom = probe.collect(Odometry, f'/{ns}/odom', DEPTH)
     setpoint = probe.collect(JointState, f'/{ns}/thrusters/setpoint', DEPTH)
     thrust = probe.collect(JointState, f'/{ns}/thrusters/thrust', DEPTH)
@@ -96,6 +104,8 @@ def test_vehicle_lockstep_matches_offline(ros_session, probe):
     # not vacuous: every DOF moved, roll and pitch too, and the thrusters worked
     assert np.all(np.ptp(twist, axis=0) > 1e-3)
     assert np.abs(f_cmd).max() > 5.0
+    if failed:
+        assert np.all(f_cmd[:, 2] == 0.0) and np.all(produced[:, 2] == 0.0)
 
 
 def _start_vehicle(session, probe, graph, ns: str, mode: str = 'realtime'):
