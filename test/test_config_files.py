@@ -295,3 +295,28 @@ def test_the_bluerov2_scenario_states_its_gains_from_the_vehicle() -> None:
     np.testing.assert_allclose(runs[0].model.psi[:, 0],
                                [19.86, 20.62, 32.18, 0.449, 0.365, 0.592], rtol=1e-12)
     assert runs[0].model.psi[2, 3] == pytest.approx(-(132.57 - 131.59))   # b = -(W - B)
+
+
+def test_the_bluerov2_identification_track_follows_its_rule() -> None:
+    """config/scenarios/bluerov2_identification.yaml: PD with bluerov2_heavy.yaml's gains along
+    waypoints every 4 s at x_k,i = offset_i + A_i c[(k p_i) mod 8] (k >= 1; x_0 the start), the
+    rule written in the file, so that every step differs from the DOF's last."""
+    from rov_control.batch.vehicle_scenario import load_vehicle_scenarios
+    from rov_control.core.yaml_io import load_yaml_file
+
+    doc = load_yaml_file(CONFIG / 'scenarios' / 'bluerov2_identification.yaml')
+    c = np.array([1, -0.5, -0.25, 0.75, -1, 0.5, 0.25, -0.75])
+    amplitude, p, offset = [0.7, 1.2, 1.0, 0.5], [1, 3, 5, 7], [0.0, 0.0, 2.0, 0.0]
+    positions = np.array(doc['reference']['positions'], dtype=float)
+    expected = [[offset[i] + amplitude[i] * c[(k * p[i]) % 8] for i in range(4)]
+                for k in range(1, len(positions))]
+    np.testing.assert_allclose(positions[1:], expected, atol=1e-12)
+    np.testing.assert_array_equal(positions[0], offset)
+    assert doc['reference']['times'] == [4 * k for k in range(len(positions))]
+    assert np.all(np.abs(np.diff(positions, axis=0)) > 0.1)
+    (run,) = load_vehicle_scenarios(CONFIG / 'scenarios' / 'bluerov2_identification.yaml')
+    (track, *_) = load_vehicle_scenarios(CONFIG / 'scenarios' / 'bluerov2_heavy.yaml')
+    assert [law.key for law in run.controller.laws] == ['pd'] * 6
+    np.testing.assert_array_equal(run.controller.kp, track.controller.kp)
+    np.testing.assert_array_equal(run.controller.kd, track.controller.kd)
+    assert run.duration >= doc['reference']['times'][-1]

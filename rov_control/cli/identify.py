@@ -14,6 +14,14 @@ node's model and Psi^(0) identified, gains by section4.yaml's design rule) and `
 (the identified vehicle) from the method with the smaller mean e_i
 (:mod:`rov_control.analysis.identification.deploy`).
 
+A bag of the coupled 6-DOF vehicle (``rov simulate config/scenarios/
+bluerov2_identification.yaml``) is fitted on surge, sway, heave and yaw from the produced wrench
+T f of ``thrusters/thrust`` (``--wrench commanded``: ``cmd_wrench``), and the identified
+parameters are compared with the vehicle file's diagonal terms (the bag's own, or
+``--vehicle-file``); ``--tolerance REL`` makes it a check: exit status 1 when a parameter of the
+method with the smaller mean e_i is off by more
+(:mod:`rov_control.analysis.identification.vehicle`).
+
 Topic names are resolved as ROS resolves them (:mod:`rov_control.bag.names`): relative names
 in ``--namespace``, or, without it, in the only namespace of the bag that has both topics;
 absolute names as given.
@@ -66,6 +74,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    'gains) and DIR/plant.yaml (the identified vehicle), ROS parameter files')
     p.add_argument('--law', default='el', choices=LAW_KEYS,
                    help='the law written to --write-params controller.yaml (default el)')
+    p.add_argument('--vehicle-file', type=Path, metavar='YAML',
+                   help='coupled vehicle: the vehicle file whose diagonal terms are the truth '
+                   "and whose thrusters give T (default: the bag's scenario's)")
+    p.add_argument('--wrench', choices=('produced', 'commanded'), default='produced',
+                   help='coupled vehicle: fit to T f of thrusters/thrust (default) or to '
+                   'cmd_wrench')
+    p.add_argument('--tolerance', type=float, metavar='REL',
+                   help='coupled vehicle: fail (exit 1) when an error of the better method '
+                   'exceeds REL (e.g. 0.15)')
     p.set_defaults(func=run)
 
 
@@ -122,6 +139,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.bag is None:
         raise CliError('give a BAG_DIR to identify from, or --experiment YAML --out BAG_DIR')
+    from rov_control.analysis.identification import vehicle as vid
+    if args.vehicle_file is not None or vid.is_vehicle_bag(args.bag):
+        return run_vehicle(args)
     data = ident.read_identification_bag(args.bag, odom=args.topic_odom,
                                          cmd_wrench=args.topic_cmd_wrench,
                                          namespace=args.namespace)
@@ -157,3 +177,70 @@ def run(args: argparse.Namespace) -> int:
         for path in paths.values():
             print(f'wrote {path} ({best.method})', file=sys.stderr if args.json else sys.stdout)
     return 0
+
+
+def run_vehicle(args: argparse.Namespace) -> int:
+    """``rov identify BAG`` on a bag of the coupled vehicle: the fits on the driven DOFs, the
+    errors against the vehicle's diagonal terms, and the check of ``--tolerance``."""
+    from numpy.linalg import LinAlgError
+
+    from rov_control.analysis import identification as ident
+    from rov_control.analysis.identification import vehicle as vid
+    from rov_control.analysis.identification.deploy import best_result
+    from rov_control.cli.errors import CliError
+    from rov_sim.config_values import ConfigError
+
+    if args.write_params is not None:
+        raise CliError("--write-params writes the four-DOF nodes' files; for the coupled "
+                       'vehicle, rov study bluerov2 runs the laws on the identified model')
+    if args.tolerance is not None and not args.tolerance > 0:
+        raise CliError(f'--tolerance must be > 0, got {args.tolerance}')
+    try:
+        vdata = vid.read_vehicle_bag(args.bag, wrench=args.wrench,
+                                     vehicle_file=args.vehicle_file, namespace=args.namespace)
+    except ConfigError as error:
+        raise CliError(f'{args.vehicle_file}: {error}') from None
+    data = vdata.data
+    assert data.truth is not None
+    methods = ('adaptive', 'lsq') if args.method == 'both' else (args.method,)
+    results = []
+    for method in methods:
+        fit = ident.adaptive_identify if method == 'adaptive' else ident.least_squares_identify
+        try:
+            results.append(fit(data.tau, data.v, data.period, dof_names=data.dof_names))
+        except LinAlgError as error:
+            raise CliError(f'{args.bag}: cannot identify ({method}): the recorded wrench and '
+                           f'velocity do not excite the model ({error})') from None
+    best = best_result(results)
+    rows = vid.error_rows(best.psi, data, args.tolerance)
+    passed = all(row.get('pass', True) for row in rows)
+    if args.json:
+        doc = {'bag': str(args.bag), 'samples': int(data.t.size), 'period_s': data.period,
+               'vehicle': vdata.vehicle.source, 'wrench': vdata.wrench,
+               'results': [r.as_dict() for r in results],
+               'truth': {n: dict(zip(('mass', 'quadratic_drag', 'linear_drag', 'buoyancy'),
+                                     map(float, data.truth[j])))
+                         for j, n in enumerate(data.dof_names)},
+               'errors': {r.method: vid.error_rows(r.psi, data, args.tolerance)
+                          for r in results},
+               'best': best.method}
+        if args.tolerance is not None:
+            doc['check'] = {'tolerance': args.tolerance, 'pass': passed}
+        json.dump(doc, sys.stdout, indent=1, allow_nan=False)
+        sys.stdout.write('\n')
+    else:
+        print(f'{args.bag}: {data.t.size} samples at {1.0 / data.period:g} Hz, '
+              f'{data.t[-1]:g} s, the coupled vehicle {vdata.vehicle.source}, DOFs '
+              f'{", ".join(data.dof_names)}, wrench {vdata.wrench}')
+        print(format_results(results, None))
+        print(f'{"truth":<8}' + ''.join(f'{h:>11}' for h in ('mass', 'd_Q', 'd_L', 'buoyancy')))
+        for j, name in enumerate(data.dof_names):
+            print(f'{name:<8}' + ''.join(_fmt(x) for x in data.truth[j]))
+        for r in results:
+            print()
+            print(vid.format_errors(r.method, r.psi, data,
+                                    args.tolerance if r is best else None))
+        if args.tolerance is not None:
+            print(f'\ncheck ({best.method}, the smaller mean e_i): '
+                  + ('PASS' if passed else 'FAIL'))
+    return 0 if passed else 1
