@@ -48,6 +48,12 @@ def register(subparsers: Any) -> None:
                         'controller/error, controller/estimates and reference; ~25%% slower)')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace the outputs of an earlier study in --out')
+    parser.add_argument('--identification', type=Path, default=None, metavar='SCENARIO',
+                        help='the coupled vehicle: the identification run of model (b) '
+                        '(default config/scenarios/bluerov2_identification.yaml)')
+    parser.add_argument('--models', nargs='+', choices=('a', 'b'), default=['a', 'b'],
+                        help="the coupled vehicle: the laws' model (a) the vehicle's diagonal "
+                        'terms, (b) identified from a bag of it (default: both)')
     parser.set_defaults(func=run)
 
 
@@ -100,14 +106,27 @@ def run_vehicle(args: argparse.Namespace, scenario: Path) -> int:
     if not args.offline:
         print('rov study: the coupled vehicle is studied offline (its ROS graph is not '
               'written yet)', file=sys.stderr)
-    study = run_vehicle_study(scenario, duration=args.duration,
-                              laws=tuple(dict.fromkeys(args.laws)) if args.laws else None)
+    models = tuple(dict.fromkeys(['a'] + list(args.models)))
+    identification = (scenario_path(args.identification) if args.identification is not None
+                      else None)
     try:
+        study = run_vehicle_study(scenario, duration=args.duration,
+                                  laws=tuple(dict.fromkeys(args.laws)) if args.laws else None,
+                                  identification=identification, models=models)
         write_vehicle_study(study, args.out, overwrite=args.overwrite)
-    except FileExistsError as error:
+    except (FileExistsError, ValueError) as error:
         raise CliError(str(error)) from None
     print(f'wrote {args.out}/report.md')
-    failed = [c.key for c in study.claims if c.verdict == FAIL]
-    print(f'{len(study.claims) - len(failed)} of {len(study.claims)} claims without a FAIL'
-          + (f'; failed: {", ".join(failed)}' if failed else ''))
-    return 0 if not failed else 1
+    any_failed = False
+    for run in study.models:
+        failed = [c.key for c in run.claims if c.verdict == FAIL]
+        any_failed = any_failed or bool(failed)
+        print(f'model ({run.model}): {len(run.claims) - len(failed)} of {len(run.claims)} '
+              'claims without a FAIL' + (f'; failed: {", ".join(failed)}' if failed else ''))
+    if study.identified is not None:
+        worst = max(study.identified.errors,
+                    key=lambda row: max(row[k] for k in ('e_m', 'e_dQ', 'e_dL', 'e_b')))
+        print(f'model (b) identified ({study.identified.best.method}); its largest error '
+              f'against (a): {worst["dof"]} '
+              + ', '.join(f'{k} {worst[k]:.1%}' for k in ('e_m', 'e_dQ', 'e_dL', 'e_b')))
+    return 0 if not any_failed else 1
