@@ -1,11 +1,11 @@
 """The layouts of config/foxglove/ in the Foxglove app's current layout format.
 
-``run.json`` and ``compare_laws.json`` are in the format Lichtblick (and Foxglove Studio before
-it) reads and writes: ``configById`` and a mosaic ``layout`` tree. The Foxglove app's own
-format (``version`` 1, nested ``split``/``tabs`` containers) is built here with the
-``foxglove.layouts`` model of the pinned ``foxglove-sdk``, from the same panel configurations,
-into ``run.foxglove.json`` and ``compare_laws.foxglove.json``; test_layouts.py checks that the
-committed files are what this builds. Rebuild them with::
+``run.json``, ``compare_laws.json`` and ``bluerov2.json`` are in the format Lichtblick (and
+Foxglove Studio before it) reads and writes: ``configById`` and a mosaic ``layout`` tree. The
+Foxglove app's own format (``version`` 1, nested ``split``/``tabs`` containers) is built here
+with the ``foxglove.layouts`` model of the pinned ``foxglove-sdk``, from the same panel
+configurations, into ``NAME.foxglove.json``; test_layouts.py checks that the committed files
+are what this builds. Rebuild them with::
 
     .venv/bin/python test/foxglove/foxglove_format.py
 """
@@ -19,7 +19,7 @@ from typing import Any
 import foxglove.layouts as fl
 
 LAYOUTS = Path(__file__).resolve().parents[2] / 'config' / 'foxglove'
-NAMES = ('run', 'compare_laws')
+NAMES = ('run', 'compare_laws', 'bluerov2')
 TITLE_KEYS = ('foxglovePanelTitle', 'lichtblickPanelTitle')
 
 

@@ -14,17 +14,20 @@ import foxglove_format
 import pytest
 from rosbags.typesys import get_typestore, Stores
 
+from rov_control.bag.export import VEHICLE_TOPICS
 from rov_control.cli.view import TOPIC_TYPES
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYOUTS = ROOT / 'config' / 'foxglove'
 STORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = {'/' + entry.split('=')[0].lstrip('/'): entry.split('=')[1] for entry in TOPIC_TYPES}
+TYPES.update({'/' + name: msgtype for name, msgtype in VEHICLE_TOPICS.items()})  # 6-DOF vehicle
 LAWS = ('pd', 'el', 'nl', 'ael', 'anl', 'eanl')
 # the keys the Foxglove app's panel configurations have (foxglove-sdk's layout model)
 PLOT_KEYS = set(fl.PlotConfig()._to_dict()) | set(foxglove_format.TITLE_KEYS)
 SERIES_KEYS = set(fl.PlotSeries(value='')._to_dict())
 THREE_D_KEYS = set(fl.ThreeDeeConfig()._to_dict()) | set(foxglove_format.TITLE_KEYS)
+POSE_KEYS = set(fl.BaseRendererPoseTopicSettings()._to_dict())
 PATH_RE = re.compile(r'^(/[A-Za-z0-9_/]+?)((?:\.[A-Za-z_][A-Za-z0-9_]*(?:\[(?:\d+|:)\])?)+)$')
 
 
@@ -90,7 +93,7 @@ def test_the_checks_catch_a_wrong_field_and_an_unindexed_array() -> None:
     assert resolve('nav_msgs/msg/Odometry', '.pose.pose.position.x') == 'float64'
 
 
-@pytest.mark.parametrize('name', ['run.json', 'compare_laws.json'])
+@pytest.mark.parametrize('name', ['run.json', 'compare_laws.json', 'bluerov2.json'])
 def test_layout_is_well_formed_and_every_path_resolves(name: str) -> None:
     layout = json.loads((LAYOUTS / name).read_text(encoding='utf-8'))
     assert set(layout) >= {'configById', 'layout', 'globalVariables', 'userNodes',
@@ -121,8 +124,11 @@ def test_layout_is_well_formed_and_every_path_resolves(name: str) -> None:
                 plotted += 1
         if kind == '3D':
             assert set(config) <= THREE_D_KEYS, set(config) - THREE_D_KEYS
-            for topic in config['topics']:
-                assert topic_type(topic) == 'nav_msgs/msg/Path', topic
+            for topic, settings in config['topics'].items():
+                msgtype = topic_type(topic)
+                assert msgtype in ('nav_msgs/msg/Path', 'nav_msgs/msg/Odometry'), topic
+                if msgtype == 'nav_msgs/msg/Odometry':      # drawn as a pose
+                    assert set(settings) <= POSE_KEYS, set(settings) - POSE_KEYS
             # no /tf is published: a followed frame would be 'not found' (Lichtblick's
             # error badge); the paths are drawn in their own frame, odom_ned
             assert 'followTf' not in config
@@ -138,6 +144,27 @@ def test_the_run_layout_plots_every_dof_and_estimate() -> None:
     assert {f'/controller/estimates.data[{k}]' for k in range(16)} <= values
     assert '/path' in layout['configById']['3D!paths']['topics']
     assert '/reference/path' in layout['configById']['3D!paths']['topics']
+
+
+def test_the_bluerov2_layout_shows_the_attitude_and_the_eight_thrusts() -> None:
+    """config/foxglove/bluerov2.json: /odom in 3-D as axes (a pose arrow would hide roll), roll
+    and pitch beside it, and every thruster's produced and allocated thrust."""
+    layout = json.loads((LAYOUTS / 'bluerov2.json').read_text(encoding='utf-8'))
+    pose = layout['configById']['3D!pose']['topics']['/odom']
+    assert pose['visible'] and pose['type'] == 'axis'
+    values = {p['value'] for c in layout['configById'].values() for p in c.get('paths', [])}
+    n = len(yaml_thrusters())
+    for topic in ('/thrusters/thrust', '/thrusters/setpoint'):
+        assert {f'{topic}.effort[{i}]' for i in range(n)} <= values, topic
+        assert f'{topic}.effort[{n}]' not in values
+    assert {'/controller/error.position[3]', '/controller/error.position[4]'} <= values
+    assert {f'/cmd_wrench.wrench.{a}.{x}' for a in ('force', 'torque') for x in 'xyz'} <= values
+
+
+def yaml_thrusters() -> tuple[str, ...]:
+    from rov_sim.vehicle import load_vehicle
+
+    return load_vehicle(ROOT / 'config' / 'vehicles' / 'bluerov2_heavy.yaml').thruster_names
 
 
 @pytest.mark.parametrize('name', foxglove_format.NAMES)
