@@ -1,8 +1,8 @@
 """The kernel of decoupled runs with the runs of a batch in SIMD lanes.
 
-:func:`rov_control.batch.kernel.simulate_kernel` runs one run (its DOFs) at a time. Most of a sample is the
-RK4 sub-steps of (4): a chain of dependent divisions, so the core waits on each one and its
-vector units stay idle. Here the runs of a DOF are the innermost loop. A block of
+:func:`rov_control.batch.kernel.simulate_kernel` runs one run (its DOFs) at a time. Most of a
+sample is the RK4 sub-steps of (4): a chain of dependent divisions, so the core waits on each
+one and its vector units stay idle. Here the runs of a DOF are the innermost loop. A block of
 :data:`LANES` runs keeps its states in contiguous arrays; each sample is
 
 1. the control sample of the block's runs together: sensing, dx and dv (9), the control
