@@ -1,6 +1,10 @@
 """Bare rclpy baselines for bench/bench_nodes.py (no core, no parameters, no checks).
 
-- ``responder``: answers each ``odom`` with a constant ``cmd_wrench`` stamped like it.
+- ``responder``: answers each ``odom`` with a constant ``cmd_wrench`` stamped like it; with
+  ``--outputs 3`` also with what the controller node publishes beside it each cycle, a
+  ``controller/error`` (sensor_msgs/JointState) and a ``controller/estimates``
+  (std_msgs/Float64MultiArray) of the controller's sizes for the four DOFs (the same messages
+  at no cost of computing them: the floor of the controller's cycle).
 - ``rtplant``: a bare realtime plant: every ``1 / --rate`` s it publishes ``odom`` stamped with
   the system clock and measures, like the plant node, the latency from that stamp to the
   receipt of the ``cmd_wrench`` stamped like it, dropped cycles (the command of the previous
@@ -42,6 +46,8 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 STAMP = struct.Struct('<iI')        # header.stamp right after the 4-byte CDR encapsulation
 NS_PER_S = 10 ** 9
@@ -74,6 +80,17 @@ class Responder(Node):
         template = serialize_message(self._cmd)
         self._head, self._tail = template[:4], template[12:]
         self._pub = self.create_publisher(WrenchStamped, 'cmd_wrench', qos(args))
+        self._extra: list[tuple[Any, Any]] = []
+        if args.outputs == 3:
+            error = JointState()
+            error.name = ['surge', 'sway', 'heave', 'yaw']
+            error.position = error.velocity = error.effort = [0.0] * 4
+            estimates = Float64MultiArray()
+            estimates.data = [0.0] * 16
+            for kind, topic, msg in ((JointState, 'controller/error', error),
+                                     (Float64MultiArray, 'controller/estimates', estimates)):
+                self._extra.append((self.create_publisher(kind, topic, qos(args)),
+                                    serialize_message(msg) if args.callback == 'raw' else msg))
         if args.callback == 'raw':
             self.create_subscription(Odometry, 'odom', self._on_odom_raw, qos(args), raw=True)
         else:
@@ -82,9 +99,13 @@ class Responder(Node):
     def _on_odom(self, msg: Odometry) -> None:
         self._cmd.header.stamp = msg.header.stamp
         self._pub.publish(self._cmd)
+        for pub, extra in self._extra:
+            pub.publish(extra)
 
     def _on_odom_raw(self, data: bytes) -> None:
         self._pub.publish(self._head + data[4:12] + self._tail)
+        for pub, extra in self._extra:
+            pub.publish(extra)
 
 
 class RealtimePlant(Node):
@@ -260,6 +281,7 @@ def spin(node: Node, executor: Executor, context: Context, args: argparse.Namesp
 def arguments(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[str]]:
     parser = argparse.ArgumentParser()
     parser.add_argument('role', choices=('responder', 'plant', 'rtplant'))
+    parser.add_argument('--outputs', type=int, choices=(1, 3), default=1)
     parser.add_argument('--steps', type=int, default=10000)
     parser.add_argument('--period', type=float, default=0.01)
     parser.add_argument('--rate', type=float, default=1000.0)

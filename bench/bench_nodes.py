@@ -1,7 +1,8 @@
 """Node benchmark (``make bench``; not a test): the plant <-> controller loop over DDS.
 
 1. Realtime at 1 kHz: plant + controller (+ reference), our plant + a bare rclpy responder
-   that answers each odometry with a constant wrench, and the bare baseline: a bare realtime
+   that answers each odometry with a constant wrench (and once more with the controller's two
+   other messages beside it: the cost of the same outputs), and the bare baseline: a bare realtime
    plant + the bare responder (bench/bare_nodes.py) in the best bare rclpy configuration found
    here (:data:`BEST_BARE`, chosen with ``--sweep``; the reasons and figures in
    :data:`BARE_WHY` / :data:`BARE_SWEEP`, printed with the table). Achieved rate, dropped
@@ -147,13 +148,14 @@ def bare_flags(config: dict[str, str]) -> list[str]:
 LOCKSTEP_BARE = {**BARE_CONFIGS[BEST_BARE], 'qos': 'reliable', 'depth': '10'}
 
 
-def bare_responder(graph: bringup.NodeGraph, ns: str, config: dict[str, str] | None = None
-                   ) -> bringup.Child:
-    """The bare responder; by default in the best configuration (realtime)."""
+def bare_responder(graph: bringup.NodeGraph, ns: str, config: dict[str, str] | None = None,
+                   outputs: int = 1) -> bringup.Child:
+    """The bare responder; by default in the best configuration (realtime); ``outputs`` 3:
+    it also publishes the controller's other two messages each cycle."""
     if config is None:
         config = BARE_CONFIGS[BEST_BARE]
-    return graph.start(f'{ns}-bare', BARE + ['responder'] + bare_flags(config) + [
-        '--ros-args', '-r', f'__ns:=/{ns}'])
+    return graph.start(f'{ns}-bare', BARE + ['responder', '--outputs', str(outputs)]
+                       + bare_flags(config) + ['--ros-args', '-r', f'__ns:=/{ns}'])
 
 
 def realtime_bare_pair(session: harness.Session, probe: harness.Probe, ns: str,
@@ -180,13 +182,14 @@ def realtime_bare_pair(session: harness.Session, probe: harness.Probe, ns: str,
 
 
 def realtime_run(session: harness.Session, probe: harness.Probe, ns: str, bare: bool,
-                 seconds: float, source: Path | None = None) -> dict[str, Any]:
+                 seconds: float, source: Path | None = None, outputs: int = 1
+                 ) -> dict[str, Any]:
     statuses = probe.collect(DiagnosticArray, f'/{ns}/plant/status', 100)
     with session.graph(ns) as graph:
         if source is not None:
             graph.cwd = source                   # python -m finds the modules there first
         if bare:
-            answer = [bare_responder(graph, ns)]
+            answer = [bare_responder(graph, ns, outputs=outputs)]
         else:
             answer = [harness.node(graph, 'rov_control.ros.controller_node',
                                    name='controller', namespace=ns,
@@ -433,6 +436,7 @@ def profile_run(session: harness.Session, probe: harness.Probe, seconds: float,
 
 REALTIME_ROWS = (('realtime_controller', 'plant+controller'),
                  ('realtime_plant_bare', 'plant+bare responder'),
+                 ('realtime_plant_bare3', 'plant+bare resp. x3'),
                  ('realtime_bare', 'bare plant+bare resp.'),
                  ('realtime_baseline', 'baseline plant+ctrl'))
 
@@ -448,6 +452,8 @@ def realtime_rounds(session: harness.Session, probe: harness.Probe, seconds: flo
                  lambda ns: realtime_run(session, probe, ns, False, seconds)),
                 ('realtime_plant_bare',
                  lambda ns: realtime_run(session, probe, ns, True, seconds)),
+                ('realtime_plant_bare3',
+                 lambda ns: realtime_run(session, probe, ns, True, seconds, outputs=3)),
                 ('realtime_bare', lambda ns: realtime_bare_pair(
                     session, probe, ns, BARE_CONFIGS[BEST_BARE], seconds))]
         if baseline is not None:
@@ -483,7 +489,14 @@ def print_realtime(results: dict[str, Any]) -> dict[str, float]:
     dropped = [(o['dropped'], b['dropped']) for o, b in zip(ours, bare)]
     print(f'p99 ours / bare pair, round by round: {", ".join(f"{x:.2f}" for x in p99)}; '
           f'dropped (ours, bare) per round: {dropped}')
-    return {'realtime_p99_latency_controller_over_bare': p99[len(p99) // 2]}
+    ratios = {'realtime_p99_latency_controller_over_bare': p99[len(p99) // 2]}
+    for key, label in (('realtime_plant_bare', 'bare responder'),
+                       ('realtime_plant_bare3', 'bare responder with the three outputs')):
+        cpu = sorted(o['cpu_answer_pct'] / b['cpu_answer_pct']
+                     for o, b in zip(ours, results[key]['rounds']))
+        print(f'controller CPU / {label}, round by round: {", ".join(f"{x:.2f}" for x in cpu)}')
+        ratios[f'realtime_cpu_controller_over_{key[9:]}'] = cpu[len(cpu) // 2]
+    return ratios
 
 
 def machine_floor(seconds: float) -> dict[str, Any]:
