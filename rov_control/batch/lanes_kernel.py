@@ -2,10 +2,11 @@
 
 :func:`rov_control.batch.kernel.simulate_kernel` runs one run (its DOFs) at a time. Most of a
 sample is the RK4 sub-steps of (4): a chain of dependent divisions, so the core waits on each
-one and its vector units stay idle. Here the runs of a DOF are the innermost loop. A block of
-:data:`LANES` runs keeps its states in contiguous arrays; each sample is
+one and its vector units stay idle. Here the loops of a batch are the innermost loop: a block
+of :data:`LANES` loops (the runs of a DOF, or the DOFs of a few runs) keeps its states in
+contiguous arrays; each sample is
 
-1. the control sample of the block's runs together: sensing, dx and dv (9), the control
+1. the control sample of the block's loops together (one call): sensing, dx and dv (9), the control
    sample (:func:`rov_control.core.sampled_data.control_samples`), the metrics: the very
    functions and order of :func:`simulate_kernel`;
 2. the ``substeps`` RK4 steps of (4) with tau held, each one pass over the block
@@ -16,8 +17,8 @@ one and its vector units stay idle. Here the runs of a DOF are the innermost loo
 Each run performs the same floating-point operations in the same order as in
 :func:`simulate_kernel`, so its numbers are the same bit for bit (tested for every law and
 option served here). Served: every law and option but the measurement delay, the velocity
-estimate and the thruster lag, in calls without records (:func:`eligible` says when it is
-faster); the others go to :func:`simulate_kernel`.
+estimate and the thruster lag (:func:`eligible` says when it is faster); the others go to
+:func:`simulate_kernel`. Records are written every ``stride``-th sample as there.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ import numpy as np
 from rov_control.core.laws import position_error
 from rov_control.core.loop_arrays import Controller, Loop, new_state, Safeguards, Thrusters
 from rov_control.core.sampled_data import control_samples, DV, DX, new_samples, set_errors
-from rov_control.batch.kernel_types import (Disturbance, Plant, Reference, Sensing, Stops,
-                                            Streams, Timing)
+from rov_control.batch.kernel_types import (Disturbance, Plant, Records, Reference, Sensing,
+                                            Stops, Streams, Timing)
 from rov_control.batch.steps import (accumulate, ALL_METRICS, currents_at, DIVERGED,
                                      new_readings, Observed, out_of_bounds, read_samples,
                                      start_samples)
@@ -39,12 +40,12 @@ from rov_sim.dynamics import rk4_step
 from rov_sim.jit import jit_lanes, prange
 
 LANES = 64
-"""Runs per block: the block's lane arrays stay in the L1 cache."""
+"""Loops per block: the block's lane arrays stay in the L1 cache."""
 
 
 def eligible(thrusters: Thrusters, sensing: Sensing, disturbance: Disturbance,
-             safeguards: Safeguards, substeps: int, record: bool) -> bool:
-    """Whether a per-DOF batch runs in lanes: no records, no measurement delay, no velocity
+             safeguards: Safeguards, substeps: int) -> bool:
+    """Whether a batch of decoupled runs runs in lanes: no measurement delay, no velocity
     estimate, no thruster lag; and either no run with an option or ``substeps`` >= 2.
 
     The control sample is run by run in both kernels but costs more here (its per-run values
@@ -52,7 +53,7 @@ def eligible(thrusters: Thrusters, sensing: Sensing, disturbance: Disturbance,
     sample), a current, thrusters or safeguards and a single RK4 sub-step it was slower than
     :func:`simulate_kernel` for the robustness study's batches; each sub-step in lanes saves
     about ten times what that costs (docs/performance.md)."""
-    if record or np.any(sensing.delay != 0) or np.any(sensing.vel_gain >= 0.0) \
+    if np.any(sensing.delay != 0) or np.any(sensing.vel_gain >= 0.0) \
             or np.any(thrusters.lag > 0.0):
         return False
     options = (np.any(np.isfinite(thrusters.limit)) or np.any(np.isfinite(thrusters.rate_step))
@@ -68,45 +69,49 @@ def eligible(thrusters: Thrusters, sensing: Sensing, disturbance: Disturbance,
 @jit_lanes
 def simulate_lanes_kernel(loop: Loop, plant: Plant, reference: Reference, timing: Timing,
                           sensing: Sensing, disturbance: Disturbance, streams: Streams,
-                          stops: Stops, metrics: np.ndarray) -> None:
+                          stops: Stops, records: Records, metrics: np.ndarray) -> None:
     """Fill ``metrics`` (B, D, len(ALL_METRICS)) as :func:`simulate_kernel` does for the
     batches of :func:`eligible`; the blocks of (DOF, LANES runs) are spread over the cores."""
     _blocks(loop.controller, loop.thrusters, loop.safeguards, loop.command_limit, plant,
-            reference, timing, sensing, disturbance, streams, stops, metrics)
+            reference, timing, sensing, disturbance, streams, stops, records, metrics)
 
 
 @partial(jit_lanes, parallel=True)
 def _blocks(controller: Controller, thrusters: Thrusters, safeguards: Safeguards,
             command_limit: np.ndarray, plant: Plant, reference: Reference, timing: Timing,
             sensing: Sensing, disturbance: Disturbance, streams: Streams, stops: Stops,
-            metrics: np.ndarray) -> None:
-    """The blocks over the cores (numba's parallel loop passes groups of arrays: no Loop)."""
+            records: Records, metrics: np.ndarray) -> None:
+    """The blocks over the cores (numba's parallel loop passes groups of arrays: no Loop).
+
+    The loops (i, j) in the order DOF by DOF, run by run, cut into blocks of LANES: a block
+    holds the runs of one DOF, or (a batch of fewer runs) the DOFs of several runs, so that
+    a sample of every block is one call of the control sample for LANES loops."""
     n_b, n_d = controller.law.shape
-    n_blocks = (n_b + LANES - 1) // LANES
-    for task in prange(n_d * n_blocks):
-        j = task // n_blocks
-        start = (task % n_blocks) * LANES
-        stop = min(start + LANES, n_b)
-        _block(j, start, stop, controller, thrusters, safeguards, command_limit, plant,
-               reference, timing, sensing, disturbance, streams, stops, metrics)
+    n_blocks = (n_b * n_d + LANES - 1) // LANES
+    for task in prange(n_blocks):
+        _block(task * LANES, min((task + 1) * LANES, n_b * n_d), controller, thrusters,
+               safeguards, command_limit, plant, reference, timing, sensing, disturbance,
+               streams, stops, records, metrics)
 
 
 @jit_lanes
-def _block(j: int, start: int, stop: int, controller: Controller, thrusters: Thrusters,
+def _block(start: int, stop: int, controller: Controller, thrusters: Thrusters,
            safeguards: Safeguards, command_limit: np.ndarray, plant: Plant,
            reference: Reference, timing: Timing, sensing: Sensing, disturbance: Disturbance,
-           streams: Streams, stops: Stops, metrics: np.ndarray) -> None:
-    """Runs ``start:stop`` of DOF ``j``, every sample."""
+           streams: Streams, stops: Stops, records: Records, metrics: np.ndarray) -> None:
+    """The loops ``start:stop`` (loop t is run t % B of DOF t // B), every sample."""
     loop = Loop(controller, thrusters, safeguards, command_limit, timing.period)
     mass, d_q, d_l, buoyancy, x0, v0 = plant
     ref, is_angle = reference
-    period, substeps, _, final_steps = timing
+    period, substeps, stride, final_steps = timing
+    rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi = records
+    n_rec = rec_x.shape[0]
     current = disturbance.current
+    n_b = controller.law.shape[0]
     n = stop - start
     n_steps = ref.shape[0]
     first_final = n_steps - final_steps
     shared_ref = ref.shape[1] == 1
-    angle = is_angle[j]
     h = period / substeps
     # the block's lanes: states, held inputs and plant parameters in contiguous arrays
     x = np.empty(n)
@@ -117,14 +122,16 @@ def _block(j: int, start: int, stop: int, controller: Controller, thrusters: Thr
     dl = np.empty(n)
     b = np.empty(n)
     g = np.zeros(n)
+    loops = np.arange(start, stop)
+    runs, dofs = loops % n_b, loops // n_b
     state = new_state(n)
-    samples = new_samples(np.arange(start, stop), np.full(n, j))
-    readings = new_readings(sensing.delay[start:stop].max(), n)
+    samples = new_samples(runs, dofs)
+    readings = new_readings(sensing.delay[runs].max(), n)
     xm = np.empty(n)
     vm = np.empty(n)
     row = np.zeros((n, len(ALL_METRICS)))
     for lane in range(n):
-        i = start + lane
+        i, j = runs[lane], dofs[lane]
         x[lane] = x0[i, j]
         v[lane] = v0[i, j]
         m[lane] = mass[i, j]
@@ -138,23 +145,37 @@ def _block(j: int, start: int, stop: int, controller: Controller, thrusters: Thr
     for k in range(n_steps):
         if sensed:
             read_samples(sensing, readings, samples, k, (x, v), period, is_angle, (xm, vm))
+        recorded = n_rec > 0 and k % stride == 0
         for lane in range(n):
             if samples.live[lane]:
-                r = 0 if shared_ref else start + lane
-                set_errors(samples, lane, position_error(ref[k, r, j, 0], seen_x[lane], angle),
+                i, j = runs[lane], dofs[lane]
+                r = 0 if shared_ref else i
+                set_errors(samples, lane, position_error(ref[k, r, j, 0], seen_x[lane],
+                                                         is_angle[j]),
                            seen_v[lane], ref[k, r, j, 1], ref[k, r, j, 2])
+                if recorded:
+                    for p in range(4):
+                        rec_psi[k // stride, i, j, p] = state.psi[lane, p]
         control_samples(loop, state, samples)
         for lane in range(n):
             if not samples.live[lane]:
                 u_held[lane] = 0.0
                 continue
-            i = start + lane
+            i, j = runs[lane], dofs[lane]
             dx, dv = samples.errors[lane, DX], samples.errors[lane, DV]
             u = samples.u[lane]
+            if recorded:
+                rec = k // stride
+                rec_x[rec, i, j] = x[lane]
+                rec_v[rec, i, j] = v[lane]
+                rec_tau[rec, i, j] = samples.tau[lane]
+                rec_tau_a[rec, i, j] = u
+                rec_dx[rec, i, j] = dx
+                rec_dv[rec, i, j] = dv
             true_dx, true_dv = dx, dv
             if sensing.sigma_x[i, j] > 0.0 or sensing.sigma_v[i, j] > 0.0:
                 r = 0 if shared_ref else i
-                true_dx = position_error(ref[k, r, j, 0], x[lane], angle)
+                true_dx = position_error(ref[k, r, j, 0], x[lane], is_angle[j])
                 true_dv = ref[k, r, j, 1] - v[lane]
             accumulate(row[lane], Observed(dx, dv, samples.tau[lane], u, true_dx, true_dv,
                                            samples.saturated[lane]), k >= first_final, k)
@@ -171,10 +192,11 @@ def _block(j: int, start: int, stop: int, controller: Controller, thrusters: Thr
         for lane in range(n):
             if not samples.live[lane]:
                 continue
-            r = 0 if shared_ref else start + lane
+            i, j = runs[lane], dofs[lane]
+            r = 0 if shared_ref else i
             x_d_next = ref[k + 1, r, j, 0] if k + 1 < n_steps else math.nan
             if out_of_bounds(x[lane], v[lane], stops.divergence, x_d_next,
-                             stops.error_limit[start + lane, j]):
+                             stops.error_limit[i, j]):
                 samples.live[lane] = False
                 row[lane, DIVERGED] = k + 1
                 live -= 1
@@ -182,4 +204,4 @@ def _block(j: int, start: int, stop: int, controller: Controller, thrusters: Thr
             break
     for lane in range(n):
         for col in range(len(ALL_METRICS)):
-            metrics[start + lane, j, col] = row[lane, col]
+            metrics[runs[lane], dofs[lane], col] = row[lane, col]

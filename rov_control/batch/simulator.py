@@ -114,7 +114,7 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
 
     The kernel is :func:`rov_control.batch.kernel.simulate_kernel`. Runs in which neither the
     plant nor the errors rotate with the heading (``plant_axes`` and ``error_axes`` (B, 3) all
-    -1, or absent) and that keep no records run their RK4 sub-steps in SIMD lanes
+    -1, or absent) run their RK4 sub-steps in SIMD lanes
     (:mod:`rov_control.batch.lanes_kernel`, the same numbers; ``lanes=False``: not) where
     :func:`rov_control.batch.lanes_kernel.eligible` says.
     """
@@ -133,8 +133,9 @@ def run_arrays(arrays: Mapping[str, np.ndarray], ref: np.ndarray, is_angle: np.n
     reference = Reference(np.ascontiguousarray(ref), np.ascontiguousarray(is_angle))
     loop, groups = kernel_groups(arrays, period, divergence)
     if decoupled and lanes and eligible(loop.thrusters, groups[0], groups[1], loop.safeguards,
-                                        substeps, record):
-        simulate_lanes_kernel(loop, _group(Plant, arrays), reference, timing, *groups, metrics)
+                                        substeps):
+        simulate_lanes_kernel(loop, _group(Plant, arrays), reference, timing, *groups, records,
+                              metrics)
     else:
         simulate_kernel(loop, _group(Plant, arrays), reference,
                         Kinematics(*(np.ascontiguousarray(a) for a in axes)), timing, *groups,

@@ -92,25 +92,28 @@ def errors_of(samples: Samples, s: int) -> Errors:
     return Errors(row[s, DX], row[s, DV], row[s, V], row[s, V_D], row[s, VD_DOT])
 
 
+Psi4 = tuple[float, float, float, float]
+"""Psi^ = [m, d_Q, d_L, b] of one loop as four scalars (no array: see :func:`law_step`)."""
+
+
 @jit
-def law_step(controller: Controller, i: int, j: int, e: Errors, psi_hat: FloatArray,
-             integral: float, psi_next: FloatArray, period: float) -> float:
-    """tau_k of loop (i, j)'s law for the errors ``e``; writes Psi^+ (Euler, step ``period``
-    [s]) to psi_next. ``psi_hat`` and ``psi_next`` are length-4 [m, d_Q, d_L, b]; non-adaptive
-    laws copy psi_hat unchanged. ``integral`` is PID's I_k."""
+def law_step(controller: Controller, i: int, j: int, e: Errors, psi_hat: Psi4,
+             integral: float, period: float) -> tuple[float, Psi4]:
+    """(tau_k, Psi^+) of loop (i, j)'s law for the errors ``e``: Psi^+ is the Euler step
+    (``period`` [s]) of the update law; non-adaptive laws return psi_hat unchanged.
+    ``integral`` is PID's I_k. Scalars in and out: a view of an array row per loop and sample
+    would cost two reference-count updates each."""
     c = controller
     code = c.law[i, j]
     kp, kd = c.kp[i, j], c.kd[i, j]
-    for p in range(4):
-        psi_next[p] = psi_hat[p]
     if code == PD:
-        return pd(e.dx, e.dv, kp, kd)
+        return pd(e.dx, e.dv, kp, kd), psi_hat
     if code == PID:
-        return pid(e.dx, e.dv, integral, kp, kd, c.ki[i, j])
-    if code == EL:
-        return el(e, c.model[i, j], kp, kd)
-    if code == NL:
-        return nl(e, c.model[i, j], kp, kd)
+        return pid(e.dx, e.dv, integral, kp, kd, c.ki[i, j]), psi_hat
+    if code == EL or code == NL:
+        m = c.model
+        model = (m[i, j, 0], m[i, j, 1], m[i, j, 2], m[i, j, 3])
+        return (el(e, model, kp, kd) if code == EL else nl(e, model, kp, kd)), psi_hat
     if code == AEL:
         tau = ael(e, psi_hat, kp, kd)
         q = e.v * np.abs(e.v)                      # X of (23)
@@ -119,12 +122,11 @@ def law_step(controller: Controller, i: int, j: int, e: Errors, psi_hat: FloatAr
         tau = anl(e, psi_hat, kp, kd)
         q = e.v_d * np.abs(e.v_d)                  # X of (29)
         eps = c.epsilon[i, j] if code == EANL else 0.0     # (34), else (31)
-    gamma = c.gamma[i, j]
-    psi_next[0] = psi_hat[0] + period * adaptation_rate(gamma[0], e.vd_dot, e.dv, e.dx, eps)
-    psi_next[1] = psi_hat[1] + period * adaptation_rate(gamma[1], q, e.dv, e.dx, eps)
-    psi_next[2] = psi_hat[2] + period * adaptation_rate(gamma[2], e.v_d, e.dv, e.dx, eps)
-    psi_next[3] = psi_hat[3] + period * adaptation_rate(gamma[3], 1.0, e.dv, e.dx, eps)
-    return tau
+    g = c.gamma
+    return tau, (psi_hat[0] + period * adaptation_rate(g[i, j, 0], e.vd_dot, e.dv, e.dx, eps),
+                 psi_hat[1] + period * adaptation_rate(g[i, j, 1], q, e.dv, e.dx, eps),
+                 psi_hat[2] + period * adaptation_rate(g[i, j, 2], e.v_d, e.dv, e.dx, eps),
+                 psi_hat[3] + period * adaptation_rate(g[i, j, 3], 1.0, e.dv, e.dx, eps))
 
 
 @jit
@@ -138,11 +140,12 @@ def control_samples(loop: Loop, state: LoopState, samples: Samples) -> None:
         i, j = samples.run[s], samples.dof[s]
         e = errors_of(samples, s)
         code = c.law[i, j]
-        psi, psi_next = state.psi[s], state.psi_next[s]
-        tau = law_step(c, i, j, e, psi, state.integral[s], psi_next, loop.period)
-        finite = math.isfinite(tau)
-        for p in range(4):
-            finite = finite and math.isfinite(psi_next[p])
+        psi = state.psi
+        tau, psi_plus = law_step(c, i, j, e, (psi[s, 0], psi[s, 1], psi[s, 2], psi[s, 3]),
+                                 state.integral[s], loop.period)
+        finite = (math.isfinite(tau) and math.isfinite(psi_plus[0])
+                  and math.isfinite(psi_plus[1]) and math.isfinite(psi_plus[2])
+                  and math.isfinite(psi_plus[3]))
         limit = loop.command_limit[i, j]
         clipped = abs(tau) > limit
         if clipped:
@@ -159,9 +162,14 @@ def control_samples(loop: Loop, state: LoopState, samples: Samples) -> None:
                                              loop.period)
         if state.guarded[s]:
             eps = c.epsilon[i, j] if code == EANL else 0.0
-            guard_update(loop, i, j, psi, psi_next, saturated, e.dv + eps * e.dx)
-        for p in range(4):
-            psi[p] = psi_next[p]
+            psi_next = state.psi_next[s]
+            for p in range(4):
+                psi_next[p] = psi_plus[p]
+            guard_update(loop, i, j, psi[s], psi_next, saturated, e.dv + eps * e.dx)
+            for p in range(4):
+                psi[s, p] = psi_next[p]
+        else:
+            psi[s, 0], psi[s, 1], psi[s, 2], psi[s, 3] = psi_plus
         samples.tau[s] = tau
         samples.u[s] = u
         samples.saturated[s] = saturated

@@ -1,7 +1,9 @@
 """The SIMD-lanes kernel gives every run the numbers of the scalar kernel, bit for bit (issue 13
-asks for 1e-12 relative), for the seven laws, a yaw DOF, the options it serves (sensor noise,
-constant and Gauss-Markov current, dead band, rate limit, saturation, safeguards), runs that
-diverge, shared and per-run references, and a batch that is not a whole number of blocks."""
+asks for 1e-12 relative), metrics and records, for the seven laws, a yaw DOF, the options it
+serves (sensor noise, constant and Gauss-Markov current, dead band, rate limit, saturation,
+safeguards), runs that diverge, shared and per-run references, blocks that hold the runs of
+two DOFs, a batch that is not a whole number of blocks and a single run (one block of its
+DOFs)."""
 
 from __future__ import annotations
 
@@ -14,7 +16,8 @@ from rov_control.core.laws import LAW_KEYS
 from rov_control.core.paths import config_dir
 from rov_control.batch.steps import ALL_METRICS
 from rov_control.core.loop_arrays import Safeguards, Thrusters
-from rov_control.batch.kernel_types import Disturbance, Plant, Reference, Sensing, Timing
+from rov_control.batch.kernel_types import (Disturbance, Plant, Records, Reference, Sensing,
+                                            Timing)
 from rov_control.batch.lanes_kernel import eligible, LANES, simulate_lanes_kernel
 from rov_control.batch.scenario import scenarios_from_document
 from rov_control.batch.simulator import _group, DIVERGENCE_LIMIT, kernel_groups, run_arrays
@@ -36,16 +39,21 @@ def study_batch(family: str, level: float, guarded: bool, substeps: int = 2,
     return batch(cfg, scenarios, scales), _reference(first), dict(timing, angle=first.is_angle)
 
 
-def both(arrays: dict[str, np.ndarray], ref: np.ndarray, timing: dict
+def both(arrays: dict[str, np.ndarray], ref: np.ndarray, timing: dict, record: bool = False
          ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The metrics (and, with ``record``, the records under 'records.*') of both kernels."""
     kw = {k: v for k, v in timing.items() if k != 'angle'}
-    scalar = run_arrays(arrays, ref, timing['angle'], lanes=False, **kw)[1]
-    lanes = run_arrays(arrays, ref, timing['angle'], lanes=True, **kw)[1]
-    return scalar, lanes
+    out = []
+    for lanes in (False, True):
+        records, metrics = run_arrays(arrays, ref, timing['angle'], lanes=lanes, record=record,
+                                      stride=3, **kw)
+        out.append({**metrics, **{f'records.{k}': r for k, r in records.items() if record}})
+    return out[0], out[1]
 
 
 def assert_same(scalar: dict[str, np.ndarray], lanes: dict[str, np.ndarray]) -> None:
-    for name in ALL_METRICS:
+    assert scalar.keys() == lanes.keys()
+    for name in scalar:
         assert np.array_equal(scalar[name], lanes[name], equal_nan=True), name
 
 
@@ -53,11 +61,14 @@ def lanes_metrics(arrays: dict[str, np.ndarray], ref: np.ndarray, timing: dict) 
     """The lanes kernel called directly (no routing)."""
     metrics = np.zeros(arrays['law'].shape + (len(ALL_METRICS),))
     loop, groups = kernel_groups(arrays, timing['period'], timing['divergence'])
+    shape = arrays['law'].shape
+    no_records = Records(*(np.empty((0,) + shape + ((4,) if name == 'psi_hat' else ()))
+                           for name in Records._fields))
     simulate_lanes_kernel(
         loop, _group(Plant, arrays),
         Reference(np.ascontiguousarray(ref), np.ascontiguousarray(timing['angle'])),
         Timing(timing['period'], timing['substeps'], 1, timing['final_steps']), *groups,
-        metrics)
+        no_records, metrics)
     return metrics
 
 
@@ -71,8 +82,8 @@ def test_lanes_equal_the_scalar_kernel_for_every_law_and_option(family, level, g
     assert timing['angle'].any()                       # yaw: the wrapped error
     assert arrays['gm_sigma'].any()                    # the background current
     assert eligible(_group(Thrusters, arrays), _group(Sensing, arrays),
-                    _group(Disturbance, arrays), _group(Safeguards, arrays), 2, False)
-    scalar, lanes = both(arrays, ref, timing)
+                    _group(Disturbance, arrays), _group(Safeguards, arrays), 2)
+    scalar, lanes = both(arrays, ref, timing, record=family != 'noise')
     assert_same(scalar, lanes)
     if family == 'model_error':                        # runs that stop early are served too
         assert 0 < np.count_nonzero(scalar['diverged_at']) < scalar['diverged_at'].size
@@ -86,9 +97,13 @@ def test_per_run_references_and_the_paper_s_setting_without_options():
     scale = 1.0 + 0.01 * np.arange(n_b)[None, :, None, None]
     per_run = np.ascontiguousarray(np.repeat(ref, n_b, axis=1) * scale)   # R = B
     for reference in (ref, per_run):
-        scalar, lanes = both(arrays, reference, timing)
+        scalar, lanes = both(arrays, reference, timing, record=True)
         assert_same(scalar, lanes)
         assert np.all(scalar['steps'] == ref.shape[0])
+    one = {k: a[:1] if np.ndim(a) and len(a) == n_b else a for k, a in arrays.items()}
+    assert one['law'].shape[1] < LANES                 # a block of one run's DOFs
+    scalar, lanes = both(one, per_run[:, :1], timing, record=True)
+    assert_same(scalar, lanes)
 
 
 def test_the_comparison_sees_what_the_lanes_kernel_does_not_serve():
@@ -99,9 +114,9 @@ def test_the_comparison_sees_what_the_lanes_kernel_does_not_serve():
     delayed = dict(arrays, delay=np.full_like(arrays['delay'], 3))
     groups = (_group(Thrusters, delayed), _group(Sensing, delayed),
               _group(Disturbance, delayed), _group(Safeguards, delayed))
-    assert not eligible(*groups, 2, False)
+    assert not eligible(*groups, 2)
     lagged = _group(Thrusters, dict(arrays, lag=np.full_like(arrays['lag'], 0.1)))
-    assert not eligible(lagged, *groups[1:], 2, False)
+    assert not eligible(lagged, *groups[1:], 2)
     scalar, routed = both(delayed, ref, timing)
     assert_same(scalar, routed)
     lag = dict(arrays, lag=np.full_like(arrays['lag'], 0.1))
@@ -115,8 +130,8 @@ def test_options_with_a_single_substep_stay_in_the_scalar_kernel():
     arrays, _, _ = study_batch('saturation', 0.8, True, substeps=1)
     groups = (_group(Thrusters, arrays), _group(Sensing, arrays),
               _group(Disturbance, arrays), _group(Safeguards, arrays))
-    assert not eligible(*groups, 1, False)
-    assert eligible(*groups, 2, False) and not eligible(*groups, 2, True)   # True: records
+    assert not eligible(*groups, 1)
+    assert eligible(*groups, 2)
     plain = dict(arrays)
     for name in ('gm_sigma', 'current', 'dead_zone', 'leak'):
         plain[name] = np.zeros_like(plain[name])
@@ -126,4 +141,4 @@ def test_options_with_a_single_substep_stay_in_the_scalar_kernel():
         plain[name] = np.full_like(plain[name], -np.inf if name == 'psi_lo' else np.inf)
     plain_groups = (_group(Thrusters, plain), _group(Sensing, plain),
                     _group(Disturbance, plain), _group(Safeguards, plain))
-    assert eligible(*plain_groups, 1, False)
+    assert eligible(*plain_groups, 1)

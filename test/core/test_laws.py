@@ -85,8 +85,9 @@ def test_law_step_applies_each_law_and_its_update(law: Law) -> None:
                             psi_hat[None].copy())
     tau, psi_next = np.empty(n), np.empty((n, 4))
     for j in range(n):
-        tau[j] = law_step(controller, 0, j, laws.Errors(dx[j], dv[j], v[j], vd[j], ad[j]),
-                          psi_hat[j], integral[j], psi_next[j], period)
+        tau[j], psi_next[j] = law_step(controller, 0, j,
+                                       laws.Errors(dx[j], dv[j], v[j], vd[j], ad[j]),
+                                       tuple(psi_hat[j]), integral[j], period)
     e = laws.Errors(dx, dv, v, vd, ad)
     expected = {
         Law.PD: laws.pd(dx, dv, KP, KD),

@@ -56,7 +56,8 @@ def direct(cfg: ControllerConfig, x: np.ndarray, v: np.ndarray, ref: np.ndarray,
     dv = (ref[:, 1] - v)[None]
     for j in range(n):
         e = Errors(dx[0, j], dv[0, j], v[j], ref[j, 1], ref[j, 2])
-        tau[0, j] = law_step(controller, 0, j, e, psi_hat[0, j], 0.0, psi_next[0, j], PERIOD)
+        tau[0, j], psi_next[0, j] = law_step(controller, 0, j, e, tuple(psi_hat[0, j]), 0.0,
+                                             PERIOD)
     return tau, dx, dv, psi_next
 
 
