@@ -28,7 +28,7 @@ from typing import Sequence
 
 from rov_sim.arrays import FloatArray, IntArray
 from rov_sim.dynamics import acceleration, hold_and_integrate
-from rov_sim.jit import jit
+from rov_sim.jit import jit, jit_inline
 from rov_sim.thrusters import hold_and_integrate_lag, saturate
 
 BODY = 'body'
@@ -90,7 +90,7 @@ def _dof_stage(v_s: float, a_s: float, u: float, d: float, m: float, d_q: float,
     return acceleration(v_s, u + d, m, d_q, d_l, b), 0.0
 
 
-@jit
+@jit_inline
 def _planar_rk4(x: FloatArray, v: FloatArray, tau_a: FloatArray, u: FloatArray, d: FloatArray,
                 m: FloatArray, d_q: FloatArray, d_l: FloatArray, b: FloatArray,
                 lag: FloatArray, iu: int, iv: int, ir: int, h: float) -> None:
@@ -144,7 +144,7 @@ def _planar_rk4(x: FloatArray, v: FloatArray, tau_a: FloatArray, u: FloatArray, 
     tau_a[ir] = ar + sixth * (l1r + 2.0 * l2r + 2.0 * l3r + l4r)
 
 
-@jit
+@jit_inline
 def advance_body(x: FloatArray, v: FloatArray, tau_a: FloatArray, u: FloatArray, d: FloatArray,
                  m: FloatArray, d_q: FloatArray, d_l: FloatArray, b: FloatArray,
                  lag: FloatArray, limit: FloatArray, axes: IntArray, period: float,

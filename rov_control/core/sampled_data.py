@@ -32,7 +32,7 @@ from rov_control.core.laws import (adaptation_rate, ael, anl, el, Errors, Law, n
 from rov_control.core.loop_arrays import Controller, Loop, LoopState
 from rov_control.core.safeguards import guard_update, is_guarded, project_estimates
 from rov_sim.arrays import BoolArray, FloatArray
-from rov_sim.jit import jit
+from rov_sim.jit import jit, jit_inline
 from rov_sim.thrusters import actuator_output, dead_band
 
 PD, PID, EL, NL = int(Law.PD), int(Law.PID), int(Law.EL), int(Law.NL)
@@ -48,9 +48,9 @@ class Samples(NamedTuple):
     :class:`LoopState`; the caller fills ``errors`` (and ``live``), :func:`control_samples`
     the commands.
 
-    The loops of a sample are taken together because each call of a compiled function that
-    holds the groups of arrays costs two reference-count updates per array, more than the
-    law itself: one call per sample of n loops pays that once (docs/performance.md)."""
+    The loops of a sample are taken together because each use of the groups of arrays in a
+    compiled function costs two reference-count updates per array, more than the law itself:
+    one :func:`control_samples` per sample of n loops pays that once (docs/performance.md)."""
 
     run: np.ndarray        # (n,) int64 i of each slot
     dof: np.ndarray        # (n,) int64 j of each slot
@@ -72,7 +72,7 @@ def new_samples(run: np.ndarray, dof: np.ndarray) -> Samples:
                    np.zeros(n, dtype=np.bool_), np.ones(n, dtype=np.bool_))
 
 
-@jit
+@jit_inline
 def set_errors(samples: Samples, s: int, dx: float, v: float, v_d: float,
                vd_dot: float) -> None:
     """The errors of slot s from dx (9), the velocity read v and the reference's v_d, vd':
@@ -85,7 +85,7 @@ def set_errors(samples: Samples, s: int, dx: float, v: float, v_d: float,
     row[s, VD_DOT] = vd_dot
 
 
-@jit
+@jit_inline
 def errors_of(samples: Samples, s: int) -> Errors:
     """The errors of slot s."""
     row = samples.errors
@@ -129,7 +129,7 @@ def law_step(controller: Controller, i: int, j: int, e: Errors, psi_hat: Psi4,
                  psi_hat[3] + period * adaptation_rate(g[i, j, 3], 1.0, e.dv, e.dx, eps))
 
 
-@jit
+@jit_inline
 def control_samples(loop: Loop, state: LoopState, samples: Samples) -> None:
     """One control sample of every live slot of ``samples``: steps 1-5 of the module
     docstring. Advances each slot to Psi^_{k+1}, I_{k+1} and u_k."""
