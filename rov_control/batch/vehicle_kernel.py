@@ -86,8 +86,8 @@ def simulate_vehicle_kernel(loop: Loop, body: RigidBody, bank: ThrusterBank,
                             current: np.ndarray, timing: VehicleTiming,
                             records: VehicleRecords, metrics: VehicleMetrics) -> None:
     """Run B vehicles for N = ref.shape[0] samples: ``ref`` (N, 4, 3) the reference shared by
-    the runs, ``s0`` (B, 13 + n) their initial states, ``current`` (3,) the ocean current
-    (:func:`rov_sim.rigid_body.rk4_step`); ``loop`` (B, 6) the controllers."""
+    the runs, ``s0`` (B, 13 + n) their initial states, ``current`` (B, 3) each run's ocean
+    current (:func:`rov_sim.rigid_body.rk4_step`); ``loop`` (B, 6) the controllers."""
     _runs(loop.controller, loop.thrusters, loop.safeguards, loop.command_limit, body, bank,
           allocation, ref, s0, current, timing, records, metrics)
 
@@ -169,7 +169,7 @@ def _run(i: int, controller: Controller, thrusters: Thrusters, safeguards: Safeg
         if recording:
             for c in range(POSE):
                 records.pose[m, i, c] = s[c]
-        rk4_step(body, bank, s, f_cmd, current, period, substeps, s)   # 5. the vehicle
+        rk4_step(body, bank, s, f_cmd, current[i], period, substeps, s)   # 5. the vehicle
         if not _bounded(s, divergence):
             for j in range(N_DOFS):
                 row[j, DIVERGED] = k + 1

@@ -56,8 +56,9 @@ class VehicleResult:
 
 
 def check_vehicle_batch(scenarios: Sequence[VehicleScenario]) -> None:
-    """A batch shares the vehicle, its failed thrusters, the allocation, the reference's
-    timing and the current; say which run differs."""
+    """A batch shares the vehicle, its failed thrusters, the allocation and the reference's
+    timing (each run has its own initial state, controller and current); say which run
+    differs."""
     if not scenarios:
         raise ScenarioError('no scenario to run')
     first = scenarios[0]
@@ -67,10 +68,9 @@ def check_vehicle_batch(scenarios: Sequence[VehicleScenario]) -> None:
             if getattr(s, attribute) != getattr(first, attribute):
                 raise ScenarioError(f'{s.label}: {attribute} differs from {first.label}; '
                                     'runs of one batch must share it')
-        for attribute in ('failed', 'current'):
-            if not np.array_equal(getattr(s, attribute), getattr(first, attribute)):
-                raise ScenarioError(f'{s.label}: {attribute} differs from {first.label}; '
-                                    'runs of one batch must share it')
+        if not np.array_equal(s.failed, first.failed):
+            raise ScenarioError(f'{s.label}: failed differs from {first.label}; runs of one '
+                                'batch must share it')
 
 
 def allocation_arrays(scenario: VehicleScenario) -> alloc.Allocation:
@@ -142,8 +142,8 @@ def simulate_vehicle(scenarios: Sequence[VehicleScenario] | VehicleScenario, *,
     metrics = new_metrics(len(scenarios), n_th)
     timing = VehicleTiming(period, first.plant_substeps, stride, final_steps, divergence)
     simulate_vehicle_kernel(loop, body, bank, allocation, ref, initial_states(scenarios, n_th),
-                            np.ascontiguousarray(first.current, dtype=float), timing, records,
-                            metrics)
+                            np.ascontiguousarray(np.stack([s.current for s in scenarios]),
+                                                 dtype=float), timing, records, metrics)
     named = {name: metrics.dofs[..., c] for c, name in enumerate(ALL_METRICS)}
     named['final_steps'] = np.minimum(named['steps'], final_steps)
     return VehicleResult(

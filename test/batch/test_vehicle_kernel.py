@@ -181,3 +181,15 @@ def test_the_pwm_is_the_curves(tracked: VehicleResult) -> None:
     assert pwm[0] == pytest.approx(1100.0) and pwm[-1] == pytest.approx(1900.0)
     assert 1472.0 <= pwm[2] <= 1528.0
     assert np.all(np.diff(pwm) > 0)
+
+
+def test_each_run_of_a_batch_has_its_own_current() -> None:
+    """A batch of runs in different currents gives each run what it gives alone."""
+    currents = ([0.0, 0.0, 0.0], [0.15, -0.1, 0.0])
+    docs = [document(duration=5.0, current=c) for c in currents]
+    scenarios = [vehicle_scenarios_from_document(d, laws=['pd'])[0] for d in docs]
+    together = simulate_vehicle(scenarios, record=False)
+    for b, scenario in enumerate(scenarios):
+        alone = simulate_vehicle([scenario], record=False)
+        np.testing.assert_array_equal(together.metrics['sum_dx2'][b], alone.metrics['sum_dx2'][0])
+    assert not np.array_equal(together.metrics['sum_dx2'][0], together.metrics['sum_dx2'][1])
