@@ -34,7 +34,7 @@ from dataclasses import dataclass, field, replace
 import math
 from pathlib import Path
 import time
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -109,9 +109,6 @@ def tune_from_mapping(doc: Any) -> TuneConfig:
     """Validate a tune document; :class:`ConfigError` names the key and the reason."""
     check_keys(doc, TUNE_KEYS, '')
     cond = _section(doc, 'conditions', CONDITION_KEYS)
-    cost = _section(doc, 'cost', {'effort_weight'})
-    cons = _section(doc, 'constraints', {'max_saturation_share'})
-    search = _section(doc, 'search', SEARCH_KEYS)
     cases_doc = require(cond, 'cases', 'conditions.cases')
     if not isinstance(cases_doc, list) or not cases_doc:
         raise ConfigError('conditions.cases', 'must be a non-empty list of cases, each a '
@@ -127,6 +124,29 @@ def tune_from_mapping(doc: Any) -> TuneConfig:
                 raise ConfigError(f'{path}.{family}', f'must be > 0 (got {level})')
             levels[family] = level
         cases.append(levels)
+    return TuneConfig(
+        **common_fields(doc),
+        plant_substeps=as_int(doc.get('plant_substeps', 1), 'plant_substeps', minimum=1),
+        runs=as_int(cond.get('runs', 4), 'conditions.runs', minimum=1),
+        held_out=as_int(cond.get('held_out', 16), 'conditions.held_out', minimum=1),
+        condition_seed=as_int(cond.get('seed', 0), 'conditions.seed', minimum=0),
+        current_sigma=as_float(cond.get('current_sigma', 0.0), 'conditions.current_sigma',
+                               minimum=0.0),
+        current_time_constant=as_float(cond.get('current_time_constant', 20.0),
+                                       'conditions.current_time_constant',
+                                       strictly_positive=True),
+        initial_error=as_float(cond.get('initial_error', 0.0), 'conditions.initial_error',
+                               minimum=0.0),
+        cases=tuple(cases))
+
+
+def common_fields(doc: Mapping[str, Any]) -> dict[str, Any]:
+    """What every tune file states alike (the four-DOF one and the coupled vehicle's):
+    ``duration``, ``divergence_factor``, ``cost``, ``constraints`` and ``search``, as the
+    fields of the config of the same names."""
+    cost = _section(doc, 'cost', {'effort_weight'})
+    cons = _section(doc, 'constraints', {'max_saturation_share'})
+    search = _section(doc, 'search', SEARCH_KEYS)
     bounds_doc = search.get('bounds', [0.1, 10.0])
     if (not isinstance(bounds_doc, list) or len(bounds_doc) != 2):
         raise ConfigError('search.bounds', 'must be [lo, hi], factors of the design rule')
@@ -145,22 +165,10 @@ def tune_from_mapping(doc: Any) -> TuneConfig:
     if share > 1.0:
         raise ConfigError('constraints.max_saturation_share', f'is a share: must be <= 1 (got '
                           f'{share})')
-    return TuneConfig(
+    return dict(
         duration=as_float(doc.get('duration', 60.0), 'duration', strictly_positive=True),
-        plant_substeps=as_int(doc.get('plant_substeps', 1), 'plant_substeps', minimum=1),
         divergence_factor=as_float(doc.get('divergence_factor', 10.0), 'divergence_factor',
                                    strictly_positive=True),
-        runs=as_int(cond.get('runs', 4), 'conditions.runs', minimum=1),
-        held_out=as_int(cond.get('held_out', 16), 'conditions.held_out', minimum=1),
-        condition_seed=as_int(cond.get('seed', 0), 'conditions.seed', minimum=0),
-        current_sigma=as_float(cond.get('current_sigma', 0.0), 'conditions.current_sigma',
-                               minimum=0.0),
-        current_time_constant=as_float(cond.get('current_time_constant', 20.0),
-                                       'conditions.current_time_constant',
-                                       strictly_positive=True),
-        initial_error=as_float(cond.get('initial_error', 0.0), 'conditions.initial_error',
-                               minimum=0.0),
-        cases=tuple(cases),
         effort_weight=as_float(cost.get('effort_weight', 0.0), 'cost.effort_weight',
                                minimum=0.0),
         max_saturation_share=share,
@@ -206,6 +214,30 @@ def reads(law: Law, gain: str) -> bool:
     return True
 
 
+class CostSettings(Protocol):
+    """What the cost reads of a tune config (TuneConfig, VehicleTuneConfig)."""
+
+    @property
+    def effort_weight(self) -> float: ...
+
+    @property
+    def max_saturation_share(self) -> float: ...
+
+
+class Searchable(Protocol):
+    """A search problem of :func:`tune`: ``dimensions`` ln-factors of a baseline's gains; the
+    evaluations of candidates (rows of ln-factors) on the tuned-on or held-out conditions,
+    with the DOF-steps they took."""
+
+    config: Any
+    law: str
+    dimensions: tuple[Dimension, ...]
+    baseline: str              # what z = 0 is ('design rule'), the key of it in held_out
+
+    def evaluate_points(self, points: np.ndarray, runner: Runner, chunk_runs: int | None, *,
+                        held_out: bool = False) -> tuple[list[Evaluation], int]: ...
+
+
 # --- the problem ---------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -217,6 +249,22 @@ class Dimension:
 
     def label(self, dof_names: Sequence[str]) -> str:
         return f'{self.gain}[{dof_names[self.dof]}]'
+
+
+def scaled_gains(rule: Mapping[str, np.ndarray], dimensions: Sequence[Dimension],
+                 z: np.ndarray) -> dict[str, np.ndarray]:
+    """Copies of the gain arrays ``rule`` (kp, kd, ki, epsilon (D,), gamma (D, 4)), each
+    searched one times exp(z) of its dimension."""
+    out = {k: np.array(v, dtype=float) for k, v in rule.items()}
+    for dim, value in zip(dimensions, np.asarray(z, dtype=float)):
+        factor = math.exp(value)
+        if dim.gain == 'gamma':
+            out['gamma'][dim.dof, :] *= factor
+        elif dim.gain.startswith('gamma.'):
+            out['gamma'][dim.dof, PARAM_NAMES.index(dim.gain[6:])] *= factor
+        else:
+            out[dim.gain][dim.dof] *= factor
+    return out
 
 
 @dataclass
@@ -248,16 +296,7 @@ class Problem:
 
     def gains(self, z: np.ndarray) -> dict[str, np.ndarray]:
         """The controller gains of ln-factors ``z`` (design rule where not searched)."""
-        out = {k: np.array(v, dtype=float) for k, v in self.rule.items()}
-        for dim, value in zip(self.dimensions, np.asarray(z, dtype=float)):
-            factor = math.exp(value)
-            if dim.gain == 'gamma':
-                out['gamma'][dim.dof, :] *= factor
-            elif dim.gain.startswith('gamma.'):
-                out['gamma'][dim.dof, PARAM_NAMES.index(dim.gain[6:])] *= factor
-            else:
-                out[dim.gain][dim.dof] *= factor
-        return out
+        return scaled_gains(self.rule, self.dimensions, z)
 
     def task(self, candidates: np.ndarray, *, held_out: bool = False) -> BatchTask:
         """One batch of the kernel: every candidate (rows of ln-factors) x cases x samples."""
@@ -274,6 +313,30 @@ class Problem:
         first = self.scenario
         return BatchTask(arrays, self.ref, first.is_angle, first.control_period,
                          first.plant_substeps, max(1, first.n_steps // 10), DIVERGENCE_LIMIT)
+
+    def evaluate_points(self, points: np.ndarray, runner: Runner, chunk_runs: int | None, *,
+                        held_out: bool = False) -> tuple[list[Evaluation], int]:
+        """The candidates ``points`` as one kernel batch (:meth:`task`), evaluated."""
+        task = self.task(points, held_out=held_out)
+        (metrics,) = run_tasks(runner, [task], chunk_runs)
+        return evaluate(self, metrics, len(points)), task.dof_steps
+
+    baseline = 'design rule'
+    """What z = 0 is: the gains the search starts around."""
+    baseline_source = 'section4.yaml'
+
+    def conditions_text(self) -> str:
+        """The report's paragraph on the Monte Carlo conditions."""
+        cfg = self.config
+        cases = ', '.join('{' + ', '.join(f'{k}: {v:g}' for k, v in c.items()) + '}' if c
+                          else 'nominal' for c in cfg.cases)
+        return (f'Conditions: cases {cases}; current sigma {cfg.current_sigma:g} tau_ff (time '
+                f'constant {cfg.current_time_constant:g} s), initial error '
+                f'{cfg.initial_error:g} A; {cfg.duration:g} s per run, {cfg.plant_substeps} RK4 '
+                f'sub-step(s) per period. Tuned on {cfg.runs} samples per case (streams '
+                f'0..{cfg.runs - 1}, seed {cfg.condition_seed}); judged below on '
+                f'{cfg.held_out} held-out samples per case (streams {cfg.runs}..'
+                f'{cfg.runs + cfg.held_out - 1}).')
 
 
 def robustness_config(cfg: TuneConfig, base: Mapping[str, Any], base_dir: Path, *,
@@ -378,16 +441,24 @@ class Evaluation:
 
 def evaluate(problem: Problem, metrics: Metrics, n_candidates: int) -> list[Evaluation]:
     """The evaluations of the candidates of one task's metrics (candidate-major rows)."""
-    cfg = problem.config
+    n_rows = metrics['steps'].shape[0] // n_candidates
+    limited_rows = np.repeat(problem.limited, n_rows // problem.n_cases)
+    return evaluations(problem.config, problem.scales, metrics, n_candidates, limited_rows)
+
+
+def evaluations(cfg: CostSettings, scales: Scales, metrics: Metrics, n_candidates: int,
+                limited_rows: np.ndarray) -> list[Evaluation]:
+    """The cost of the module docstring per candidate of ``metrics`` (candidate-major rows of
+    (runs, DOFs) columns named as :data:`rov_control.batch.steps.ALL_METRICS`), ``scales``
+    per DOF; ``limited_rows`` (rows per candidate,) the runs with a thrust limit, whose
+    clipped share is bounded."""
     steps = np.maximum(metrics['steps'], 1)
-    amp, thrust = problem.scales.amplitude, problem.scales.thrust
+    amp, thrust = scales.amplitude, scales.thrust
     with np.errstate(invalid='ignore', over='ignore'):
         rms_dx = np.sqrt(metrics['sum_true_dx2'] / steps)
         tau2 = metrics['sum_tau2'] / steps
     diverged = (metrics['diverged_at'] > 0) | ~np.isfinite(rms_dx) | ~np.isfinite(tau2)
     n_rows = rms_dx.shape[0] // n_candidates
-    per_case = n_rows // problem.n_cases
-    limited_rows = np.repeat(problem.limited, per_case)
     out = []
     for c in range(n_candidates):
         block = slice(c * n_rows, (c + 1) * n_rows)
@@ -424,11 +495,11 @@ class Candidate:
 
 @dataclass
 class TuneResult:
-    problem: Problem
+    problem: Any               # the Searchable of the search (Problem or VehicleProblem)
     candidates: list[Candidate]
     best: Candidate
     start: Candidate
-    held_out: dict[str, Evaluation]       # 'tuned', 'design rule' (and 'start' if not the rule)
+    held_out: dict[str, Evaluation]       # 'tuned', problem.baseline (and 'start' if not it)
     seconds: float
     kernel_seconds: float
     dof_steps: int
@@ -448,11 +519,13 @@ def run_tasks(runner: Runner, tasks: Sequence[BatchTask], chunk_runs: int | None
     return runner.map(tasks)
 
 
-def tune(problem: Problem, runner: Runner, *, chunk_runs: int | None = None,
+def tune(problem: Searchable, runner: Runner, *, chunk_runs: int | None = None,
          progress: Callable[[str], None] | None = None) -> TuneResult:
-    """CMA-ES (pycma, ask/tell) from ``search.start`` x the design rule; every generation one
-    batch. The best feasible candidate (lowest J) is the result; then the tuned gains, the
-    design rule and the start are evaluated on the held-out samples (one batch)."""
+    """CMA-ES (pycma, ask/tell) from ``search.start`` x the design rule (``problem``: a
+    :class:`Problem` of the four-DOF kernel or the coupled vehicle's of
+    :mod:`rov_control.analysis.vehicle_tune`); every generation one batch. The best feasible
+    candidate (lowest J) is the result; then the tuned gains, the baseline (z = 0) and the
+    start are evaluated on the held-out samples (one batch)."""
     import cma
 
     cfg = problem.config
@@ -463,14 +536,13 @@ def tune(problem: Problem, runner: Runner, *, chunk_runs: int | None = None,
     n = len(problem.dimensions)
     z0 = np.full(n, math.log(cfg.start))
 
-    def run(points: np.ndarray) -> list[Evaluation]:
+    def run(points: np.ndarray, held_out: bool = False) -> list[Evaluation]:
         nonlocal kernel, dof_steps
-        task = problem.task(points)
         t0 = time.perf_counter()
-        (metrics,) = run_tasks(runner, [task], chunk_runs)
+        evals, steps = problem.evaluate_points(points, runner, chunk_runs, held_out=held_out)
         kernel += time.perf_counter() - t0
-        dof_steps += task.dof_steps
-        return evaluate(problem, metrics, len(points))
+        dof_steps += steps
+        return evals
 
     (start_eval,) = run(z0[None])
     start = Candidate(0, 0, z0, start_eval)
@@ -498,13 +570,8 @@ def tune(problem: Problem, runner: Runner, *, chunk_runs: int | None = None,
             break
     best = _best(candidates)
     points = [best.z, np.zeros(n)] + ([z0] if cfg.start != 1.0 else [])
-    task = problem.task(np.array(points), held_out=True)
-    t0 = time.perf_counter()
-    (metrics,) = run_tasks(runner, [task], chunk_runs)
-    kernel += time.perf_counter() - t0
-    dof_steps += task.dof_steps
-    held = evaluate(problem, metrics, len(points))
-    names = ['tuned', 'design rule', 'start'][:len(points)]
+    held = run(np.array(points), held_out=True)
+    names = ['tuned', problem.baseline, 'start'][:len(points)]
     if progress is not None:
         progress(f'held out: tuned {_fmt_cost(held[0])}')
     return TuneResult(problem, candidates, best, start, dict(zip(names, held)),

@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import matplotlib
 
@@ -124,7 +124,7 @@ def plot_convergence(result: TuneResult, path: Path) -> Path:
     start = result.start.evaluation
     if start.feasible:
         ax.axhline(start.cost, color='tab:red', ls='--', lw=1,
-                   label=f'start ({result.problem.config.start:g} x design rule)')
+                   label=f'start ({result.problem.config.start:g} x {result.problem.baseline})')
     finite = [v for v in (*best, *median) if math.isfinite(v) and v > 0]
     if finite and max(finite) / min(finite) > 10:
         ax.set_yscale('log')
@@ -191,7 +191,8 @@ def plot_tradeoff(result: TuneResult, path: Path) -> Path:
                 drawstyle='steps-post', label=f'Pareto front ({front.size})')
         ax.scatter(effort[front], error[front], facecolors='none', edgecolors='tab:orange',
                    s=50)
-    label = 'start (design rule)' if result.problem.config.start == 1.0 else 'start'
+    label = (f'start ({result.problem.baseline})' if result.problem.config.start == 1.0
+             else 'start')
     sx, sy = np.array([start.effort]), np.array([start.error])
     if np.isfinite(sx[0]) and np.isfinite(sy[0]) and inside(sx, sy)[0]:
         ax.scatter(sx, sy, marker='*', s=200, color='tab:red', edgecolors='k', zorder=5,
@@ -235,10 +236,9 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
     cfg = problem.config
     names = problem.dof_names
     held = result.held_out
-    tuned, rule = held['tuned'], held['design rule']
+    base = problem.baseline
+    tuned, rule = held['tuned'], held[base]
     gain = (1.0 - tuned.cost / rule.cost) if rule.feasible and rule.cost > 0 else math.nan
-    cases = ', '.join('{' + ', '.join(f'{k}: {v:g}' for k, v in c.items()) + '}' if c else
-                      'nominal' for c in cfg.cases)
     n_eval = len(result.candidates)
     searched = ', '.join(dict.fromkeys(d.gain for d in problem.dimensions))
     lines = [
@@ -247,8 +247,8 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
         f'Searched {len(problem.dimensions)} numbers ({searched} per DOF of '
         f'{", ".join(names)}) '
         f'by CMA-ES (pycma, population {cfg.population}, seed {cfg.seed}, sigma0 {cfg.sigma0:g} '
-        f'in ln(g / g_rule), bounds [{cfg.bounds[0]:g}, {cfg.bounds[1]:g}] x the design rule), '
-        f'from {cfg.start:g} x the design rule; {n_eval} candidates evaluated, stop: '
+        f'in ln(g / g_0), bounds [{cfg.bounds[0]:g}, {cfg.bounds[1]:g}] x the {base} g_0), '
+        f'from {cfg.start:g} x the {base}; {n_eval} candidates evaluated, stop: '
         f'{result.stop}. {result.seconds:.1f} s ({result.kernel_seconds:.1f} s in the kernel, '
         f'{result.dof_steps / max(result.kernel_seconds, 1e-9):.3g} DOF-steps/s).', '',
         '## Cost', '',
@@ -258,26 +258,21 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
         f'Infeasible: a diverged run (|x_d - x| > {cfg.divergence_factor:g} A_i), or the '
         f'thrust clipped in more than {cfg.max_saturation_share:.1%} of the steps of a DOF in '
         'the cases with a limit.', '',
-        f'Conditions: cases {cases}; current sigma {cfg.current_sigma:g} tau_ff (time '
-        f'constant {cfg.current_time_constant:g} s), initial error {cfg.initial_error:g} A; '
-        f'{cfg.duration:g} s per run, {cfg.plant_substeps} RK4 sub-step(s) per period. Tuned '
-        f'on {cfg.runs} samples per case (streams 0..{cfg.runs - 1}, seed '
-        f'{cfg.condition_seed}); judged below on {cfg.held_out} held-out samples per case '
-        f'(streams {cfg.runs}..{cfg.runs + cfg.held_out - 1}).', '',
-        '## Held-out samples: tuned vs the design rule', '',
+        problem.conditions_text(), '',
+        f'## Held-out samples: tuned vs the {base}', '',
         '| gains | J | error term | effort term | diverged | clipped (limited cases) | '
         'feasible |', '|---|---|---|---|---|---|---|',
-        _row('tuned', tuned), _row('design rule (section4.yaml)', rule)]
+        _row('tuned', tuned), _row(f'{base} ({problem.baseline_source})', rule)]
     if 'start' in held:
-        lines.append(_row(f'start ({cfg.start:g} x rule)', held['start']))
+        lines.append(_row(f'start ({cfg.start:g} x {base})', held['start']))
     side = 'below' if gain >= 0 else 'above'
-    lines += ['', f"Tuned J is {abs(gain):.1%} {side} the design rule's." if math.isfinite(gain)
-              else 'The design rule is infeasible on these conditions.', '']
+    lines += ['', f'Tuned J is {abs(gain):.1%} {side} that of the {base}.'
+              if math.isfinite(gain) else f'The {base}: infeasible on these conditions.', '']
     if not tuned.feasible:
         lines += [f'The tuned gains meet the constraints on the tuned-on samples but not on '
                   f'the held-out ones ({tuned.reason}): the constraint binds at the optimum; '
                   'more conditions.runs, or a tighter bound while tuning, leaves a margin.', '']
-    lines += ['| DOF | rms(x_d - x) tuned | rule | mean tau^2 tuned | rule |',
+    lines += [f'| DOF | rms(x_d - x) tuned | {base} | mean tau^2 tuned | {base} |',
               '|---|---|---|---|---|']
     for j, d in enumerate(names):
         u = 'rad' if d == 'yaw' else 'm'
@@ -285,11 +280,11 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
         lines.append(f'| {d} | {tuned.error_per_dof[j]:.4g} {u} | {rule.error_per_dof[j]:.4g} '
                      f'{u} | {tuned.effort_per_dof[j]:.4g} {t}^2 | '
                      f'{rule.effort_per_dof[j]:.4g} {t}^2 |')
-    lines += ['', '## Gains (tuned / design rule)', '',
+    lines += ['', f'## Gains (tuned / {base})', '',
               '| gain | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
     for gain_name, values in factors(result).items():
         lines.append(f'| {gain_name} | ' + ' | '.join(f'{v:.3g}' for v in values) + ' |')
-    lines += ['', 'The gains themselves are in controller.yaml (with the design rule of each).',
+    lines += ['', f'The gains themselves are in controller.yaml (with the {base} of each).',
               '', '## Search', '',
               f'On the tuned-on samples: start J = {result.start.evaluation.cost:.4g}'
               f'{"" if result.start.evaluation.feasible else " (infeasible)"}, best J = '
@@ -301,13 +296,17 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
     return '\n'.join(lines)
 
 
-def write_outputs(result: TuneResult, out: Path, command: str) -> dict[str, Path]:
-    """controller.yaml, candidates.csv, the two plots and report.md in ``out``; all or nothing
+def write_outputs(result: TuneResult, out: Path, command: str,
+                  controller: Callable[[TuneResult, Path, str], Path] | None = None
+                  ) -> dict[str, Path]:
+    """controller.yaml (by ``controller``, default :func:`write_controller`),
+    candidates.csv, the two plots and report.md in ``out``; all or nothing
     (:func:`rov_control.core.outputs.staged`): written next to ``out`` and moved in once
     complete, report.md last; other files of an existing ``out`` are left alone."""
     out = Path(out)
+    write = controller or write_controller
     with staged(out, last=('report.md',)) as work:
-        paths = {'controller': write_controller(result, work / 'controller.yaml', command),
+        paths = {'controller': write(result, work / 'controller.yaml', command),
                  'candidates': write_candidates(result, work / 'candidates.csv'),
                  'convergence': plot_convergence(result, work / 'convergence.png'),
                  'tradeoff': plot_tradeoff(result, work / 'tradeoff.png')}

@@ -114,10 +114,10 @@ def run(args: argparse.Namespace) -> int:
             print(file=bar.stream)
     paths = write_outputs(result, args.out, command)
     held = result.held_out
-    tuned, rule = held['tuned'], held['design rule']
+    tuned, rule = held['tuned'], held[problem.baseline]
     print(f'held out ({cfg.held_out} samples x {len(cfg.cases)} cases): tuned J = '
           f'{tuned.cost:.4g}{"" if tuned.feasible else " (infeasible: " + tuned.reason + ")"}, '
-          f'design rule J = {rule.cost:.4g}'
+          f'{problem.baseline} J = {rule.cost:.4g}'
           f'{"" if rule.feasible else " (infeasible: " + rule.reason + ")"}; '
           f'{len(result.candidates)} candidates in {time.perf_counter() - started:.1f} s')
     for path in paths.values():

@@ -6,7 +6,9 @@ give dotted names. Values must be ROS parameter values (a scalar, or a list of o
 of the type the node declares (a YAML ``300`` for a double is refused, as rclpy refuses it);
 then the node's own parser validates the whole configuration (defaults + the file). Errors are
 :class:`~rov_sim.config_values.ConfigError` naming the file and the key, so that ``rov run`` ends
-with one line and status 2 before any process is started, instead of a node dying later.
+with one line and status 2 before any process is started, instead of a node dying later. A
+controller file that names a ``vehicle_file`` is checked as the coupled vehicle's controller
+(its six DOFs, ``allocation`` and ``failed_thrusters``: :mod:`rov_control.ros.vehicle_params`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rov_control.core.yaml_io import load_yaml_file
 from rov_sim.params import DOF_NAMES
+from rov_sim.vehicle import DOF_NAMES_6
 from rov_sim.config_values import ConfigError
 
 _SCALARS = (bool, int, float, str)
@@ -124,15 +127,24 @@ def check_parameter_file(node: str, path: str | Path,
     on the command line win over the file."""
     try:
         values = read_parameter_file(path, node)
-        names = values.get('dof_names', list(DOF_NAMES))
+        vehicle_file = str({**values, **(overrides or {})}.get('vehicle_file', ''))
+        vehicle = node == 'controller' and bool(vehicle_file)
+        all_names = list(DOF_NAMES_6 if vehicle else DOF_NAMES)
+        names = values.get('dof_names', all_names)
         values.pop('dof_names', None)
+        if vehicle and names != all_names:
+            raise ConfigError('dof_names', f'the vehicle of vehicle_file has the DOFs '
+                              f'{all_names} (got {names!r:.60})')
         if not isinstance(names, list) or not names or any(
-                not isinstance(n, str) or n not in DOF_NAMES for n in names) or len(
+                not isinstance(n, str) or n not in all_names for n in names) or len(
                 set(names)) != len(names):
             raise ConfigError('dof_names', f'must be distinct names drawn from '
-                              f'{list(DOF_NAMES)} (got {names!r:.60})')
+                              f'{all_names} (got {names!r:.60})')
         specs_of, parse, by_names = _node_parts(node)
         specs = specs_of(names if by_names else len(names))
+        if node == 'controller':     # the coupled vehicle's (rov_control.ros.vehicle_params)
+            from rov_control.ros import vehicle_params as vparams
+            specs += [vparams.VEHICLE_FILE] + (vparams.controller_specs() if vehicle else [])
         merged: dict[str, Any] = {}
         for spec in specs:
             default = spec.default
@@ -157,6 +169,11 @@ def check_parameter_file(node: str, path: str | Path,
         parse(merged, names)                 # the file alone, then as rov run overrides it
         if overrides:
             parse({**merged, **overrides}, names)
+        if vehicle:
+            from rov_control.ros import vehicle_params as vparams
+            found = vparams.vehicle_from_parameter(vehicle_file)
+            if found is not None:
+                vparams.parse_allocation({**merged, **(overrides or {})}, found)
     except ConfigError as error:
         text = str(error)
         raise ConfigError(str(path), text[len(str(path)) + 2:] if text.startswith(
