@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import matplotlib
 
@@ -296,20 +296,24 @@ def report_text(result: TuneResult, command: str, paths: Sequence[Path]) -> str:
     return '\n'.join(lines)
 
 
+Writer = Callable[[TuneResult, Path, str], Path]
+"""A file of the outputs: (result, path, command) -> path."""
+
+
 def write_outputs(result: TuneResult, out: Path, command: str,
-                  controller: Callable[[TuneResult, Path, str], Path] | None = None
-                  ) -> dict[str, Path]:
-    """controller.yaml (by ``controller``, default :func:`write_controller`),
-    candidates.csv, the two plots and report.md in ``out``; all or nothing
-    (:func:`rov_control.core.outputs.staged`): written next to ``out`` and moved in once
-    complete, report.md last; other files of an existing ``out`` are left alone."""
+                  files: Mapping[str, tuple[str, Writer]] | None = None) -> dict[str, Path]:
+    """The gain files (``files``: key -> (file name, writer); default controller.yaml by
+    :func:`write_controller`), candidates.csv, the two plots and report.md in ``out``; all or
+    nothing (:func:`rov_control.core.outputs.staged`): written next to ``out`` and moved in
+    once complete, report.md last; other files of an existing ``out`` are left alone."""
     out = Path(out)
-    write = controller or write_controller
+    chosen = files or {'controller': ('controller.yaml', write_controller)}
     with staged(out, last=('report.md',)) as work:
-        paths = {'controller': write(result, work / 'controller.yaml', command),
-                 'candidates': write_candidates(result, work / 'candidates.csv'),
-                 'convergence': plot_convergence(result, work / 'convergence.png'),
-                 'tradeoff': plot_tradeoff(result, work / 'tradeoff.png')}
+        paths = {key: write(result, work / name, command)
+                 for key, (name, write) in chosen.items()}
+        paths.update({'candidates': write_candidates(result, work / 'candidates.csv'),
+                      'convergence': plot_convergence(result, work / 'convergence.png'),
+                      'tradeoff': plot_tradeoff(result, work / 'tradeoff.png')})
         paths['report'] = write_text(work / 'report.md', report_text(
             result, command, [*paths.values(), work / 'report.md']))
     return {key: out / path.name for key, path in paths.items()}
