@@ -77,8 +77,11 @@ def write_vehicle_controller(result: TuneResult, path: Path, command: str) -> Pa
 
 
 def _value(value: object) -> ParameterValue:
+    """A parameter of vehicle_node_parameters as the writer takes it."""
     if isinstance(value, (list, tuple)):
-        return [v if isinstance(v, str) else float(v) for v in value]  # type: ignore[misc]
+        if all(isinstance(v, str) for v in value):
+            return [str(v) for v in value]
+        return [float(v) for v in value]
     if isinstance(value, str):
         return value
     return float(value)  # type: ignore[arg-type]

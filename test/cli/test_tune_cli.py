@@ -96,3 +96,60 @@ def test_tune_on_an_identified_plant_file(tmp_path: Path) -> None:
     np.testing.assert_allclose(values['kp'], rule['kp'] * float(best['factor kp[heave]']),
                                rtol=1e-5)
     assert str(plant) in ' '.join((out / 'controller.yaml').read_text().split('# '))
+
+
+def test_quick_vehicle_run_writes_a_vehicle_controller_and_a_scenario(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """rov tune bluerov2: controller.yaml is the vehicle controller's (six DOFs, the vehicle
+    file, the tuned factors on the driven DOFs, roll and pitch as the scenario), scenario.yaml
+    the same gains as a vehicle scenario; a bad allocation in the file is refused."""
+    from rov_control.batch.vehicle_scenario import load_vehicle_scenarios
+    from rov_control.core.paths import config_dir
+    from rov_sim.config_values import ConfigError
+
+    out = tmp_path / 'tuned'
+    assert main(['tune', 'bluerov2', '--law', 'pd', '--quick', '--out', str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "scenario's gains J" in captured.out and 'gen 4: best J' in captured.err
+    for name in ('convergence.png', 'tradeoff.png'):
+        assert (out / name).read_bytes()[:8] == PNG
+    with open(out / 'candidates.csv') as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 1 + 6 * 4
+    best = min((r for r in rows if r['feasible'] == '1'), key=lambda r: float(r['cost']))
+    path = out / 'controller.yaml'
+    check_parameter_file('controller', path)
+    values = read_parameter_file(path, 'controller')
+    assert values['dof_names'] == ['surge', 'sway', 'heave', 'roll', 'pitch', 'yaw']
+    assert values['vehicle_file'].endswith('bluerov2_heavy.yaml') and values['law'] == 'pd'
+    (base,) = load_vehicle_scenarios(config_dir() / 'scenarios' / 'bluerov2_heavy.yaml',
+                                     laws=['pd'])
+    factor = [float(best[f'factor kp[{d}]']) if d in ('surge', 'sway', 'heave', 'yaw') else 1.0
+              for d in values['dof_names']]                 # roll, pitch: the scenario's
+    np.testing.assert_allclose(values['kp'], base.controller.kp * factor, rtol=1e-5)
+    (tuned,) = load_vehicle_scenarios(out / 'scenario.yaml')
+    np.testing.assert_allclose(tuned.controller.kp, values['kp'], rtol=1e-12)
+    np.testing.assert_allclose(tuned.controller.kd, values['kd'], rtol=1e-12)
+    report = (out / 'report.md').read_text()
+    assert "## Held-out samples: tuned vs the scenario's gains" in report
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(path.read_text().replace('allocation: scaled', 'allocation: bogus'))
+    with pytest.raises(ConfigError, match='allocation'):
+        check_parameter_file('controller', bad)
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--vehicle-scenario', 'bluerov2', '--dofs', 'surge'], '--dofs does not apply'),
+    (['--vehicle-scenario', 'bluerov2', '--scheduler', 'tcp://x:1'],
+     '--scheduler does not apply'),
+    (['section4', '--vehicle-scenario', 'bluerov2'], 'not both'),
+    (['--vehicle-scenario', 'section4'], 'not a scenario of the coupled vehicle'),
+    (['--vehicle-scenario', 'nowhere'], 'nowhere: no such scenario file'),
+    ([], 'give a SCENARIO'),
+])
+def test_bad_vehicle_options_are_one_line_and_status_2(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str],
+        message: str) -> None:
+    status = main(['tune', '--law', 'pd', '--quick', '--out', str(tmp_path / 'o'), *args])
+    err = capsys.readouterr().err
+    assert status == 2 and message in err and err.count('\n') == 1, err
