@@ -182,7 +182,8 @@ def run(args: argparse.Namespace) -> int:
             raise CliError('--view-port must be in 0..65535')
         modules['view'] = 'rov_control.ros.view_node'
         overrides['view'] = view.view_parameters(args.view_host, args.view_port,
-                                                 args.view_max_rate, lockstep=mode == 'lockstep')
+                                                 args.view_max_rate, lockstep=mode == 'lockstep',
+                                                 vehicle=vehicle)
         if mode == 'lockstep':      # the viewer's odom and /clock subscriptions, counted
             for key, alone in (('lockstep_wait_odom', 1), ('lockstep_wait_clock', 0)):
                 wait = plant_params.get(key, alone)

@@ -22,6 +22,10 @@ TOPIC_TYPES = ('odom=nav_msgs/msg/Odometry', 'cmd_wrench=geometry_msgs/msg/Wrenc
                'controller/estimates=std_msgs/msg/Float64MultiArray',
                '/clock=rosgraph_msgs/msg/Clock', 'path=nav_msgs/msg/Path',
                'reference/path=nav_msgs/msg/Path')
+# the coupled vehicle's thrusters (config/foxglove/bluerov2.json plots them; its cmd_wrench has
+# the same type with all six components): advertised before a vehicle run publishes them
+VEHICLE_TOPIC_TYPES = ('thrusters/setpoint=sensor_msgs/msg/JointState',
+                       'thrusters/thrust=sensor_msgs/msg/JointState')
 # subscribed by `rov run --view` in lockstep from the start until their first message: the
 # plant's first step waits for these subscribers too, so a client sees the run from t = 0
 LOCKSTEP_SUBSCRIBE = ('odom', '/clock')
@@ -37,6 +41,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--namespace', default='', help='serve this namespace (and the root '
                    'topics such as /clock; default: every topic)')
     p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID to use')
+    p.add_argument('--thrusters', action='store_true',
+                   help="advertise the coupled vehicle's thrusters/setpoint and "
+                   'thrusters/thrust from the start (rov run --vehicle-file --view does); '
+                   'without it they are served once published')
     p.set_defaults(func=run)
 
 
@@ -53,10 +61,12 @@ def add_arguments(p: argparse.ArgumentParser, prefix: str = '') -> None:
 
 
 def view_parameters(host: str, port: int, max_rate: float = DEFAULT_MAX_RATE, *,
-                    lockstep: bool = False) -> dict[str, Any]:
-    """The ``view`` node's parameters for ``rov run``/``rov replay``/``rov view``."""
+                    lockstep: bool = False, vehicle: bool = False) -> dict[str, Any]:
+    """The ``view`` node's parameters for ``rov run``/``rov replay``/``rov view``
+    (``vehicle``: the coupled vehicle's thruster topics advertised too)."""
+    types = list(TOPIC_TYPES) + (list(VEHICLE_TOPIC_TYPES) if vehicle else [])
     params: dict[str, Any] = {'host': host, 'port': int(port), 'max_rate': float(max_rate),
-                              'topic_types': list(TOPIC_TYPES)}
+                              'topic_types': types}
     if lockstep:
         params['subscribe'] = list(LOCKSTEP_SUBSCRIBE)
     return params
@@ -94,6 +104,5 @@ def run(args: argparse.Namespace) -> int:
     os.environ.update({k: v for k, v in env.items() if k != 'PYTHONPATH'})
     process.install()       # SIGINT/SIGTERM request a stop for the rest of the process
     from rov_control.ros.view_node import main as view_main
-    return view_main(['rov'] + node_arguments(args.namespace,
-                                              view_parameters(args.host, args.port,
-                                                              args.max_rate)))
+    return view_main(['rov'] + node_arguments(args.namespace, view_parameters(
+        args.host, args.port, args.max_rate, vehicle=args.thrusters)))

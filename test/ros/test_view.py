@@ -472,3 +472,78 @@ stop.set()
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=120, check=True).stdout
     assert out.strip() == f'[{min(19, base + 5)}]', out
+
+
+def layout_topics(tree: Any) -> set[str]:
+    """The topics a layout reads: its plots' message paths and its 3-D panels' topics (not
+    the topics a 3-D panel publishes to)."""
+    found: set[str] = set()
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            if key == 'publish':
+                continue
+            if key == 'value' and isinstance(value, str) and value.startswith('/'):
+                found.add(value.split('.')[0])
+            elif key == 'topics' and isinstance(value, dict):
+                found.update(value)
+            else:
+                found |= layout_topics(value)
+    elif isinstance(tree, list):
+        for item in tree:
+            found |= layout_topics(item)
+    return found
+
+
+def test_a_vehicle_view_advertises_every_topic_of_the_bluerov2_layout():
+    from rov_control.bag.export import VEHICLE_TOPICS
+    from rov_control.cli.run_vehicle import THRUSTER_TOPICS
+    from rov_control.cli.view import view_parameters
+
+    layout = json.loads((REPO / 'config' / 'foxglove' / 'bluerov2.json').read_text())
+    wanted = layout_topics(layout)
+    assert {'/odom', '/cmd_wrench', '/thrusters/setpoint', '/thrusters/thrust'} <= wanted
+    for vehicle in (False, True):
+        types = dict(entry.split('=') for entry in view_parameters(
+            '127.0.0.1', 0, vehicle=vehicle)['topic_types'])
+        advertised = {'/' + name.lstrip('/'): kind for name, kind in types.items()}
+        assert (wanted <= set(advertised)) is vehicle, wanted - set(advertised)
+    for topic in wanted:                        # the vehicle's types, as its bags have them
+        assert advertised[topic] == VEHICLE_TOPICS[topic.lstrip('/')]
+    assert {name: types[name] for name in THRUSTER_TOPICS} == THRUSTER_TOPICS
+
+
+def test_a_foxglove_client_sees_the_vehicles_thrusters_and_six_dof_wrench(
+        ros_session, client_script, processes, tmp_path):
+    """rov run --vehicle-file --view in lockstep: the client subscribes to the thrusters'
+    topics and cmd_wrench before the run starts and gets the eight thrusters by name and a
+    wrench whose roll and pitch moments are not zero (the scenario starts tilted)."""
+    from rov_sim.vehicle import load_vehicle
+
+    vehicle_file = REPO / 'config' / 'vehicles' / 'bluerov2_heavy.yaml'
+    names = list(load_vehicle(vehicle_file).thruster_names)
+    port = harness.free_port()
+    run = rov_run(ros_session, tmp_path, '--vehicle-file', str(vehicle_file), '--mode',
+                  'lockstep', '--duration', '5', '--view', '--view-port', str(port),
+                  '--view-max-rate', '0')
+    processes.append(run)
+    topics = ['/thrusters/setpoint', '/thrusters/thrust', '/cmd_wrench']
+    fox = client(client_script, port, topics, count=50)
+    processes.append(fox)
+    result = client_result(fox)
+    assert run.wait(240.0) == 0, (tmp_path / 'rov_run.log').read_text()
+    channels = {c['topic']: c for c in result['channels']}
+    for topic in topics:
+        msgtype = 'geometry_msgs/msg/WrenchStamped' if topic == '/cmd_wrench' else (
+            'sensor_msgs/msg/JointState')
+        assert channels[topic]['schemaName'] == msgtype
+        assert len(result['messages'][topic]) >= 50, topic
+    moments = []
+    for item in result['messages']['/cmd_wrench']:
+        msg = STORE.deserialize_cdr(base64.b64decode(item['data']),
+                                    'geometry_msgs/msg/WrenchStamped')
+        moments.append((msg.wrench.torque.x, msg.wrench.torque.y))
+    assert np.any(np.abs(moments) > 0)
+    for topic in ('/thrusters/setpoint', '/thrusters/thrust'):
+        msg = STORE.deserialize_cdr(base64.b64decode(result['messages'][topic][-1]['data']),
+                                    'sensor_msgs/msg/JointState')
+        assert list(msg.name) == names and len(msg.effort) == len(names)
