@@ -130,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     if vehicle:     # the scenario's parameters first; the files given, then ours, win
         own = run_vehicle.vehicle_parameters(args, mode)
         rate = float(own['plant']['rate'])
+        own = run_vehicle.yield_to_files(own, files)
     if args.duration is not None and not args.duration > 0:
         raise CliError('--duration must be > 0')
     plant_params = {**own['plant'], **plant_parameters(mode)}

@@ -80,6 +80,25 @@ def scenario_parameters(vehicle_file: str | Path, scenario: str | Path | None,
     return params
 
 
+def yield_to_files(own: dict[str, dict[str, Any]], files: dict[str, Path | None]
+                   ) -> dict[str, dict[str, Any]]:
+    """``own`` (the scenario's parameters per node) without the keys that the controller's or
+    the reference's parameter file given sets: the nodes get ``own`` as ``-p`` values, which
+    outrank a params file, and those files are to win (the plant's file gives only shared
+    settings: the vehicle's values stay)."""
+    from rov_control.batch.scenario import ros_parameters
+    out = dict(own)
+    for node in ('controller', 'reference'):
+        given = files.get(node)
+        if given is not None and node in own:
+            try:
+                keys = ros_parameters(load_yaml_file(Path(given))) or {}
+            except ConfigError as error:
+                raise CliError(f'{given}: {error}') from None
+            out[node] = {k: v for k, v in own[node].items() if k not in keys}
+    return out
+
+
 def recorder_overrides(params: dict[str, Any]) -> dict[str, list[str]]:
     """The recorder's ``topics`` and ``topic_types`` of its parameters ``params`` (its file's)
     with the thrusters' topics added (relative names)."""

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from rov_control.cli.errors import CliError
 from rov_control.cli.main import main
 
 VEHICLE = str(Path(__file__).resolve().parents[2] / 'config' / 'vehicles' / 'bluerov2_heavy.yaml')
@@ -41,3 +42,24 @@ def test_the_flag_is_not_an_abbreviation_of_the_fleet(
         main(['run', '--vehicle', VEHICLE])
     assert exit_.value.code == 2
     assert 'ambiguous' in capsys.readouterr().err
+
+
+def test_a_controller_file_given_wins_over_the_scenario(tmp_path: Path) -> None:
+    """The scenario's values reach the nodes as -p overrides, which outrank a params file: the
+    keys of the controller file given are left to it, the plant keeps the vehicle's values."""
+    from rov_control.cli import run_vehicle
+    from rov_control.core.paths import config_file
+    own = run_vehicle.scenario_parameters(config_file('vehicles/bluerov2_heavy.yaml'), None,
+                                          'lockstep')
+    assert 'kp' in own['controller'] and 'allocation' in own['controller']
+    given = tmp_path / 'controller.yaml'
+    given.write_text('controller:\n  ros__parameters:\n    kp: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]\n')
+    out = run_vehicle.yield_to_files(own, {'plant': config_file('jhu_rov.yaml'),
+                                           'controller': given, 'reference': None})
+    assert 'kp' not in out['controller']
+    assert out['controller']['allocation'] == own['controller']['allocation']
+    assert out['plant'] == own['plant'] and out['reference'] == own['reference']
+    bad = tmp_path / 'bad.yaml'
+    bad.write_bytes(b'\xff\xfe')
+    with pytest.raises(CliError, match='not UTF-8'):
+        run_vehicle.yield_to_files(own, {'controller': bad})
