@@ -36,3 +36,23 @@ def test_mypy(tmp_path: Path) -> None:
     out = run('mypy', tmp=tmp_path)
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'Success' in out.stdout
+
+
+MAX_CORE_PARAMETERS = 8
+"""Issue 25: the core's functions take their arrays in named groups, not one by one."""
+
+
+def wide_functions(source: str, limit: int = MAX_CORE_PARAMETERS) -> list[str]:
+    """The functions of ``source`` with more than ``limit`` parameters."""
+    import ast
+    return [node.name for node in ast.walk(ast.parse(source))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and len(node.args.posonlyargs + node.args.args + node.args.kwonlyargs) > limit]
+
+
+def test_no_function_of_the_core_takes_more_than_eight_parameters() -> None:
+    wide = {str(path.relative_to(ROOT)): names
+            for path in sorted((ROOT / 'rov_control' / 'core').glob('*.py'))
+            if (names := wide_functions(path.read_text(encoding='utf-8')))}
+    assert not wide, wide
+    assert wide_functions('def f(a, b, c, d, e, f, g, h, i):\n    pass\n') == ['f']

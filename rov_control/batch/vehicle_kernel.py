@@ -138,7 +138,7 @@ def _run(i: int, controller: Controller, thrusters: Thrusters, safeguards: Safeg
                 for c in range(4):
                     records.psi_hat[m, i, j, c] = state.psi[j, c]
         # 2.-3. the errors and the control samples (rov_control.core.vehicle_loop)
-        vehicle_control_sample(loop, state, samples, p, q, nu, ref[k], out, tau_c)
+        vehicle_control_sample(loop, state, samples, (p, q, nu), ref[k], out, tau_c)
         saturated = allocate(allocation, tau_c, f_cmd)         # 4. the allocation
         tau_a = thrust(bank, s[STATE_HEAD:])
         residual = 0.0

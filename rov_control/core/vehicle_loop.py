@@ -32,12 +32,13 @@ from rov_sim.jit import jit
 
 
 @jit
-def vehicle_control_sample(loop: Loop, state: LoopState, samples: Samples, p: FloatArray,
-                           q: FloatArray, nu: FloatArray, ref: FloatArray, errors: FloatArray,
-                           tau_c: FloatArray) -> None:
+def vehicle_control_sample(loop: Loop, state: LoopState, samples: Samples,
+                           motion: tuple[FloatArray, FloatArray, FloatArray], ref: FloatArray,
+                           errors: FloatArray, tau_c: FloatArray) -> None:
     """Steps 1-2 of the module docstring: the errors into ``errors`` (6, 3) [Δx, ν_d, ν_d'],
-    the control samples of ``samples`` (slot j = DOF j), τ_c (6,) [N | N m] out. p (3,) [m],
-    q (4,) [w, x, y, z], ν (6,) [m/s | rad/s], ``ref`` (4, 3)."""
+    the control samples of ``samples`` (slot j = DOF j), τ_c (6,) [N | N m] out. ``motion``
+    is (p (3,) [m], q (4,) [w, x, y, z], ν (6,) [m/s | rad/s]), ``ref`` (4, 3)."""
+    p, q, nu = motion
     body_errors(p, q, nu, ref, errors)
     for j in range(N_DOFS):
         set_errors(samples, j, errors[j, 0], nu[j], errors[j, 1], errors[j, 2])
@@ -54,7 +55,7 @@ def vehicle_node_sample(control: Control, p: FloatArray, q: FloatArray, nu: Floa
     clipped at ``max_thrust``). The inputs are not modified."""
     out = control.out
     keep_state(control.state, out, N_DOFS)
-    vehicle_control_sample(control.loop, control.state, out.samples, p, q, nu, ref,
+    vehicle_control_sample(control.loop, control.state, out.samples, (p, q, nu), ref,
                            out.errors, out.tau)
     for j in range(N_DOFS):
         out.dx[j] = out.samples.errors[j, DX]

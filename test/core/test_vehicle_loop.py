@@ -38,7 +38,7 @@ def test_the_node_sample_is_the_kernels_sample() -> None:
     state.psi[:] = kernel.state.psi
     samples = new_samples(np.zeros(6, np.int64), np.arange(6))
     errors, tau = np.zeros((6, 3)), np.zeros(6)
-    vehicle_control_sample(kernel.loop, state, samples, *POSE, NU, REF, errors, tau)
+    vehicle_control_sample(kernel.loop, state, samples, (*POSE, NU), REF, errors, tau)
     np.testing.assert_array_equal(loop.out.tau, tau)
     np.testing.assert_array_equal(loop.state.psi, state.psi)
     assert np.abs(tau).max() > 0.1 and np.abs(loop.state.psi - loop.out.psi_hat).max() > 0
