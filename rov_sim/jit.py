@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import inspect
 import os
+from pathlib import Path
 import pickle
 import stat
 import tempfile
@@ -90,7 +91,47 @@ def _njit(function: F, **options: Any) -> F:
     finally:
         config.CACHE_DIR = explicit
     _tolerate_stale_index(dispatcher)
+    _stamp_with_the_sources(dispatcher, inspect.getfile(function))
     return cast(F, dispatcher)
+
+
+_PROJECT = tuple(Path(__file__).resolve().parents[1] / name for name in ('rov_sim', 'rov_control'))
+_stamps: dict[Path, tuple[float, int, int]] = {}
+
+
+def package_root(source: str | Path) -> Path:
+    """The directory of the top-level package that holds ``source`` (its own directory if
+    that is no package)."""
+    directory = Path(source).resolve().parent
+    while (directory.parent / '__init__.py').is_file():
+        directory = directory.parent
+    return directory
+
+
+def tree_stamp(root: Path) -> tuple[float, int, int]:
+    """(newest mtime, total size, count) of the ``.py`` files under ``root``, once per
+    process."""
+    if root not in _stamps:
+        stats = [path.stat() for path in root.rglob('*.py')]
+        _stamps[root] = (max((st.st_mtime for st in stats), default=0.0),
+                         sum(st.st_size for st in stats), len(stats))
+    return _stamps[root]
+
+
+def _stamp_with_the_sources(dispatcher: Any, source: str) -> None:
+    """Make the cache of ``dispatcher`` stale when any source it may have compiled in changes.
+
+    numba stamps a cache index with the function's own file only, yet the cached machine code
+    holds every compiled function it calls (inlined or linked in). After an edit or an update
+    of another module (a law in core, the RK4 in rov_sim) the old index would still match, and
+    the old code would run. The stamp here adds the sources of the function's package and of
+    rov_sim and rov_control, so any change there means a cold cache."""
+    cache_file: Any = getattr(getattr(dispatcher, '_cache', None), '_cache_file', None)
+    own = getattr(cache_file, '_source_stamp', None)
+    if own is None:  # pragma: no cover - numba changed its cache classes
+        return
+    roots = dict.fromkeys([package_root(source), *_PROJECT])
+    cache_file._source_stamp = (own, *(tree_stamp(root) for root in roots if root.is_dir()))
 
 
 STALE_INDEX_ERRORS = (AttributeError, ImportError, EOFError, TypeError, ValueError,

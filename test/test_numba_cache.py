@@ -219,3 +219,62 @@ def test_a_cache_index_naming_a_moved_type_is_a_cold_cache(tmp_path, decorator):
     assert moved.returncode == 0 and json.loads(moved.stdout) == 5.0, moved.stderr
     again = stale_run(tmp_path, decorator, 'types_b')          # the new index is read back
     assert again.returncode == 0 and json.loads(again.stdout) == 5.0, again.stderr
+
+
+CALLER = """{decorator_import}
+
+from callee_pkg.helper import value
+
+
+@{decorator}
+def caller(x):
+    return x + value()
+"""
+HELPER = """{decorator_import}
+
+
+@{decorator}
+def value():
+    return {value}
+"""
+CALL_CALLER = """import json
+from callee_pkg.kernel import caller
+print(json.dumps(caller(1.0)))
+"""
+
+
+def callee_run(tmp_path: Path, decorator: str, value: float) -> float:
+    """``caller(1)`` = 1 + ``value()``, where ``value`` lives in another module of the package
+    and returns ``value``; a fresh process, the package's own ``__pycache__`` as the cache."""
+    package = tmp_path / 'callee_pkg'
+    package.mkdir(exist_ok=True)
+    (package / '__init__.py').write_text('')
+    line, name = (('from rov_sim.jit import jit', 'jit') if decorator == 'jit'
+                  else ('from numba import njit', 'njit(cache=True)'))
+    (package / 'kernel.py').write_text(CALLER.format(decorator_import=line, decorator=name))
+    helper = package / 'helper.py'
+    text = HELPER.format(decorator_import=line, decorator=name, value=repr(value))
+    if helper.exists():           # an edit: same size, a later mtime
+        stamp = helper.stat().st_mtime_ns
+        helper.write_text(text)
+        os.utime(helper, ns=(stamp + 10 ** 9, stamp + 10 ** 9))
+    else:
+        helper.write_text(text)
+    env = {k: v for k, v in os.environ.items() if k != 'NUMBA_CACHE_DIR'}
+    env['PYTHONPATH'] = os.pathsep.join([str(tmp_path), str(ROOT)])
+    done = subprocess.run([sys.executable, '-c', CALL_CALLER], capture_output=True, text=True,
+                          env=env, cwd=tmp_path, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return float(json.loads(done.stdout))
+
+
+@pytest.mark.parametrize('decorator', ['jit', 'plain'])
+def test_an_edited_callee_in_another_module_makes_the_caller_s_cache_stale(tmp_path, decorator):
+    """numba stamps a function's cache with its own file only, yet the cached code holds the
+    functions it calls: plain numba keeps running the old callee after it is edited (the check
+    can fail); with :func:`rov_sim.jit.jit` the edit makes a cold cache."""
+    assert callee_run(tmp_path, decorator, 2.0) == 3.0
+    assert list((tmp_path / 'callee_pkg' / '__pycache__').glob('kernel.caller-*.nbi'))
+    edited = callee_run(tmp_path, decorator, 5.0)
+    assert edited == (3.0 if decorator == 'plain' else 6.0)
+    assert callee_run(tmp_path, decorator, 5.0) == edited      # and is cached again
