@@ -392,6 +392,8 @@ class ControllerNode(Node):
         self._failed = config.failed
         self._qp = (Allocator(bank.T, bank.f_min, bank.f_max, 'qp')
                     if config.method == 'qp' else None)
+        if self._qp is not None:     # build the QP and load its compiled parts now: in the
+            self._qp.allocate(np.zeros(6), config.failed)  # first cycle, they cost 0.3 s
         self._thrusters = self._thrusters._replace(allocation=allocation_arrays(
             bank.T, bank.f_min, bank.f_max, config.failed, config.method == 'scaled'))
         self._thrusters.compiled[0] = self._qp is None
