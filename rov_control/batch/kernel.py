@@ -44,7 +44,7 @@ from rov_control.batch.kernel_types import (Disturbance, Kinematics, Plant, Reco
                                             Sensing, Stops, Streams, Timing)
 from rov_control.batch.steps import (accumulate, ALL_METRICS, currents_at, DIVERGED,
                                      new_readings, Observed, out_of_bounds, read_samples,
-                                     start_samples)
+                                     record_estimates, record_sample, start_samples)
 from rov_sim.jit import jit, jit_parallel, prange
 from rov_sim.kinematics import advance_body
 
@@ -88,10 +88,9 @@ def _run(i: int, controller: Controller, thrusters: Thrusters, safeguards: Safeg
     period, substeps, stride, final_steps = timing
     lag, limit = loop.thrusters.lag, loop.thrusters.limit
     current = disturbance.current
-    rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi = records
     n_d = loop.controller.law.shape[1]
     n_steps = ref.shape[0]
-    n_rec = rec_x.shape[0]
+    n_rec = records.x.shape[0]
     first_final = n_steps - final_steps
     r = np.int64(0) if ref.shape[1] == 1 else np.int64(i)
     coupled = plant_axes[i, 0] >= 0 or error_axes[i, 0] >= 0
@@ -128,8 +127,7 @@ def _run(i: int, controller: Controller, thrusters: Thrusters, safeguards: Safeg
             if samples.live[j]:
                 set_errors(samples, j, seen[j, 0], seen_v[j], seen[j, 1], seen[j, 2])
                 if recorded:
-                    for p in range(4):
-                        rec_psi[k // stride, i, j, p] = state.psi[j, p]
+                    record_estimates(records, k // stride, i, j, state.psi, j)
         control_samples(loop, state, samples)
         for j in range(n_d):
             if not samples.live[j]:
@@ -138,13 +136,8 @@ def _run(i: int, controller: Controller, thrusters: Thrusters, safeguards: Safeg
             u[j] = samples.u[j]
             applied = tau_a[j] if lag[i, j] > 0.0 else u[j]
             if recorded:
-                m = k // stride
-                rec_x[m, i, j] = x[j]
-                rec_v[m, i, j] = v[j]
-                rec_tau[m, i, j] = samples.tau[j]
-                rec_tau_a[m, i, j] = applied
-                rec_dx[m, i, j] = dx
-                rec_dv[m, i, j] = dv
+                record_sample(records, k // stride, i, j,
+                              (x[j], v[j], samples.tau[j], applied, dx, dv))
             true_dx, true_dv = (true[j, 0], true[j, 1] - v[j]) if sensed else (dx, dv)
             accumulate(row[j], Observed(dx, dv, samples.tau[j], applied, true_dx, true_dv,
                                         samples.saturated[j]), k >= first_final, k)

@@ -35,7 +35,7 @@ from rov_control.batch.kernel_types import (Disturbance, Plant, Records, Referen
                                             Stops, Streams, Timing)
 from rov_control.batch.steps import (accumulate, ALL_METRICS, currents_at, DIVERGED,
                                      new_readings, Observed, out_of_bounds, read_samples,
-                                     start_samples)
+                                     record_estimates, record_sample, start_samples)
 from rov_sim.dynamics import rk4_step
 from rov_sim.jit import jit_lanes, prange
 
@@ -104,8 +104,7 @@ def _block(start: int, stop: int, controller: Controller, thrusters: Thrusters,
     mass, d_q, d_l, buoyancy, x0, v0 = plant
     ref, is_angle = reference
     period, substeps, stride, final_steps = timing
-    rec_x, rec_v, rec_tau, rec_tau_a, rec_dx, rec_dv, rec_psi = records
-    n_rec = rec_x.shape[0]
+    n_rec = records.x.shape[0]
     current = disturbance.current
     n_b = controller.law.shape[0]
     n = stop - start
@@ -154,8 +153,7 @@ def _block(start: int, stop: int, controller: Controller, thrusters: Thrusters,
                                                          is_angle[j]),
                            seen_v[lane], ref[k, r, j, 1], ref[k, r, j, 2])
                 if recorded:
-                    for p in range(4):
-                        rec_psi[k // stride, i, j, p] = state.psi[lane, p]
+                    record_estimates(records, k // stride, i, j, state.psi, lane)
         control_samples(loop, state, samples)
         for lane in range(n):
             if not samples.live[lane]:
@@ -165,13 +163,8 @@ def _block(start: int, stop: int, controller: Controller, thrusters: Thrusters,
             dx, dv = samples.errors[lane, DX], samples.errors[lane, DV]
             u = samples.u[lane]
             if recorded:
-                rec = k // stride
-                rec_x[rec, i, j] = x[lane]
-                rec_v[rec, i, j] = v[lane]
-                rec_tau[rec, i, j] = samples.tau[lane]
-                rec_tau_a[rec, i, j] = u
-                rec_dx[rec, i, j] = dx
-                rec_dv[rec, i, j] = dv
+                record_sample(records, k // stride, i, j,
+                              (x[lane], v[lane], samples.tau[lane], u, dx, dv))
             true_dx, true_dv = dx, dv
             if sensing.sigma_x[i, j] > 0.0 or sensing.sigma_v[i, j] > 0.0:
                 r = 0 if shared_ref else i

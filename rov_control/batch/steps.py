@@ -4,7 +4,8 @@ Per sample k, for the loops (run i, DOF j) of a :class:`rov_control.core.sampled
 at once: :func:`read_samples` is what the controller reads (sensor noise, measurement delay,
 the velocity estimate of position-only sensing; :mod:`rov_sim.sensing`), :func:`currents_at`
 the Gauss-Markov current; per loop, :func:`accumulate` adds the sample to the loop's metrics
-(the named columns of :data:`ALL_METRICS`), :func:`out_of_bounds` is the divergence test that
+(the named columns of :data:`ALL_METRICS`), :func:`record_sample` and
+:func:`record_estimates` write its records, :func:`out_of_bounds` is the divergence test that
 stops a loop. The control sample itself is
 :func:`rov_control.core.sampled_data.control_samples`.
 """
@@ -15,12 +16,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_control.batch.kernel_types import Disturbance, Sensing, Streams
+from rov_control.batch.kernel_types import Disturbance, Records, Sensing, Streams
 from rov_control.core.loop_arrays import Loop, LoopState
 from rov_control.core.sampled_data import Samples, start_loop
 from rov_sim.arrays import BoolArray, FloatArray, IntArray
 from rov_sim.disturbance import gauss_markov_step
-from rov_sim.jit import jit
+from rov_sim.jit import jit, jit_inline
 from rov_sim.sensing import (CHANNEL_CURRENT, CHANNEL_SENSOR, normal_pair, stream_key,
                              velocity_estimate)
 
@@ -201,3 +202,24 @@ def currents_at(disturbance: Disturbance, readings: Readings, samples: Samples, 
         z = normal_pair(readings.keys[s, 2], readings.keys[s, 3], k)[0]
         g[s] = sigma * z if k == 0 else gauss_markov_step(g[s], disturbance.gm_decay[i, j],
                                                           sigma, z)
+
+
+@jit_inline
+def record_sample(records: Records, m: int, i: int, j: int,
+                  values: tuple[float, float, float, float, float, float]) -> None:
+    """Record m of loop (i, j): ``values`` = (x, v, tau_k, the applied thrust, dx, dv)."""
+    x, v, tau, applied, dx, dv = values
+    records.x[m, i, j] = x
+    records.v[m, i, j] = v
+    records.tau[m, i, j] = tau
+    records.tau_applied[m, i, j] = applied
+    records.dx[m, i, j] = dx
+    records.dv[m, i, j] = dv
+
+
+@jit_inline
+def record_estimates(records: Records, m: int, i: int, j: int, psi: FloatArray,
+                     s: int) -> None:
+    """Record m of loop (i, j)'s Psi^_k: row s of ``psi`` (S, 4), before the sample."""
+    for p in range(4):
+        records.psi_hat[m, i, j, p] = psi[s, p]

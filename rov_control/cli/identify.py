@@ -34,7 +34,7 @@ import json
 import math
 from pathlib import Path
 import sys
-from typing import Sequence, TYPE_CHECKING
+from typing import Any, Sequence, TYPE_CHECKING
 
 from rov_control.core.laws import LAW_KEYS
 
@@ -120,8 +120,6 @@ def format_results(results: Sequence[IdentificationResult], truth: np.ndarray | 
 
 
 def run(args: argparse.Namespace) -> int:
-    from numpy.linalg import LinAlgError
-
     from rov_control.cli.errors import CliError
     from rov_control.analysis import identification as ident
 
@@ -145,15 +143,7 @@ def run(args: argparse.Namespace) -> int:
     data = ident.read_identification_bag(args.bag, odom=args.topic_odom,
                                          cmd_wrench=args.topic_cmd_wrench,
                                          namespace=args.namespace)
-    methods = ('adaptive', 'lsq') if args.method == 'both' else (args.method,)
-    results = []
-    for method in methods:
-        fit = ident.adaptive_identify if method == 'adaptive' else ident.least_squares_identify
-        try:
-            results.append(fit(data.tau, data.v, data.period, dof_names=data.dof_names))
-        except LinAlgError as error:        # e.g. constant thrust: singular regressor
-            raise CliError(f'{args.bag}: cannot identify ({method}): the recorded thrust and '
-                           f'velocity do not excite the model ({error})') from None
+    results = fits(args, data, 'thrust')
     if args.json:
         doc = {'bag': str(args.bag), 'samples': int(data.t.size), 'period_s': data.period,
                'results': [r.as_dict() for r in results]}
@@ -179,12 +169,29 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_vehicle(args: argparse.Namespace) -> int:
-    """``rov identify BAG`` on a bag of the coupled vehicle: the fits on the driven DOFs, the
-    errors against the vehicle's diagonal terms, and the check of ``--tolerance``."""
+def fits(args: argparse.Namespace, data: Any, wrench: str) -> list[IdentificationResult]:
+    """The identification of ``data`` by each method of ``--method``; a regressor the recorded
+    ``wrench`` (thrust, wrench) and velocity do not excite is a one-line error."""
     from numpy.linalg import LinAlgError
 
     from rov_control.analysis import identification as ident
+    from rov_control.cli.errors import CliError
+
+    methods = ('adaptive', 'lsq') if args.method == 'both' else (args.method,)
+    results = []
+    for method in methods:
+        fit = ident.adaptive_identify if method == 'adaptive' else ident.least_squares_identify
+        try:
+            results.append(fit(data.tau, data.v, data.period, dof_names=data.dof_names))
+        except LinAlgError as error:        # e.g. constant thrust: singular regressor
+            raise CliError(f'{args.bag}: cannot identify ({method}): the recorded {wrench} and '
+                           f'velocity do not excite the model ({error})') from None
+    return results
+
+
+def run_vehicle(args: argparse.Namespace) -> int:
+    """``rov identify BAG`` on a bag of the coupled vehicle: the fits on the driven DOFs, the
+    errors against the vehicle's diagonal terms, and the check of ``--tolerance``."""
     from rov_control.analysis.identification import vehicle as vid
     from rov_control.analysis.identification.deploy import best_result
     from rov_control.cli.errors import CliError
@@ -202,15 +209,7 @@ def run_vehicle(args: argparse.Namespace) -> int:
         raise CliError(f'{args.vehicle_file}: {error}') from None
     data = vdata.data
     assert data.truth is not None
-    methods = ('adaptive', 'lsq') if args.method == 'both' else (args.method,)
-    results = []
-    for method in methods:
-        fit = ident.adaptive_identify if method == 'adaptive' else ident.least_squares_identify
-        try:
-            results.append(fit(data.tau, data.v, data.period, dof_names=data.dof_names))
-        except LinAlgError as error:
-            raise CliError(f'{args.bag}: cannot identify ({method}): the recorded wrench and '
-                           f'velocity do not excite the model ({error})') from None
+    results = fits(args, data, 'wrench')
     best = best_result(results)
     rows = vid.error_rows(best.psi, data, args.tolerance)
     passed = all(row.get('pass', True) for row in rows)

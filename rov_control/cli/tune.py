@@ -19,6 +19,7 @@ from pathlib import Path
 import shlex
 import sys
 import time
+from typing import Any
 
 from rov_control.core.laws import LAW_KEYS
 from rov_control.core.paths import config_dir
@@ -165,16 +166,22 @@ def run(args: argparse.Namespace) -> int:
         if bar.done < bar.total:          # pycma stopped early, or an error: end the line
             print(file=bar.stream)
     paths = write_outputs(result, args.out, command)
-    held = result.held_out
-    tuned, rule = held['tuned'], held[problem.baseline]
-    print(f'held out ({cfg.held_out} samples x {len(cfg.cases)} cases): tuned J = '
-          f'{tuned.cost:.4g}{"" if tuned.feasible else " (infeasible: " + tuned.reason + ")"}, '
-          f'{problem.baseline} J = {rule.cost:.4g}'
-          f'{"" if rule.feasible else " (infeasible: " + rule.reason + ")"}; '
-          f'{len(result.candidates)} candidates in {time.perf_counter() - started:.1f} s')
+    print_held_out(cfg, result, problem.baseline, problem.baseline, started)
     for path in paths.values():
         print(f'wrote {path}')
     return 0
+
+
+def print_held_out(cfg: Any, result: Any, baseline: str, label: str, started: float) -> None:
+    """The tuned gains' cost J on the held-out samples beside the ``baseline``'s (printed as
+    ``label``), and the search's size and time since ``started`` (perf_counter)."""
+    def cost(entry: Any) -> str:
+        return f'{entry.cost:.4g}' + ('' if entry.feasible else
+                                      f' (infeasible: {entry.reason})')
+    held = result.held_out
+    print(f'held out ({cfg.held_out} samples x {len(cfg.cases)} cases): tuned J = '
+          f'{cost(held["tuned"])}, {label} J = {cost(held[baseline])}; '
+          f'{len(result.candidates)} candidates in {time.perf_counter() - started:.1f} s')
 
 
 def run_vehicle(args: argparse.Namespace, scenario: Path) -> int:
@@ -216,13 +223,7 @@ def run_vehicle(args: argparse.Namespace, scenario: Path) -> int:
     paths = write_outputs(result, args.out, command_line(args), {
         'controller': ('controller.yaml', write_vehicle_controller),
         'scenario': ('scenario.yaml', write_vehicle_scenario)})
-    held = result.held_out
-    tuned, base = held['tuned'], held[problem.baseline]
-    print(f'held out ({cfg.held_out} samples x {len(cfg.cases)} cases): tuned J = '
-          f'{tuned.cost:.4g}{"" if tuned.feasible else " (infeasible: " + tuned.reason + ")"}, '
-          f"scenario's gains J = {base.cost:.4g}"
-          f'{"" if base.feasible else " (infeasible: " + base.reason + ")"}; '
-          f'{len(result.candidates)} candidates in {time.perf_counter() - started:.1f} s')
+    print_held_out(cfg, result, problem.baseline, "scenario's gains", started)
     for path in paths.values():
         print(f'wrote {path}')
     print(f'use: rov run --vehicle-file {problem.scenario.vehicle_file.resolve()} '

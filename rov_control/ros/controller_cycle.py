@@ -126,12 +126,20 @@ def controller_cycle(data: compiled.Bytes, odometry: OdometryFormat,
                                       odometry.slots, cycle.x, cycle.v, messages.scratch)
     if code != compiled.OK:
         return REFUSED, ns, code, False, False
-    last = cycle.last_ns[0]
-    if ns == last:
-        return REPEAT, ns, code, False, False
-    if ns < last:
-        return OUT_OF_ORDER, ns, code, False, False
-    if not cycle.fast[0]:
-        return CHECK, ns, code, False, False
+    status = stamp_status(ns, cycle.last_ns[0], cycle.fast[0])
+    if status != DONE:
+        return status, ns, code, False, False
     held, clipped = respond(ns, reference, control, messages, cycle)
     return DONE, ns, code, held, clipped
+
+
+@jit
+def stamp_status(ns: int, last_ns: int, fast: bool) -> int:
+    """What a read odometry stamped ``ns`` [ns] is to the cycle that answered ``last_ns``
+    last: REPEAT (a retransmission), OUT_OF_ORDER, CHECK (``fast`` off: the node checks it
+    first) or DONE (to be answered now)."""
+    if ns == last_ns:
+        return REPEAT
+    if ns < last_ns:
+        return OUT_OF_ORDER
+    return DONE if fast else CHECK

@@ -29,8 +29,8 @@ from rov_control.core.allocation import allocate, Allocation
 from rov_control.core.loop import Control
 from rov_control.core.reference import ReferenceArrays, sample_at
 from rov_control.core.vehicle_loop import vehicle_node_sample
-from rov_control.ros.controller_cycle import (CHECK, DONE, Messages, OdometryFormat,
-                                              OUT_OF_ORDER, REFUSED, REPEAT)
+from rov_control.ros.controller_cycle import (DONE, Messages, OdometryFormat, REFUSED,
+                                              stamp_status)
 from rov_sim.arrays import BoolArray, FloatArray, IntArray
 from rov_sim.jit import jit
 from rov_sim.t200 import pwm_from_thrust_array, ThrustCurve
@@ -139,12 +139,8 @@ def vehicle_cycle(data: compiled.Bytes, odometry: OdometryFormat, reference: Ref
     for c in range(3):
         cycle.x[c] = cycle.pose[c]
     cycle.x[3] = _heading(cycle.pose[3:7])
-    last = cycle.last_ns[0]
-    if ns == last:
-        return REPEAT, ns, code, False, False
-    if ns < last:
-        return OUT_OF_ORDER, ns, code, False, False
-    if not cycle.fast[0]:
-        return CHECK, ns, code, False, False
+    status = stamp_status(ns, cycle.last_ns[0], cycle.fast[0])
+    if status != DONE:
+        return status, ns, code, False, False
     held, clipped = respond(ns, reference, vehicle, messages, cycle)
     return DONE, ns, code, held, clipped

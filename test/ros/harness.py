@@ -113,8 +113,9 @@ def run_lockstep(session: Session, probe: Probe, ns: str, params: dict[str, dict
              parameters=params['controller'])
         # The controller waits for the reference and the plant for the controller: start the
         # reference only once this probe sees the controller's publishers, so no step is missed.
-        probe.wait_for_publishers(f'/{ns}/controller/error')
-        probe.wait_for_publishers(f'/{ns}/controller/estimates')
+        working = bringup.CpuWatch(lambda: graph.children)      # a cold cache compiles
+        probe.wait_for_publishers(f'/{ns}/controller/error', busy=working)
+        probe.wait_for_publishers(f'/{ns}/controller/estimates', busy=working)
         node(graph, 'rov_control.ros.reference_node', name='reference', namespace=ns,
              parameters=params['reference'])
         probe.wait_for(lambda: len(errors) >= n and len(estimates) >= n or
@@ -164,21 +165,28 @@ class Probe:
         return received
 
     def wait_for(self, condition: Callable[[], bool], timeout: float,
-                 what: str = 'condition') -> None:
-        """Spin until ``condition()`` holds; AssertionError after ``timeout`` [s]."""
-        deadline = time.monotonic() + timeout
+                 what: str = 'condition', busy: Callable[[], str] | None = None) -> None:
+        """Spin until ``condition()`` holds; AssertionError after ``timeout`` [s]. ``busy``
+        (a :class:`rov_control.ros.bringup.CpuWatch` of the nodes it waits on): while one of
+        them works (a cold numba compile) the timeout starts again, up to 20 times over."""
+        start = time.monotonic()
+        deadline = start + timeout
         while not condition():
+            now = time.monotonic()
+            if busy is not None and now < start + 20 * timeout and busy():
+                deadline = max(deadline, now + timeout)
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise AssertionError(f'timed out after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=min(0.05, remaining))
 
-    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 20.0) -> None:
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 20.0,
+                            busy: Callable[[], str] | None = None) -> None:
         """Wait until ``count`` publishers of ``topic`` are in the graph (so a subscription made
         before is matched before what they publish next; start the node that triggers the
-        traffic only after this)."""
+        traffic only after this); ``busy`` as in :meth:`wait_for`."""
         self.wait_for(lambda: self.node.count_publishers(topic) >= count, timeout,
-                      f'{count} publisher(s) of {topic}')
+                      f'{count} publisher(s) of {topic}', busy)
 
     def wait_for_messages(self, received: list[Any], count: int, timeout: float,
                           what: str = 'messages') -> None:
